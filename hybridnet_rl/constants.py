@@ -1,0 +1,18 @@
+"""Constants shared across the package (one place for each)."""
+
+#: Infeasible-penalty coefficient used in training rewards (paper, eq. 1).
+TRAIN_INFEASIBLE_COEF: float = 2.0
+#: Coefficient of the maximum makespan used at evaluation (adjusted makespan, C = 1).
+EVAL_INFEASIBLE_COEF: float = 1.0
+#: The reference environment divides the infeasible reward by this factor (reference §3.5).
+REFERENCE_REWARD_DIVISOR: float = 3.0
+#: Number of rounds of a multi-round episode (paper).
+DEFAULT_ROUNDS: int = 4
+#: Learning Curve Estimator: std = ESTIMATOR_STD0 * exp(-ESTIMATOR_DECAY * repetitions).
+ESTIMATOR_STD0: float = 15.0
+ESTIMATOR_DECAY: float = 0.5
+#: Reference duration range (``problem_XXXX.txt`` header: min_dur max_dur).
+MIN_DURATION: int = 15
+MAX_DURATION: int = 100
+#: Semantics accepted by the evaluator and the environment.
+SEMANTICS: tuple[str, ...] = ("exact", "reference")

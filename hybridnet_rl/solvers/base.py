@@ -1,0 +1,90 @@
+"""Common solver interface and registry.
+
+A solver reads a problem TensorDict batch and writes ``action`` (``[B, N, 2]`` int64, 0-based
+``(task, agent)`` pairs in list order, padding rows ``-1``), so its schedules go through the same
+evaluator, environment and metrics as a policy's. It also writes ``solver_status`` (``[B]`` int64,
+a :class:`SolverStatus`), ``solver_bound`` (``[B]`` float, ``nan`` where unknown) and
+``solve_time`` (``[B]`` float seconds).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+from enum import IntEnum
+
+import torch
+from tensordict import TensorDict
+
+
+class SolverStatus(IntEnum):
+    """What a solver claims about its schedule; ``NONE`` leaves the verdict to the evaluator."""
+
+    NONE = 0
+    OPTIMAL = 1
+    FEASIBLE = 2
+    INFEASIBLE = 3  # proven: no schedule satisfies the constraints
+    UNKNOWN = 4  # no schedule found within the limits
+    STALLED = 5  # a dispatcher that could not place every task
+
+
+class Solver(abc.ABC):
+    """Base class: ``solver(td)`` writes the solver keys into ``td`` and returns it.
+
+    Args:
+        duration_key: the duration matrix the solver plans with. ``estimated_durations`` is what a
+            scheduler may observe; pass ``durations`` only for a clairvoyant bound.
+        semantics: ``exact`` or ``reference``; solvers that score schedules use it.
+        seed: seed of any randomness.
+    """
+
+    name: str = "solver"
+
+    def __init__(
+        self,
+        duration_key: str = "estimated_durations",
+        semantics: str = "exact",
+        seed: int = 0,
+    ) -> None:
+        self.duration_key = duration_key
+        self.semantics = semantics
+        self.seed = seed
+
+    @abc.abstractmethod
+    def solve(self, td: TensorDict) -> TensorDict:
+        """Return a TensorDict with at least ``action`` (and optionally the other solver keys)."""
+
+    def __call__(self, td: TensorDict) -> TensorDict:
+        out = self.solve(td)
+        b = td.batch_size[0]
+        td["action"] = out["action"]
+        for key, default in (("solver_status", 0), ("solver_bound", float("nan"))):
+            dtype = torch.int64 if key == "solver_status" else torch.float32
+            td[key] = out.get(key, torch.full((b,), default, dtype=dtype))
+        td["solve_time"] = out.get("solve_time", torch.full((b,), float("nan")))
+        return td
+
+
+SOLVERS: dict[str, type[Solver]] = {}
+
+
+def register_solver(name: str) -> Callable[[type[Solver]], type[Solver]]:
+    """Class decorator that makes a solver available to :func:`get_solver` under ``name``."""
+
+    def wrap(cls: type[Solver]) -> type[Solver]:
+        if name in SOLVERS:
+            raise ValueError(f"solver {name!r} is registered twice")
+        cls.name = name
+        SOLVERS[name] = cls
+        return cls
+
+    return wrap
+
+
+def get_solver(name: str, **kwargs) -> Solver:
+    """Instantiate the solver registered under ``name``."""
+    import hybridnet_rl.solvers  # noqa: F401  (registers the built-in solvers)
+
+    if name not in SOLVERS:
+        raise KeyError(f"unknown solver {name!r}; choose from {sorted(SOLVERS)}")
+    return SOLVERS[name](**kwargs)
