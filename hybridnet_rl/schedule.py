@@ -78,14 +78,25 @@ def _structure(action: torch.Tensor, m: int) -> dict[str, torch.Tensor]:
     prev_row = torch.full((b, n), -1, dtype=torch.int64, device=action.device)
     prev_row[:, 1:] = last_row[:, :-1].gather(2, agent[:, 1:].clamp(0).unsqueeze(-1)).squeeze(-1)
     prev_task = torch.where(prev_row >= 0, task.gather(1, prev_row.clamp(0)), -1)
-    safe_task = torch.where(used, task, n)  # padding rows scatter into a dropped column
-    pos = torch.full((b, n + 1), n, dtype=torch.int64, device=action.device)
-    pos.scatter_(1, safe_task, rows)
-    agent_of = torch.zeros(b, n + 1, dtype=torch.int64, device=action.device)
-    agent_of.scatter_(1, safe_task, agent.clamp(0))
-    pred = torch.full((b, n + 1), -1, dtype=torch.int64, device=action.device)
-    pred.scatter_(1, safe_task, torch.where(used, prev_task, -1))
-    return {"pos": pos[:, :n], "agent": agent_of[:, :n], "pred": pred[:, :n], "task": task}
+    pos = _per_task(task, rows, n)
+    agent_of = _per_task(task, agent.clamp(0), 0)
+    pred = _per_task(task, prev_task, -1)
+    return {"pos": pos, "agent": agent_of, "pred": pred, "task": task}
+
+
+def _per_task(task: torch.Tensor, values: torch.Tensor, fill: int) -> torch.Tensor:
+    """Scatter per-row ``values`` ``[B, N]`` to per-task slots; tasks not listed get ``fill``."""
+    b, n = task.shape
+    safe_task = torch.where(task >= 0, task, n)  # padding rows land in a dropped column
+    out = torch.full((b, n + 1), fill, dtype=values.dtype, device=values.device)
+    return out.scatter_(1, safe_task, values)[:, :n]
+
+
+def _previous_listed(task: torch.Tensor) -> torch.Tensor:
+    """Per task, the task listed just before it (``-1`` for the first and unlisted tasks)."""
+    prev_in_list = torch.full_like(task, -1)
+    prev_in_list[:, 1:] = task[:, :-1]
+    return _per_task(task, prev_in_list, -1)
 
 
 def _earliest_times(
@@ -206,10 +217,7 @@ def _evaluate_exact(td, st, d_exec, real, deadline, horizon, restrict_same_time)
     task = st["task"]
     start_pred = torch.full_like(task, -1)
     if restrict_same_time:
-        prev_in_list = torch.full_like(task, -1)
-        prev_in_list[:, 1:] = task[:, :-1]
-        start_pred.scatter_(1, task.clamp(0), torch.where(task >= 0, prev_in_list, -1))
-        start_pred = torch.where(real, start_pred, -1)
+        start_pred = _previous_listed(task)
     edges = _wait_edges(td["wait_mask"] & real.unsqueeze(1) & real.unsqueeze(2), td["wait"], 1, n)
     start, finish, resolved = _earliest_times(
         d_exec.reshape(-1),
@@ -276,10 +284,7 @@ def _reference_block(td, st, d_exec, horizon, restrict_same_time) -> TensorDict:
     task = st["task"]
     start_pred = torch.full((b, n, n), -1, dtype=torch.int64, device=real.device)
     if restrict_same_time:
-        prev_in_list = torch.full_like(task, -1)
-        prev_in_list[:, 1:] = task[:, :-1]
-        own_prev = torch.full_like(task, -1)
-        own_prev.scatter_(1, task.clamp(0), torch.where(task >= 0, prev_in_list, -1))
+        own_prev = _previous_listed(task)
         last_listed = task.unsqueeze(-1).expand(b, n, n)  # row k-1 = last scheduled of prefix k
         start_pred = torch.where(scheduled, own_prev.unsqueeze(1), last_listed)
         start_pred = torch.where(real.unsqueeze(1), start_pred, -1)
