@@ -107,9 +107,8 @@ class ProblemSpec:
         bad = ~(arr > 0)  # catches NaN as well as non-positive values
         if bad.any():
             task, agent = map(int, np.argwhere(bad)[0])
-            self._fail(
-                f"{key}[task {task}, agent {agent}] = {arr[task, agent]} (must be positive, not NaN)"
-            )
+            value = arr[task, agent]
+            self._fail(f"{key}[task {task}, agent {agent}] = {value} (must be positive, not NaN)")
 
     def _check_waits(self, waits, n: int) -> np.ndarray:
         if waits is None:
