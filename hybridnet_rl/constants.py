@@ -16,3 +16,7 @@ MIN_DURATION: int = 15
 MAX_DURATION: int = 100
 #: Semantics accepted by the evaluator and the environment.
 SEMANTICS: tuple[str, ...] = ("exact", "reference")
+#: Generator (reference §2.1): per-task deadline probability, expected waits per task, max wait.
+DEADLINE_PROB: float = 0.25
+WAIT_PROB: float = 0.25
+MAX_WAIT: int = 10

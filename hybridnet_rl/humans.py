@@ -1,15 +1,118 @@
-"""Human learning curve ``y = c + k * exp(-beta * n)``, stochastic draws, and the estimator."""
+"""Human learning curve ``y = c + k * exp(-beta * n)``, stochastic draws, and the estimator.
+
+All functions work on problem batch TensorDicts (see :mod:`hybridnet_rl.problem`) or their
+``[B, N, M]`` tensors, and change only *human cells*: real tasks on real human agents. Robot
+columns and padding are passed through unchanged, because robots are deterministic and do not
+learn.
+"""
 
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDictBase
+
+from hybridnet_rl.constants import ESTIMATOR_DECAY, ESTIMATOR_STD0, MAX_DURATION, MIN_DURATION
 
 
 def learning_curve(
     c: torch.Tensor, k: torch.Tensor, beta: torch.Tensor, repetitions: torch.Tensor
 ) -> torch.Tensor:
-    """Duration after ``repetitions`` earlier executions, truncated to an integer (as the reference).
+    """Duration after ``repetitions`` earlier executions, truncated to an integer (as reference).
 
     Integer durations keep makespans integral, which the exact CP-SAT model relies on.
     """
     return torch.trunc(c + k * torch.exp(-beta * repetitions.to(c.dtype)))
+
+
+def human_cells(td: TensorDictBase) -> torch.Tensor:
+    """``[B, N, M]`` bool: real tasks on real human agents."""
+    agents = td["is_human"] & td["agent_mask"]
+    return td["task_mask"].unsqueeze(-1) & agents.unsqueeze(-2)
+
+
+def expected_durations(td: TensorDictBase, repetitions: torch.Tensor | None = None) -> torch.Tensor:
+    """Deterministic durations after ``repetitions`` (default ``td["repetitions"]``).
+
+    Human cells follow the learning curve of ``lc_c``, ``lc_k``, ``lc_beta``; every other cell keeps
+    ``td["durations"]``.
+    """
+    reps = td["repetitions"] if repetitions is None else repetitions
+    curve = learning_curve(td["lc_c"], td["lc_k"], td["lc_beta"], reps)
+    return torch.where(human_cells(td), curve, td["durations"])
+
+
+def _normal(
+    mean: torch.Tensor, std: torch.Tensor, generator: torch.Generator | None
+) -> torch.Tensor:
+    device = generator.device if generator is not None else mean.device
+    noise = torch.randn(mean.shape, generator=generator, device=device, dtype=mean.dtype)
+    return mean + std * noise.to(mean.device)
+
+
+def sample_durations(
+    td: TensorDictBase,
+    repetitions: torch.Tensor | None = None,
+    generator: torch.Generator | None = None,
+    clip: tuple[float, float] | None = (MIN_DURATION, MAX_DURATION),
+) -> torch.Tensor:
+    """One stochastic draw of every human duration (stochastic human proficiency).
+
+    Each of ``c``, ``k``, ``beta`` is drawn independently per cell from ``Normal(mean, std)``
+    (``lc_*`` and ``lc_*_std``); ``beta`` is floored at 0 so that practice never slows a human
+    down. The duration ``int(c + k * exp(-beta * n))`` is then clipped to ``clip`` (the paper
+    clips to the task-duration range). ``clip=None`` is the reference's unclipped draw, except
+    that durations are kept at least 1 so schedules stay evaluable.
+
+    Args:
+        td: problem batch with the learning-curve keys.
+        repetitions: ``[B, N, M]`` earlier executions (default ``td["repetitions"]``).
+        generator: source of randomness (default: torch's global generator).
+        clip: ``(low, high)`` duration range or ``None``.
+
+    Returns:
+        ``[B, N, M]`` durations; robot and padding cells equal ``td["durations"]``.
+    """
+    reps = td["repetitions"] if repetitions is None else repetitions
+    c = _normal(td["lc_c"], td["lc_c_std"], generator)
+    k = _normal(td["lc_k"], td["lc_k_std"], generator)
+    beta = _normal(td["lc_beta"], td["lc_beta_std"], generator).clamp_min(0.0)
+    drawn = learning_curve(c, k, beta, reps)
+    low, high = clip if clip is not None else (1.0, float("inf"))
+    if not 0 < low <= high:
+        raise ValueError(f"clip must satisfy 0 < low <= high, got {clip}")
+    drawn = drawn.clamp(low, high)
+    return torch.where(human_cells(td), drawn, td["durations"])
+
+
+def estimator_std(repetitions: torch.Tensor) -> torch.Tensor:
+    """Learning Curve Estimator noise: ``ESTIMATOR_STD0 * exp(-ESTIMATOR_DECAY * n)``."""
+    return ESTIMATOR_STD0 * torch.exp(-ESTIMATOR_DECAY * repetitions.float())
+
+
+def estimate_durations(
+    td: TensorDictBase,
+    durations: torch.Tensor | None = None,
+    repetitions: torch.Tensor | None = None,
+    noise: bool = True,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
+    """The Learning Curve Estimator: what a scheduler observes of the durations.
+
+    A human cell's estimate is ``Normal(d, estimator_std(n))`` around its true duration ``d``,
+    truncated to an integer (as the reference stores it) and kept at least 1 so durations stay
+    positive; the noise shrinks exponentially with the repetitions ``n`` of that (task, human)
+    pair. Robots and padding are exact. With ``noise=False`` the estimate is exact everywhere.
+
+    Args:
+        td: problem batch (masks, ``is_human``, ``durations``, ``repetitions``).
+        durations: ``[B, N, M]`` true durations (default ``td["durations"]``).
+        repetitions: ``[B, N, M]`` (default ``td["repetitions"]``).
+        noise: switch the estimator noise on or off.
+        generator: source of randomness (default: torch's global generator).
+    """
+    dur = td["durations"] if durations is None else durations
+    if not noise:
+        return dur.clone()
+    reps = td["repetitions"] if repetitions is None else repetitions
+    est = torch.trunc(_normal(dur, estimator_std(reps).to(dur.dtype), generator).clamp_min(1.0))
+    return torch.where(human_cells(td), est, dur)

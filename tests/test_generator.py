@@ -1,0 +1,171 @@
+import numpy as np
+import pytest
+
+from hybridnet_rl.generator import (
+    PRESETS,
+    ProblemGenerator,
+    _consistent,
+    get_generator,
+    relaxed_stn_consistent,
+)
+from hybridnet_rl.io import read_problem, write_problem
+from hybridnet_rl.problem import problem_spec
+
+
+def full_stn_consistent(spec, coef=2.0) -> bool:
+    """Independent oracle: Floyd–Warshall on the full reference STN (start and finish events)."""
+    n = spec.num_tasks
+    lo, hi = spec.file_durations.min(1), spec.file_durations.max(1)
+    size = 2 * n + 2
+    d = np.full((size, size), np.inf)
+    np.fill_diagonal(d, 0)
+    d[0, 1] = coef * spec.file_durations.sum(0).max()
+    for i in range(n):
+        s, f = 2 + 2 * i, 3 + 2 * i
+        d[s, 0] = 0
+        d[1, f] = 0
+        d[s, f] = hi[i]
+        d[f, s] = -lo[i]
+        if np.isfinite(spec.deadline[i]):
+            d[0, f] = spec.deadline[i]
+    for i, j, w in spec.waits:
+        d[2 + 2 * int(i), 3 + 2 * int(j)] = -w
+    for k in range(size):
+        d = np.minimum(d, d[:, [k]] + d[[k], :])
+    return bool((np.diag(d) >= 0).all())
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_presets_sizes(name):
+    gen = get_generator(name, seed=1)
+    lo, hi = PRESETS[name]["num_tasks"]
+    specs = gen.sample(40 if name != "large" else 10)
+    assert all(lo <= s.num_tasks <= hi for s in specs)
+    assert all(s.num_agents == 4 and s.is_human.tolist() == [0, 0, 1, 1] for s in specs)
+    td = gen(3)
+    assert td["durations"].shape == (3, hi, 4)
+
+
+def test_seeded_reproducible():
+    a, b = ProblemGenerator(seed=5)(6), ProblemGenerator(seed=5)(6)
+    assert (a == b).all()
+    c = ProblemGenerator(seed=6)(6)
+    assert not (a["durations"] == c["durations"]).all()
+    gen = ProblemGenerator(seed=5)
+    first = gen(6)
+    gen.reseed(5)
+    assert (gen(6) == first).all()
+
+
+def test_reference_distributions():
+    specs = ProblemGenerator(num_tasks=(9, 11), seed=0).sample(200)
+    lc = {k: np.concatenate([s.lc[k][:, 2:].ravel() for s in specs]) for k in specs[0].lc}
+    total = lc["lc_c"] + lc["lc_k"]
+    assert total.min() >= 30 and total.max() <= 99
+    assert lc["lc_c"].min() >= 15 and (lc["lc_k"] >= 2).all()
+    assert lc["lc_c_std"].min() >= 1 and lc["lc_c_std"].max() <= 26
+    stdev2 = lc["lc_c_std"] ** 2 + lc["lc_k_std"] ** 2
+    assert stdev2.max() <= 27**2  # stdev in 1..27
+    for s in specs:
+        beta = s.lc["lc_beta"][:, 2:]
+        assert beta.min() >= 10 and beta.max() <= 10 * s.num_tasks - 1
+        assert (s.lc["lc_beta_std"][:, 2:] < np.maximum(beta // 3, 2)).all()
+        assert (s.lc["lc_c"][:, :2] == 0).all()  # robots have no curve
+        assert s.file_durations.min() >= 15 and s.file_durations.max() <= 100
+        np.testing.assert_array_equal(s.durations[:, :2], s.file_durations[:, :2])
+        np.testing.assert_array_equal(
+            s.durations[:, 2:], np.trunc(s.lc["lc_c"] + s.lc["lc_k"])[:, 2:]
+        )
+        assert s.horizon == s.file_durations.sum(0).max()
+        assert ((s.waits[:, 2] >= 1) & (s.waits[:, 2] <= 10)).all()
+        dl = s.deadline[np.isfinite(s.deadline)]
+        assert ((dl >= 1) & (dl <= 5 * s.num_tasks)).all()
+    # Reference statistics (§1.1): 0.58 deadlines, 2.37 waits per small problem; c+k mean 64.4.
+    assert 0.3 < np.mean([np.isfinite(s.deadline).sum() for s in specs]) < 0.9
+    assert 1.9 < np.mean([len(s.waits) for s in specs]) < 2.9
+    assert 60 < total.mean() < 69
+
+
+@pytest.mark.parametrize("learning", ["reference", "gradual"])
+def test_every_problem_consistent(learning):
+    gen = ProblemGenerator(num_tasks=(18, 22), learning=learning, seed=3)
+    for spec in gen.sample(25):
+        assert full_stn_consistent(spec)
+
+
+def test_rejection_detects_inconsistency():
+    lo = np.array([20.0, 20.0])
+    none = np.zeros((0, 3))
+    assert relaxed_stn_consistent(lo, np.array([20.0, np.inf]), none, 100.0)
+    assert not relaxed_stn_consistent(lo, np.array([19.0, np.inf]), none, 100.0)
+    cycle = np.array([[0, 1, 1], [1, 0, 1]])
+    assert not relaxed_stn_consistent(lo, np.full(2, np.inf), cycle, 1000.0)
+    chain = np.array([[1, 0, 5]])  # f_1 >= 20 + 5 + 20
+    assert relaxed_stn_consistent(lo, np.array([np.inf, 45.0]), chain, 100.0)
+    assert not relaxed_stn_consistent(lo, np.array([np.inf, 44.0]), chain, 100.0)
+    assert not relaxed_stn_consistent(lo, np.full(2, np.inf), chain, 44.0)
+
+
+def test_fast_check_matches_full_stn():
+    gen = ProblemGenerator(num_tasks=6, deadline_prob=0.15, wait_prob=0.6, seed=0)
+    specs = gen.sample(1)
+    spec = specs[0]
+    agree, verdicts = [], []
+    for _ in range(200):
+        deadline, gap = gen._constraints(6, 1)
+        fast = _consistent(spec.file_durations.min(1), deadline, gap, 2 * spec.horizon)[0]
+        i, j = np.nonzero(np.isfinite(gap[0]))
+        spec.deadline, spec.waits = deadline[0], np.stack([i, j, gap[0, i, j]], 1)
+        agree.append(fast == full_stn_consistent(spec))
+        verdicts.append(fast)
+    assert all(agree)
+    assert 10 < sum(verdicts) < 190  # both outcomes are exercised
+
+
+def test_gradual_setting():
+    specs = ProblemGenerator(learning="gradual", seed=2).sample(50)
+    beta = np.concatenate([s.lc["lc_beta"][:, 2:].ravel() for s in specs])
+    c = np.concatenate([s.lc["lc_c"][:, 2:].ravel() for s in specs])
+    k = np.concatenate([s.lc["lc_k"][:, 2:].ravel() for s in specs])
+    assert beta.min() >= 0.2 and beta.max() <= 0.8
+    share = k / (c + k)
+    assert share.min() >= 0.25 and share.max() <= 0.65 and c.min() >= 15
+    # Still learning after three rounds: at least 9 % of k remains at n = 3.
+    assert (np.exp(-3 * beta) > 0.09).all()
+
+
+def test_any_team_size_and_round_trip(tmp_path):
+    for robots, humans in [(0, 3), (3, 0), (1, 1)]:
+        gen = ProblemGenerator(num_tasks=(1, 5), num_robots=robots, num_humans=humans, seed=0)
+        td = gen(4)
+        assert td["durations"].shape == (4, 5, robots + humans)
+        assert (td["is_human"].sum(-1) == humans).all()
+    spec = ProblemGenerator(learning="gradual", seed=4).sample(1)[0]
+    back = read_problem(write_problem(spec, tmp_path, 1))
+    np.testing.assert_allclose(back.durations, spec.durations)
+    np.testing.assert_allclose(back.lc["lc_beta"], spec.lc["lc_beta"])
+    td = ProblemGenerator(seed=4).batch([spec])
+    np.testing.assert_array_equal(problem_spec(td, 0).durations, spec.durations)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"num_tasks": (5, 3)},
+        {"num_robots": 0, "num_humans": 0},
+        {"learning": "fast"},
+        {"duration_range": (15, 20)},
+    ],
+)
+def test_bad_arguments(kwargs):
+    with pytest.raises(ValueError):
+        ProblemGenerator(**kwargs)
+    with pytest.raises(ValueError, match="unknown generator preset"):
+        get_generator("huge")
+
+
+def test_gives_up_with_clear_error():
+    # Deadlines are at most 10N/R = 25 but every task takes at least 40.
+    gen = ProblemGenerator(num_tasks=5, duration_range=(40, 100), deadline_prob=1.0, seed=0)
+    with pytest.raises(RuntimeError, match="no consistent deadlines"):
+        gen.sample(1)
