@@ -1,0 +1,142 @@
+"""Heterogeneous graph attention (HetGAT, Wang et al.), dense and batched over problems.
+
+For every relation ``r = (A -> B)`` and head: project the sources with ``W_r``, score each edge
+``e = LeakyReLU(a_r . [W_r x_src || W_self(B) x_dst || z])`` where ``W_self(B)`` is the projection
+of ``B``'s own relation (``temporal`` for tasks, ``com`` for agents, ``sin`` for the state) and
+``z = W_e,r edge_attr + b_e,r`` the edge embedding (relations with features only), softmax over
+each destination's incoming ``r``-edges, and aggregate ``W_r x_src + z``. Relations are summed per
+destination type; heads are concatenated or averaged (reference-semantics §5.1).
+
+All relations here are complete or bipartite, so each one is a dense ``[B, n_dst, n_src]``
+attention with a mask; the edge embedding is linear, so it is never materialized per edge: its
+score is ``edge_attr`` times a per-head vector, and its message is the attention-weighted mean of
+``edge_attr`` projected once per destination.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from hybridnet_rl.policies.graph import NODE_DIMS, RELATIONS, HetGraph
+
+#: The relation whose projection embeds a destination node of each type in attention scores.
+SELF_RELATION: dict[str, str] = {"task": "temporal", "agent": "com", "state": "sin"}
+NEGATIVE_SLOPE = 0.2
+
+
+class HetGATLayer(nn.Module):
+    """One multi-head HetGAT layer.
+
+    Args:
+        in_dims: input feature size per node type.
+        out_dim: output size per head.
+        num_heads: attention heads.
+        concat: concatenate heads (output ``num_heads * out_dim``) instead of averaging them.
+    """
+
+    def __init__(self, in_dims: dict[str, int], out_dim: int, num_heads: int, concat: bool):
+        super().__init__()
+        self.out_dim, self.num_heads, self.concat = out_dim, num_heads, concat
+        width = num_heads * out_dim
+        self.fc = nn.ModuleDict(
+            {rel: nn.Linear(in_dims[src], width) for rel, (src, _, _) in RELATIONS.items()}
+        )
+        self.edge_fc = nn.ModuleDict(
+            {rel: nn.Linear(e, width) for rel, (_, _, e) in RELATIONS.items() if e}
+        )
+
+        def vectors(rels) -> nn.ParameterDict:
+            return nn.ParameterDict(
+                {rel: nn.Parameter(torch.empty(num_heads, out_dim)) for rel in rels}
+            )
+
+        self.attn_src = vectors(RELATIONS)
+        self.attn_dst = vectors(RELATIONS)
+        self.attn_edge = vectors(self.edge_fc.keys())
+        for group in (self.attn_src, self.attn_dst, self.attn_edge):
+            for p in group.values():
+                nn.init.xavier_normal_(p, gain=nn.init.calculate_gain("relu"))
+
+    @property
+    def output_dim(self) -> int:
+        return self.num_heads * self.out_dim if self.concat else self.out_dim
+
+    def _heads(self, h: torch.Tensor) -> torch.Tensor:
+        b, n, _ = h.shape
+        return h.view(b, n, self.num_heads, self.out_dim).transpose(1, 2)  # [B, H, n, o]
+
+    def forward(self, x: dict[str, torch.Tensor], graph: HetGraph) -> dict[str, torch.Tensor]:
+        """Map node features ``x`` (type -> ``[B, n, in]``) to type -> ``[B, n, output_dim]``."""
+        proj = {rel: self._heads(self.fc[rel](x[src])) for rel, (src, _, _) in RELATIONS.items()}
+        out: dict[str, torch.Tensor] = {}
+        for rel, (_, dst, _) in RELATIONS.items():
+            src_h = proj[rel]
+            score = (src_h * self.attn_src[rel][None, :, None]).sum(-1).unsqueeze(-2)
+            dst_h = proj[SELF_RELATION[dst]]
+            score = score + (dst_h * self.attn_dst[rel][None, :, None]).sum(-1).unsqueeze(-1)
+            edge = graph.edge_attr.get(rel)
+            if edge is not None:
+                w_e = self.edge_fc[rel].weight.view(self.num_heads, self.out_dim, -1)
+                b_e = self.edge_fc[rel].bias.view(self.num_heads, self.out_dim)
+                a_e = self.attn_edge[rel]
+                vec = torch.einsum("hoe,ho->he", w_e, a_e)
+                score = score + torch.einsum("bdse,he->bhds", edge, vec)
+                score = score + (b_e * a_e).sum(-1)[None, :, None, None]
+            adj = graph.adj[rel].unsqueeze(1)  # [B, 1, n_dst, n_src]
+            score = F.leaky_relu(score, NEGATIVE_SLOPE).masked_fill(~adj, float("-inf"))
+            alpha = torch.where(adj, torch.softmax(score, dim=-1), 0.0)  # no edge: no message
+            msg = alpha @ src_h  # [B, H, n_dst, o]
+            if edge is not None:
+                mean_edge = torch.einsum("bhds,bdse->bhde", alpha, edge)
+                msg = msg + torch.einsum("bhde,hoe->bhdo", mean_edge, w_e)
+                msg = msg + alpha.sum(-1, keepdim=True) * b_e[None, :, None]
+            out[dst] = out[dst] + msg if dst in out else msg
+        result = {}
+        for kind, h in out.items():
+            h = h.transpose(1, 2)  # [B, n, H, o]
+            h = h.flatten(2) if self.concat else h.mean(2)
+            result[kind] = h * graph.mask[kind].unsqueeze(-1)
+        return result
+
+
+class HetGATEncoder(nn.Module):
+    """Stacked HetGAT layers: heads concatenated in all but the last, averaged in the last.
+
+    Args:
+        hidden_dim: per-head size of the hidden layers (paper: 64).
+        out_dim: output size per node (64 for HybridNet, split into LSTM ``h, c``).
+        num_heads: attention heads (paper: 8; the reference code used 4).
+        num_layers: number of layers (paper: 3).
+        in_dims: input feature size per node type.
+    """
+
+    def __init__(
+        self,
+        hidden_dim: int = 64,
+        out_dim: int = 64,
+        num_heads: int = 8,
+        num_layers: int = 3,
+        in_dims: dict[str, int] | None = None,
+    ):
+        super().__init__()
+        if num_layers < 1:
+            raise ValueError(f"num_layers must be >= 1, got {num_layers}")
+        dims = dict(in_dims or NODE_DIMS)
+        layers = []
+        for i in range(num_layers):
+            last = i == num_layers - 1
+            layer = HetGATLayer(dims, out_dim if last else hidden_dim, num_heads, concat=not last)
+            layers.append(layer)
+            dims = dict.fromkeys(dims, layer.output_dim)
+        self.layers = nn.ModuleList(layers)
+
+    def forward(self, graph: HetGraph) -> dict[str, torch.Tensor]:
+        """Node embeddings, type -> ``[B, n, out_dim]`` (zeros on padding)."""
+        h = graph.x
+        for i, layer in enumerate(self.layers):
+            h = layer(h, graph)
+            if i < len(self.layers) - 1:
+                h = {kind: torch.relu(v) for kind, v in h.items()}
+        return h
