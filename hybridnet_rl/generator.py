@@ -56,6 +56,8 @@ LEARNING_SETTINGS: tuple[str, ...] = ("reference", "gradual")
 #: ``learning="gradual"``: learning rate range and learnable share ``k / (c + k)``.
 GRADUAL_BETA_RANGE: tuple[float, float] = (0.2, 0.8)
 GRADUAL_K_SHARE: tuple[float, float] = (0.3, 0.6)
+#: Problems drawn together (vectorized) at most; bounds the memory of the consistency check.
+CHUNK: int = 512
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,7 @@ class ProblemGenerator:
         wait_prob: expected waits per task (per ordered pair: ``wait_prob / (N-1)``).
         max_wait: waits are drawn from ``1..max_wait``.
         consistency_coef: horizon multiplier of the relaxed-STN check (reference: 2.0).
-        max_tries: redraws of deadlines/waits before giving up on one problem.
+        max_tries: draws of deadlines/waits per problem before giving up.
         seed: seed of the generator; the same seed gives the same sequence of problems.
     """
 
@@ -162,59 +164,76 @@ class ProblemGenerator:
         return problem_batch([*specs, filler])[: len(specs)].clone().to(device)
 
     def sample(self, count: int) -> list[ProblemSpec]:
-        """Draw ``count`` problems (advances the generator)."""
+        """Draw ``count`` problems (advances the generator).
+
+        Problems are drawn together, vectorized, in chunks of :data:`CHUNK`: the same seed and the
+        same sequence of ``count`` values give the same problems.
+        """
         if count < 1:
             raise ValueError(f"count must be positive, got {count}")
-        return [self._problem(f"generated_{idx:04d}") for idx in range(1, count + 1)]
+        specs: list[ProblemSpec] = []
+        while len(specs) < count:
+            specs += self._draw(min(CHUNK, count - len(specs)), first=len(specs) + 1)
+        return specs
 
     def _is_human(self) -> np.ndarray:
         return np.array([False] * self.num_robots + [True] * self.num_humans)
 
-    def _problem(self, name: str) -> ProblemSpec:
-        rng, r, h = self.rng, self.num_robots, self.num_humans
-        n = int(rng.integers(self.num_tasks[0], self.num_tasks[1] + 1))
+    def _draw(self, b: int, first: int) -> list[ProblemSpec]:
+        """``b`` problems, drawn as ``[b, N_max, ...]`` arrays (padding tasks are ignored)."""
+        r, h = self.num_robots, self.num_humans
+        n = self.rng.integers(self.num_tasks[0], self.num_tasks[1] + 1, size=b)
+        real = np.arange(n.max()) < n[:, None]  # [b, N_max]
         params = self._human_params(n, h)
-        file_dur = self._file_durations(n, params if h else self._human_params(n, 1))
-        durations = file_dur.copy()
-        if h:
-            durations[:, r:] = learning_curve(
-                torch.from_numpy(params.c),
-                torch.from_numpy(params.k),
-                torch.from_numpy(params.beta),
-                torch.zeros(n, h, dtype=torch.int64),
-            ).numpy()
-        lo = file_dur.min(axis=1)
-        horizon = self.consistency_coef * file_dur.sum(axis=0).max()
-        deadline, waits = self._consistent_constraints(n, lo, horizon, name)
-        lc = {}
-        for key in ("c", "c_std", "k", "k_std", "beta", "beta_std"):
-            full = np.zeros((n, r + h))
-            full[:, r:] = getattr(params, key)
-            lc[f"lc_{key}"] = full
-        return ProblemSpec(
-            durations=durations,
-            deadline=deadline,
-            waits=waits,
-            is_human=self._is_human(),
-            file_durations=file_dur,
-            lc=lc,
-            name=name,
-        )
+        file_dur = self._file_durations(real, params if h else self._human_params(n, 1))
+        human_dur = learning_curve(
+            torch.from_numpy(params.c),
+            torch.from_numpy(params.k),
+            torch.from_numpy(params.beta),
+            torch.zeros(params.c.shape, dtype=torch.int64),
+        ).numpy()
+        lo = np.where(real, file_dur.min(-1), 0.0)
+        horizon = self.consistency_coef * (file_dur * real[..., None]).sum(1).max(-1)
+        deadline, gap = self._consistent_constraints(n, real, lo, horizon, first)
+        specs = []
+        for idx in range(b):
+            nt = int(n[idx])
+            durations = file_dur[idx, :nt].copy()
+            durations[:, r:] = human_dur[idx, :nt]
+            lc = {}
+            for key in ("c", "c_std", "k", "k_std", "beta", "beta_std"):
+                lc[f"lc_{key}"] = np.zeros((nt, r + h))
+                lc[f"lc_{key}"][:, r:] = getattr(params, key)[idx, :nt]
+            i, j = np.nonzero(np.isfinite(gap[idx]))
+            specs.append(
+                ProblemSpec(
+                    durations=durations,
+                    deadline=deadline[idx, :nt],
+                    waits=np.stack([i, j, gap[idx, i, j]], axis=1),
+                    is_human=self._is_human(),
+                    file_durations=file_dur[idx, :nt],
+                    lc=lc,
+                    name=f"generated_{first + idx:04d}",
+                )
+            )
+        return specs
 
-    def _human_params(self, n: int, h: int) -> _HumanParams:
+    def _human_params(self, n: np.ndarray, h: int) -> _HumanParams:
         rng, (lo, hi) = self.rng, self.duration_range
-        mean = rng.integers(2 * lo, hi, size=(n, h))
-        stdev = rng.integers(1, max(2, (hi - lo) // 3), size=(n, h))
+        size = (len(n), int(n.max()), h)
+        mean = rng.integers(2 * lo, hi, size=size)
+        stdev = rng.integers(1, max(2, (hi - lo) // 3), size=size)
         c_std = rng.integers(1, np.maximum(2, stdev))
         k_std = np.floor(np.sqrt(np.maximum(stdev**2 - c_std**2, 0)))
         if self.learning == "reference":
             c = rng.integers(lo, mean - 1)
-            beta = rng.integers(10, max(10 * n, 11), size=(n, h)).astype(np.float64)
+            beta_high = np.maximum(10 * n, 11)[:, None, None]
+            beta = rng.integers(10, beta_high, size=size).astype(np.float64)
             beta_std = rng.integers(1, np.maximum(beta // 3, 2)).astype(np.float64)
         else:
-            share = rng.uniform(*GRADUAL_K_SHARE, size=(n, h))
+            share = rng.uniform(*GRADUAL_K_SHARE, size=size)
             c = np.maximum(lo, mean - np.round(share * mean))
-            beta = rng.uniform(*GRADUAL_BETA_RANGE, size=(n, h))
+            beta = rng.uniform(*GRADUAL_BETA_RANGE, size=size)
             beta_std = rng.uniform(0.0, beta / 3)
         c = c.astype(np.float64)
         return _HumanParams(
@@ -226,55 +245,50 @@ class ProblemGenerator:
             beta_std=beta_std,
         )
 
-    def _file_durations(self, n: int, p: _HumanParams) -> np.ndarray:
+    def _file_durations(self, real: np.ndarray, p: _HumanParams) -> np.ndarray:
         lo, hi = self.duration_range
-        centre = np.floor((p.c + p.k).mean(axis=1))
-        spread = np.floor(np.floor(np.sqrt(p.c_std**2 + p.k_std**2)).mean(axis=1))
-        lower = np.maximum(lo, centre - 3 * spread)
-        upper = np.minimum(centre + 3 * spread, hi)
-        size = (n, self.num_agents)
-        return self.rng.integers(lower[:, None], upper[:, None] + 1, size=size).astype(np.float64)
+        centre = np.floor((p.c + p.k).mean(axis=-1))
+        spread = np.floor(np.floor(np.sqrt(p.c_std**2 + p.k_std**2)).mean(axis=-1))
+        lower = np.maximum(lo, centre - 3 * spread)[..., None]
+        upper = np.minimum(centre + 3 * spread, hi)[..., None]
+        size = (*real.shape, self.num_agents)
+        return self.rng.integers(lower, upper + 1, size=size).astype(np.float64)
 
     def _consistent_constraints(
-        self, n: int, lo: np.ndarray, horizon: float, name: str
+        self, n: np.ndarray, real: np.ndarray, lo: np.ndarray, horizon: np.ndarray, first: int
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Redraw deadlines and waits until the relaxed STN is consistent.
-
-        Candidates are drawn and checked in growing blocks and the first consistent one in draw
-        order is kept, which is distributed exactly like one-at-a-time rejection but amortizes the
-        Floyd–Warshall passes when rejections are frequent (large problems).
-        """
-        tried, block = 0, 1
-        while tried < self.max_tries:
-            count = min(block, self.max_tries - tried)
-            deadline, gap = self._constraints(n, count)
-            ok = _consistent(lo, deadline, gap, horizon)
-            if ok.any():
-                first = int(np.argmax(ok))
-                i, j = np.nonzero(np.isfinite(gap[first]))
-                waits = np.stack([i, j, gap[first, i, j]], axis=1).astype(np.float64)
-                return deadline[first], waits
-            tried, block = tried + count, min(2 * block, 64)
+        """Redraw deadlines and waits of the inconsistent problems until all are consistent."""
+        deadline = np.full(real.shape, np.inf)
+        gap = np.full((*real.shape, real.shape[1]), np.nan)
+        pending = np.arange(len(n))
+        for _ in range(self.max_tries):
+            cand_deadline, cand_gap = self._constraints(n[pending], real[pending])
+            ok = _consistent(lo[pending], cand_deadline, cand_gap, horizon[pending])
+            deadline[pending[ok]], gap[pending[ok]] = cand_deadline[ok], cand_gap[ok]
+            pending = pending[~ok]
+            if not len(pending):
+                return deadline, gap
         raise RuntimeError(
-            f"{name}: no consistent deadlines/waits after {self.max_tries} draws; "
-            "lower deadline_prob or wait_prob"
+            f"generated_{first + int(pending[0]):04d}: no consistent deadlines/waits after "
+            f"{self.max_tries} draws; lower deadline_prob or wait_prob"
         )
 
-    def _constraints(self, n: int, count: int) -> tuple[np.ndarray, np.ndarray]:
-        """``count`` candidate deadline vectors ``[T, N]`` and wait matrices ``[T, N, N]``.
+    def _constraints(self, n: np.ndarray, real: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Candidate deadlines ``[P, N]`` and wait gaps ``[P, N, N]`` for ``P`` problems.
 
-        ``gap[t, i, j] = w`` means ``s_i >= f_j + w``; ``nan`` marks no wait.
+        ``gap[p, i, j] = w`` means ``s_i >= f_j + w``; ``nan`` marks no wait.
         """
         rng = self.rng
-        deadline = np.full((count, n), np.inf)
-        has = rng.random((count, n)) <= self.deadline_prob
-        last = int(round(10 * n / max(self.num_robots, 1)))
-        deadline[has] = rng.integers(1, last + 1, size=int(has.sum()))
-        gap = np.full((count, n, n), np.nan)
-        if n > 1:
-            pick = rng.random((count, n, n)) < self.wait_prob / (n - 1)
-            pick[:, np.arange(n), np.arange(n)] = False
-            gap[pick] = rng.integers(1, self.max_wait + 1, size=int(pick.sum()))
+        count, width = real.shape
+        has = (rng.random(real.shape) <= self.deadline_prob) & real
+        last = np.round(10 * n / max(self.num_robots, 1)).astype(np.int64)
+        drawn = rng.integers(1, last[:, None] + 1, size=real.shape)
+        deadline = np.where(has, drawn, np.inf)
+        prob = self.wait_prob / np.maximum(n - 1, 1)
+        pick = rng.random((count, width, width)) < prob[:, None, None]
+        pick &= real[:, :, None] & real[:, None, :] & ~np.eye(width, dtype=bool)
+        gap = np.full(pick.shape, np.nan)
+        gap[pick] = rng.integers(1, self.max_wait + 1, size=int(pick.sum()))
         return deadline, gap
 
 
@@ -283,45 +297,51 @@ def relaxed_stn_consistent(
 ) -> bool:
     """Whether the relaxed STN (no agent sequencing) of one problem has a solution.
 
-    Task ``i`` lasts at least ``lo[i]`` (its smallest file duration), finishes by ``deadline[i]``
-    (``inf``: none) and by ``horizon``; a wait row ``(i, j, w)`` means ``s_i >= f_j + w``. The
-    upper duration bound of the reference STN is left out because it can never bind: eliminating
-    each start ``s_i`` (Fourier–Motzkin) leaves only ``lo_i <= hi_i`` from it.
+    Task ``i`` lasts at least ``lo[i]`` (its smallest file duration, positive), finishes by
+    ``deadline[i]`` (``inf``: none) and by ``horizon``; a wait row ``(i, j, w)`` means
+    ``s_i >= f_j + w``. The reference STN's upper duration bounds are left out: nothing bounds
+    a start from above except its own finish, so they can never bind.
     """
     n = len(lo)
     gap = np.full((1, n, n), np.nan)
     for i, j, w in np.asarray(waits, dtype=np.float64).reshape(-1, 3):
         gap[0, int(i), int(j)] = np.nanmax([gap[0, int(i), int(j)], w])
-    return bool(_consistent(lo, np.asarray(deadline)[None], gap, horizon)[0])
+    lo = np.asarray(lo, dtype=np.float64)[None]
+    return bool(_consistent(lo, np.asarray(deadline, dtype=np.float64)[None], gap, horizon)[0])
 
 
 def _consistent(
-    lo: np.ndarray, deadline: np.ndarray, gap: np.ndarray, horizon: float
+    lo: np.ndarray, deadline: np.ndarray, gap: np.ndarray, horizon: np.ndarray | float
 ) -> np.ndarray:
-    """Batched Floyd–Warshall consistency check; ``deadline [T,N]``, ``gap [T,N,N]`` -> ``[T]``.
+    """Batched consistency check of ``P`` relaxed STNs -> ``[P]`` bool.
 
-    The STN of reference §3.2 with the start events eliminated: nodes are the origin, the global
-    end and each task's finish ``f_i``; an edge ``u -> v`` with weight ``w`` means
-    ``t_v - t_u <= w``: ``f_i >= lo_i``, ``f_i >= f_j + w_ij + lo_i``, ``f_i <= deadline_i``,
-    ``f_i <= end <= horizon``. Consistent iff there is no negative cycle.
+    ``lo``, ``deadline``: ``[P, N]``; ``gap``: ``[P, N, N]`` (``nan``: no wait); ``horizon``:
+    ``[P]`` or a scalar. The relaxed STN (reference §3.2 without agent sequencing) only bounds
+    starts from below (``s_i >= 0``, ``s_i >= f_j + w_ij``) and finishes from above (deadline,
+    horizon), so it is consistent iff its earliest solution ``f_i = lo_i + max(0, max_j f_j +
+    w_ij)`` exists (no wait cycle: every cycle is positive since ``lo > 0``) and meets every
+    deadline and the horizon. The earliest solution is found by Bellman–Ford longest-path
+    rounds, which stop as soon as nothing changes (wait chains are short); a network still
+    changing after ``N + 1`` rounds has a cycle. The tests check this against Floyd–Warshall on
+    the full STN. Padding tasks (``lo = 0``, no deadline, no waits) never make it inconsistent.
     """
     count, n = deadline.shape
-    lo = np.asarray(lo, dtype=np.float64)
-    size = n + 2
-    origin, end = 0, 1
-    finish = 2 + np.arange(n)
-    base = np.full((size, size), np.inf)
-    np.fill_diagonal(base, 0.0)
-    base[origin, end] = horizon
-    base[end, finish] = 0.0
-    base[finish, origin] = -lo
-    dist = np.repeat(base[None], count, axis=0)
-    dist[:, origin, finish] = deadline
-    ff = (slice(None), finish[:, None], finish[None, :])
-    dist[ff] = np.where(np.isnan(gap), np.inf, -(gap + lo[None, :, None]))
-    for k in range(size):
-        np.minimum(dist, dist[:, :, k : k + 1] + dist[:, k : k + 1, :], out=dist)
-    return (np.diagonal(dist, axis1=1, axis2=2) >= 0).all(axis=1)
+    lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (count, n))
+    weight = np.where(np.isnan(gap), -np.inf, gap)
+    finish = lo.copy()
+    cyclic = np.zeros(count, dtype=bool)
+    active = np.arange(count)
+    for _ in range(n + 1):
+        via = (finish[active, None, :] + weight[active]).max(-1)
+        new = lo[active] + np.maximum(0.0, via)
+        changed = (new != finish[active]).any(-1)
+        finish[active] = new
+        active = active[changed]
+        if not len(active):
+            break
+    cyclic[active] = True
+    late = (finish > deadline).any(-1) | (finish > np.reshape(horizon, (-1, 1))).any(-1)
+    return ~cyclic & ~late
 
 
 #: Named generator settings (all 2 robots + 2 humans, reference distributions).

@@ -112,8 +112,8 @@ def test_fast_check_matches_full_stn():
     spec = specs[0]
     agree, verdicts = [], []
     for _ in range(200):
-        deadline, gap = gen._constraints(6, 1)
-        fast = _consistent(spec.file_durations.min(1), deadline, gap, 2 * spec.horizon)[0]
+        deadline, gap = gen._constraints(np.array([6]), np.ones((1, 6), dtype=bool))
+        fast = _consistent(spec.file_durations.min(1)[None], deadline, gap, 2 * spec.horizon)[0]
         i, j = np.nonzero(np.isfinite(gap[0]))
         spec.deadline, spec.waits = deadline[0], np.stack([i, j, gap[0, i, j]], 1)
         agree.append(fast == full_stn_consistent(spec))
@@ -166,6 +166,8 @@ def test_bad_arguments(kwargs):
 
 def test_gives_up_with_clear_error():
     # Deadlines are at most 10N/R = 25 but every task takes at least 40.
-    gen = ProblemGenerator(num_tasks=5, duration_range=(40, 100), deadline_prob=1.0, seed=0)
+    gen = ProblemGenerator(
+        num_tasks=5, duration_range=(40, 100), deadline_prob=1.0, max_tries=20, seed=0
+    )
     with pytest.raises(RuntimeError, match="no consistent deadlines"):
         gen.sample(1)

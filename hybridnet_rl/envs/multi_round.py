@@ -1,0 +1,284 @@
+"""Multi-round scheduling environment (TorchRL ``EnvBase``, batched)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Binary, Bounded, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from hybridnet_rl.constants import (
+    DEFAULT_ROUNDS,
+    MAX_DURATION,
+    MIN_DURATION,
+    SEMANTICS,
+    TRAIN_INFEASIBLE_COEF,
+)
+from hybridnet_rl.envs.actions import random_schedule
+from hybridnet_rl.envs.reward import schedule_reward
+from hybridnet_rl.generator import ProblemGenerator, get_generator
+from hybridnet_rl.humans import estimate_durations, expected_durations, sample_durations
+from hybridnet_rl.schedule import evaluate_schedule
+
+#: Evaluation results written by every step (and their initial values at reset).
+RESULT_KEYS: tuple[str, ...] = (
+    "makespan",
+    "feasible",
+    "num_executed",
+    "failure",
+    "start_time",
+    "finish_time",
+)
+
+
+class MultiRoundSchedulingEnv(EnvBase):
+    """The paper's multi-round environment: one step is one round, its action a whole schedule.
+
+    The state is a problem batch TensorDict (:mod:`hybridnet_rl.problem`); the observation holds
+    all of its keys plus the previous round's results (:data:`RESULT_KEYS`; at reset
+    ``makespan = 0``, ``feasible = False``, ``num_executed = 0``, times ``nan``). ``durations`` are
+    the true expected durations of the current round; policies should plan with
+    ``estimated_durations`` (the Learning Curve Estimator's output), which equals ``durations``
+    when ``estimator_noise`` is off.
+
+    A step evaluates ``action`` (``[B, N, 2]`` int64, see :mod:`hybridnet_rl.schedule`) with
+    ``durations``, or with one stochastic draw per cell when ``stochastic``; writes ``reward``
+    (:func:`~hybridnet_rl.envs.reward.schedule_reward`, with the round's expected ``durations`` in
+    the penalty term) and the results; adds one repetition for every executed (task, agent) pair;
+    moves human ``durations`` along their learning curves; redraws the estimates; and increments
+    ``round``. The episode is done after ``rounds`` steps.
+
+    Under ``semantics="reference"`` the environment behaves as the reference code actually ran
+    (reference-semantics §3.6): repetitions are never recorded, so human durations and the
+    estimator noise never change between rounds; schedules are checked with the reference
+    prefix rule.
+
+    Args:
+        generator: draws fresh problems at every reset (a :class:`ProblemGenerator` or a preset
+            name). The environment owns it: :meth:`set_seed` reseeds it. Default (when
+            ``problems`` is not given either): the ``small`` preset.
+        problems: a fixed problem batch; every reset restarts from it.
+        batch_size: number of parallel problems (default: ``problems``' batch size, or 1).
+        rounds: rounds per episode (paper: 4).
+        semantics: ``"exact"`` (default) or ``"reference"``.
+        stochastic: execute one random draw of every human duration per round (clipped to
+            ``duration_range``).
+        estimator_noise: add the Learning Curve Estimator's noise to ``estimated_durations``.
+        infeasible_coef: ``C_i`` of the infeasible reward.
+        reference_reward: divide the infeasible reward by 3 as the reference env does.
+        horizon_coef: if given, evaluate with horizon ``horizon_coef * max column sum of
+            file_durations`` (the reference training env used 2.0); by default each problem's
+            ``horizon`` (``C = 1``, the evaluation setting of the paper's tables).
+        duration_range: clip range of stochastic draws (default: the generator's range, or
+            ``MIN_DURATION..MAX_DURATION``).
+        seed: seed of the environment's randomness (problems, stochastic draws, estimator).
+        device: device of all tensors.
+    """
+
+    batch_locked = True
+
+    def __init__(
+        self,
+        generator: ProblemGenerator | str | None = None,
+        problems: TensorDictBase | None = None,
+        batch_size: int | Sequence[int] | torch.Size | None = None,
+        rounds: int = DEFAULT_ROUNDS,
+        semantics: str = "exact",
+        stochastic: bool = False,
+        estimator_noise: bool = False,
+        infeasible_coef: float = TRAIN_INFEASIBLE_COEF,
+        reference_reward: bool = False,
+        horizon_coef: float | None = None,
+        duration_range: tuple[float, float] | None = None,
+        seed: int | None = None,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        if generator is not None and problems is not None:
+            raise ValueError("pass either a generator or a fixed problems batch, not both")
+        if semantics not in SEMANTICS:
+            raise ValueError(f"semantics must be one of {SEMANTICS}, got {semantics!r}")
+        if rounds < 1:
+            raise ValueError(f"rounds must be at least 1, got {rounds}")
+        if isinstance(generator, str):
+            generator = get_generator(generator)
+        if generator is None and problems is None:
+            generator = get_generator("small")
+        size = self._batch_size(batch_size, problems)
+        super().__init__(device=device, batch_size=size)
+        self.generator = generator
+        self.problems = None if problems is None else problems.clone().to(self.device)
+        self.rounds = int(rounds)
+        self.semantics = semantics
+        self.stochastic = bool(stochastic)
+        self.estimator_noise = bool(estimator_noise)
+        self.infeasible_coef = float(infeasible_coef)
+        self.reference_reward = bool(reference_reward)
+        self.horizon_coef = horizon_coef
+        if duration_range is None:
+            duration_range = getattr(generator, "duration_range", (MIN_DURATION, MAX_DURATION))
+        self.duration_range = tuple(float(v) for v in duration_range)
+        self.rng = torch.Generator()
+        if seed is None:
+            # Derived from torch's global RNG, so torch.manual_seed controls an unseeded env; a
+            # generator passed in keeps its own seed.
+            self.rng.manual_seed(int(torch.randint(0, 2**62, (1,))))
+        else:
+            self.set_seed(seed)
+        template = self.problems if generator is None else generator.batch([])
+        self._problem_keys = tuple(template.keys())
+        self._make_specs(template)
+
+    @staticmethod
+    def _batch_size(batch_size, problems: TensorDictBase | None) -> torch.Size:
+        if problems is not None and problems.batch_dims != 1:
+            raise ValueError(f"problems must have one batch dimension, got {problems.batch_size}")
+        if batch_size is None:
+            return problems.batch_size if problems is not None else torch.Size([1])
+        size = torch.Size([batch_size] if isinstance(batch_size, int) else batch_size)
+        if len(size) != 1:
+            raise ValueError(f"batch_size must be one-dimensional, got {tuple(size)}")
+        if problems is not None and size != problems.batch_size:
+            raise ValueError(
+                f"batch_size {tuple(size)} does not match problems {tuple(problems.batch_size)}"
+            )
+        return size
+
+    def _make_specs(self, template: TensorDictBase) -> None:
+        b = self.batch_size
+        n, m = template["durations"].shape[-2:]
+
+        def leaf(shape: Sequence[int], dtype: torch.dtype):
+            shape = (*b, *shape)
+            if dtype == torch.bool:
+                return Binary(shape=shape, dtype=torch.bool, device=self.device)
+            return Unbounded(shape=shape, dtype=dtype, device=self.device)
+
+        obs = {key: leaf(template[key].shape[1:], template[key].dtype) for key in template.keys()}
+        obs["round"] = Bounded(0, self.rounds, shape=b, dtype=torch.int64, device=self.device)
+        for key, value in self._initial_results(template).items():
+            obs[key] = leaf(value.shape[1:], value.dtype)
+        self.observation_spec = Composite(obs, shape=b, device=self.device)
+        high = torch.tensor([n - 1, m - 1], device=self.device).expand(*b, n, 2)
+        self.action_spec = Bounded(
+            -1, high, shape=(*b, n, 2), dtype=torch.int64, device=self.device
+        )
+        self.reward_spec = Unbounded(shape=(*b, 1), device=self.device)
+        self.done_spec = Composite(
+            done=Binary(shape=(*b, 1), dtype=torch.bool, device=self.device),
+            terminated=Binary(shape=(*b, 1), dtype=torch.bool, device=self.device),
+            shape=b,
+            device=self.device,
+        )
+
+    @staticmethod
+    def _initial_results(td: TensorDictBase) -> dict[str, torch.Tensor]:
+        b, n = td["task_mask"].shape
+        dev = td.device
+        return {
+            "makespan": torch.zeros(b, device=dev),
+            "feasible": torch.zeros(b, dtype=torch.bool, device=dev),
+            "num_executed": torch.zeros(b, dtype=torch.int64, device=dev),
+            "failure": torch.zeros(b, dtype=torch.int64, device=dev),
+            "start_time": torch.full((b, n), float("nan"), device=dev),
+            "finish_time": torch.full((b, n), float("nan"), device=dev),
+        }
+
+    def _set_seed(self, seed: int | None) -> None:
+        """Reseed the stochastic draws, the estimator and the problem generator."""
+        if seed is None:
+            seed = int(torch.randint(0, 2**62, (1,)))
+        self.rng.manual_seed(int(seed))
+        if self.generator is not None:
+            self.generator.reseed(int(seed))
+
+    def _fresh_problems(self) -> TensorDictBase:
+        if self.generator is None:
+            return self.problems.clone()
+        return self.generator(self.batch_size[0], self.device)
+
+    def _estimate(self, td: TensorDictBase) -> torch.Tensor:
+        return estimate_durations(td, noise=self.estimator_noise, generator=self.rng)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        out = self._fresh_problems()
+        out["estimated_durations"] = self._estimate(out)
+        out.update(self._initial_results(out))
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if mask is not None and not mask.all():
+            keep = ~mask.reshape(self.batch_size)
+            old = tensordict.select(*out.keys(), strict=True)
+            out = out.apply(
+                lambda new, prev: torch.where(_expand(keep, new), prev, new),
+                old,
+                batch_size=out.batch_size,
+            )
+        return out
+
+    def _horizon(self, td: TensorDictBase) -> torch.Tensor:
+        if self.horizon_coef is None:
+            return td["horizon"]
+        file_dur = td["file_durations"] * td["task_mask"].unsqueeze(-1)
+        col = file_dur.sum(1).masked_fill(~td["agent_mask"], float("-inf"))
+        return self.horizon_coef * col.amax(-1)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        td = tensordict
+        action = td["action"]
+        durations = td["durations"]
+        if self.stochastic:
+            clip = self.duration_range
+            durations = sample_durations(td, generator=self.rng, clip=clip)
+        result = evaluate_schedule(
+            td, action, semantics=self.semantics, durations=durations, horizon=self._horizon(td)
+        )
+        reward = schedule_reward(
+            result,
+            action,
+            td["durations"],
+            td["agent_mask"],
+            infeasible_coef=self.infeasible_coef,
+            reference=self.reference_reward,
+        )
+        out = td.select(*self._problem_keys, strict=True)
+        if self.semantics != "reference":
+            out["repetitions"] = td["repetitions"] + executed_pairs(
+                action, result["num_executed"], td["repetitions"].shape[-1]
+            )
+            out["durations"] = expected_durations(out)
+        out["estimated_durations"] = self._estimate(out)
+        out["round"] = td["round"] + 1
+        out.update(result.select(*RESULT_KEYS))
+        out["num_executed"] = out["num_executed"].long()
+        done = (out["round"] >= self.rounds).unsqueeze(-1)
+        out["reward"] = reward.unsqueeze(-1)
+        out["done"] = done
+        out["terminated"] = done.clone()
+        return out
+
+    def rand_action(self, tensordict: TensorDictBase | None = None) -> TensorDictBase:
+        """Write a uniformly random *valid* schedule (:func:`random_schedule`) into ``action``.
+
+        Overrides the spec-based default, which would draw invalid schedules; it uses torch's
+        global generator, like TorchRL's specs.
+        """
+        if tensordict is None:
+            raise ValueError("rand_action needs the current observation (task and agent masks)")
+        tensordict.set("action", random_schedule(tensordict))
+        return tensordict
+
+
+def _expand(mask: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    return mask.reshape(mask.shape + (1,) * (like.dim() - mask.dim())).expand_as(like)
+
+
+def executed_pairs(action: torch.Tensor, num_executed: torch.Tensor, m: int) -> torch.Tensor:
+    """``[B, N, M]`` int64: 1 for every (task, agent) pair among the first ``num_executed`` rows."""
+    b, n, _ = action.shape
+    rows = torch.arange(n, device=action.device)
+    ran = (rows < num_executed.unsqueeze(-1)) & (action[..., 0] >= 0)
+    flat = (action[..., 0].clamp(0) * m + action[..., 1].clamp(0)).long()
+    counts = torch.zeros(b, n * m, dtype=torch.int64, device=action.device)
+    counts.scatter_add_(1, flat, ran.long())
+    return counts.view(b, n, m)

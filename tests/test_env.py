@@ -1,0 +1,201 @@
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from hybridnet_rl.envs import (
+    MultiRoundSchedulingEnv,
+    get_env,
+    priority_schedule,
+    random_schedule,
+)
+from hybridnet_rl.generator import ProblemGenerator
+from hybridnet_rl.humans import human_cells
+from hybridnet_rl.problem import ProblemSpec, problem_batch
+
+
+def tiny_generator(**kwargs) -> ProblemGenerator:
+    return ProblemGenerator(num_tasks=(4, 6), **kwargs)
+
+
+def hand_problem(deadline=None, waits=None) -> ProblemSpec:
+    """3 tasks; agent 0 a robot, agent 1 a human with c + k = (20, 5, 7)."""
+    zeros = np.zeros((3, 2))
+    lc = {key: zeros.copy() for key in ("lc_c", "lc_k", "lc_beta")}
+    lc["lc_c"][:, 1], lc["lc_k"][:, 1], lc["lc_beta"][:, 1] = [15, 4, 5], [5, 1, 2], 0.5
+    return ProblemSpec(
+        durations=[[10, 20], [30, 5], [7, 7]],
+        deadline=deadline,
+        waits=waits,
+        is_human=[False, True],
+        lc=lc,
+    )
+
+
+def step_once(env, schedule):
+    td = env.reset()
+    td["action"] = torch.tensor([schedule])
+    return env.step(td)["next"]
+
+
+def fixed_policy(td):
+    """Task i on agent i mod M, in task order (the same schedule every round)."""
+    n, m = td["task_mask"].shape[-1], td["agent_mask"].shape[-1]
+    agent = (torch.arange(n) % m).expand_as(td["task_mask"])
+    td["action"] = priority_schedule(
+        torch.arange(n).float().expand(agent.shape), agent, td["task_mask"]
+    )
+    return td
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"stochastic": True},
+        {"estimator_noise": True},
+        {"semantics": "reference", "stochastic": True, "estimator_noise": True},
+        {"semantics": "reference", "reference_reward": True, "horizon_coef": 2.0},
+    ],
+)
+def test_check_env_specs(kwargs):
+    env = MultiRoundSchedulingEnv(tiny_generator(), batch_size=3, seed=0, **kwargs)
+    check_env_specs(env, seed=0)
+
+
+def test_check_env_specs_fixed_problems():
+    problems = tiny_generator(seed=1)(2)
+    env = MultiRoundSchedulingEnv(problems=problems, stochastic=True, seed=0)
+    assert env.batch_size == (2,)
+    check_env_specs(env)
+
+
+def test_rollout_random_policy():
+    env = get_env(generator=tiny_generator(), batch_size=4, rounds=4, seed=0)
+    gen = torch.Generator().manual_seed(0)
+    out = env.rollout(4, lambda td: td.set("action", random_schedule(td, gen)))
+    assert out.shape == (4, 4)
+    assert out["next", "done"][:, -1].all() and not out["next", "done"][:, :-1].any()
+    assert (out["next", "round"][:, -1] == 4).all()
+    reward, makespan = out["next", "reward"].squeeze(-1), out["next", "makespan"]
+    feasible = out["next", "feasible"]
+    assert torch.equal(reward[feasible], -makespan[feasible])
+    assert (reward[~feasible] < -makespan[~feasible]).all()
+
+
+@pytest.mark.parametrize("semantics", ["exact", "reference"])
+def test_reward_hand_made(semantics):
+    feasible_env = MultiRoundSchedulingEnv(
+        problems=problem_batch([hand_problem()]), semantics=semantics
+    )
+    out = step_once(feasible_env, [[0, 0], [1, 1], [2, 0]])
+    assert out["feasible"].item() and out["reward"].item() == -17.0 and out["makespan"].item() == 17
+
+    # Task 0 must finish by 12 but, after task 2 on the robot, ends at 17: the prefix [(2, 0)]
+    # (makespan 7) ran; the worst agent for the rest is the robot, 10 + 30.
+    late = problem_batch([hand_problem(deadline=[12, np.inf, np.inf])])
+    for reference_reward, expected in [(False, -(7 + 2.0 * 40)), (True, -(7 + 2.0 * 40) / 3)]:
+        env = MultiRoundSchedulingEnv(
+            problems=late, semantics=semantics, reference_reward=reference_reward
+        )
+        out = step_once(env, [[2, 0], [0, 0], [1, 1]])
+        assert not out["feasible"].item() and out["num_executed"].item() == 1
+        assert out["reward"].item() == pytest.approx(expected)
+        # Only the executed pair counts as a repetition (and only outside reference semantics).
+        reps = torch.zeros(1, 3, 2, dtype=torch.int64)
+        if semantics == "exact":
+            reps[0, 2, 0] = 1
+        assert torch.equal(out["repetitions"], reps)
+
+
+def test_learning_after_a_round_and_horizon_coef():
+    env = MultiRoundSchedulingEnv(problems=problem_batch([hand_problem()]))
+    out = step_once(env, [[0, 0], [1, 1], [2, 0]])
+    # Human pair (1, 1) ran once: int(4 + 1 * exp(-0.5)) = 4; everything else is unchanged.
+    assert out["durations"][0].tolist() == [[10, 20], [30, 4], [7, 7]]
+    waits = [[2, 0, 20]]  # s2 >= f0 + 20: the robot ends at 67 > horizon 47
+    problems = problem_batch([hand_problem(waits=waits)])
+    schedule = [[0, 0], [2, 0], [1, 0]]
+    assert not step_once(MultiRoundSchedulingEnv(problems=problems), schedule)["feasible"]
+    relaxed = MultiRoundSchedulingEnv(problems=problems, horizon_coef=2.0)
+    assert step_once(relaxed, schedule)["reward"].item() == -67.0
+
+
+def _round_durations(semantics):
+    gen = ProblemGenerator(learning="gradual", deadline_prob=0.0, wait_prob=0.0, seed=5)
+    env = MultiRoundSchedulingEnv(problems=gen(6), semantics=semantics, seed=0)
+    out = env.rollout(4, fixed_policy)
+    durations = torch.cat([out["durations"], out["next", "durations"][:, -1:]], dim=1)
+    return out, durations  # [B, 5, N, M]: rounds 0..4
+
+
+def test_durations_fall_round_by_round_gradual():
+    out, durations = _round_durations("exact")
+    assert out["next", "feasible"].all()
+    first = out[:, 0]
+    action = first["action"]
+    ran = torch.zeros_like(first["task_mask"].unsqueeze(-1).expand_as(first["durations"]))
+    valid = action[..., 0] >= 0
+    b_idx = torch.arange(6).unsqueeze(-1).expand_as(valid)
+    ran[b_idx[valid], action[..., 0][valid], action[..., 1][valid]] = True
+    learn = ran & human_cells(first)
+    per_round = torch.stack([(durations[:, r] * learn).sum((1, 2)) for r in range(5)], 1)
+    assert (per_round[:, 1:] < per_round[:, :-1]).all()  # every round, every problem
+    robots = ~human_cells(first)
+    assert (durations[:, 1:] == durations[:, :1]).masked_select(robots.unsqueeze(1)).all()
+    assert torch.equal(out["next", "repetitions"][:, -1], 4 * ran.long())
+
+
+def test_durations_unchanged_under_reference():
+    out, durations = _round_durations("reference")
+    assert (durations == durations[:, :1]).all()
+    assert (out["next", "repetitions"] == 0).all()
+
+
+def _stochastic_run(seed):
+    gen = ProblemGenerator(learning="gradual", seed=0)
+    env = MultiRoundSchedulingEnv(
+        gen, batch_size=4, stochastic=True, estimator_noise=True, seed=seed
+    )
+    return env.rollout(4, fixed_policy)
+
+
+def test_stochastic_reproducible_under_seed():
+    a, b, c = _stochastic_run(7), _stochastic_run(7), _stochastic_run(8)
+    for key in (("next", "reward"), ("next", "makespan"), "estimated_durations", "durations"):
+        assert torch.equal(a[key], b[key])
+    assert not torch.equal(a["next", "reward"], c["next", "reward"])
+    cells = human_cells(a[:, 0])
+    est, true = a["estimated_durations"][:, 0], a["durations"][:, 0]
+    assert not torch.equal(est[cells], true[cells]) and torch.equal(est[~cells], true[~cells])
+
+
+def test_stochastic_realizations_vary_between_rounds():
+    problems = tiny_generator(deadline_prob=0.0, wait_prob=0.0, seed=2)(4)
+    env = MultiRoundSchedulingEnv(problems=problems, semantics="reference", stochastic=True, seed=0)
+    out = env.rollout(4, fixed_policy)
+    finish = out["next", "finish_time"]  # human tasks' finish times move with the draws
+    assert (finish != finish[:, :1]).any()
+    assert torch.equal(out["durations"], out["durations"][:, :1].expand_as(out["durations"]))
+
+
+def test_partial_reset_keeps_other_problems():
+    env = MultiRoundSchedulingEnv(tiny_generator(), batch_size=3, seed=0)
+    first = env.reset()
+    again = env.reset(first.clone().set("_reset", torch.tensor([[True], [False], [True]])))
+    assert torch.equal(again["durations"][1], first["durations"][1])
+    assert not torch.equal(again["durations"][0], first["durations"][0])
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"generator": tiny_generator(), "problems": tiny_generator()(2)},
+        {"semantics": "fast"},
+        {"rounds": 0},
+        {"problems": tiny_generator()(2), "batch_size": 3},
+    ],
+)
+def test_bad_arguments(kwargs):
+    with pytest.raises(ValueError):
+        MultiRoundSchedulingEnv(**kwargs)

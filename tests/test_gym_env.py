@@ -1,0 +1,55 @@
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+
+from hybridnet_rl.envs import priority_schedule
+from hybridnet_rl.envs.gym_env import ENV_ID, GymSchedulingEnv
+from hybridnet_rl.generator import ProblemGenerator
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"stochastic": True, "estimator_noise": True}, {"semantics": "reference"}],
+)
+def test_check_env(kwargs):
+    env = gym.make(ENV_ID, generator=ProblemGenerator(num_tasks=(4, 6)), **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # inf upper bounds (deadlines) are intended
+        check_env(env.unwrapped)
+
+
+def test_episode_and_seeding():
+    def run(seed):
+        env = GymSchedulingEnv(generator="small", stochastic=True)
+        obs, _ = env.reset(seed=seed)
+        env.action_space.seed(seed)
+        rewards, terminated = [], False
+        while not terminated:
+            obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+            rewards.append(reward)
+            assert not truncated and env.observation_space.contains(obs)
+        return rewards, info
+
+    rewards, info = run(3)
+    assert len(rewards) == 4 and info["round"] == 4
+    assert rewards == run(3)[0] and rewards != run(4)[0]
+    if info["feasible"]:
+        assert rewards[-1] == -info["makespan"]
+
+
+def test_priority_decoding_drops_padding():
+    mask = torch.tensor([[True, True, True, False]])
+    action = priority_schedule(
+        torch.tensor([[0.9, 0.1, 0.5, 0.0]]), torch.tensor([[1, 0, 2, 3]]), mask
+    )
+    assert action.tolist() == [[[1, 0], [2, 2], [0, 1], [-1, -1]]]
+
+
+def test_rejects_batches():
+    with pytest.raises(ValueError, match="one problem at a time"):
+        GymSchedulingEnv(batch_size=4)
+    assert np.isinf(GymSchedulingEnv().observation_space["deadline"].high).all()
