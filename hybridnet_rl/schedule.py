@@ -62,9 +62,9 @@ def validate_action(td: TensorDict, action: torch.Tensor) -> None:
     safe_task, safe_agent = task.clamp(0, n - 1), agent.clamp(0, m - 1)
     fail(used & ~td["task_mask"].gather(1, safe_task), "a pair names a padding (missing) task")
     fail(used & ~td["agent_mask"].gather(1, safe_agent), "a pair names a missing agent")
-    counts = torch.zeros(b, n, dtype=torch.int64, device=action.device)
-    counts.scatter_add_(1, safe_task, used.long())
-    fail((counts > 1).any(-1, keepdim=True).expand(b, n), "a task is scheduled more than once")
+    ordered = torch.where(used, task, -1 - torch.arange(n, device=action.device)).sort(-1).values
+    repeated = (ordered[:, 1:] == ordered[:, :-1]).any(-1, keepdim=True)
+    fail(repeated.expand(b, n), "a task is scheduled more than once")
 
 
 def _structure(action: torch.Tensor, m: int) -> dict[str, torch.Tensor]:
@@ -102,39 +102,52 @@ def _previous_listed(task: torch.Tensor) -> torch.Tensor:
 def _earliest_times(
     dur: torch.Tensor,
     pred: torch.Tensor,
-    start_pred: torch.Tensor,
+    start_pred: torch.Tensor | None,
     real: torch.Tensor,
     wait_edges: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Earliest start/finish by longest path, level by level; returns ``(start, finish, resolved)``.
 
     All inputs are flattened over ``rows * N``. ``pred`` (finish -> start, gap 0) and
-    ``start_pred`` (start -> start, gap 0) hold flat indices or ``-1``; ``wait_edges`` are flat
-    ``(dst, src, gap)`` meaning ``s[dst] >= f[src] + gap``.
+    ``start_pred`` (start -> start, gap 0; ``None`` for none) hold flat indices or ``-1``;
+    ``wait_edges`` are flat ``(dst, src, gap)`` meaning ``s[dst] >= f[src] + gap``.
     """
     dst, src, gap = wait_edges
     size = dur.numel()
-    start = torch.zeros(size, dtype=dur.dtype, device=dur.device)
-    finish = dur.clone()
-    resolved = ~real
-    has_pred, has_spred = pred >= 0, start_pred >= 0
-    pred_c, spred_c = pred.clamp(0), start_pred.clamp(0)
-    # Every iteration resolves at least one level of the precedence DAG; N levels at most.
-    for _ in range(size):
-        blocked = torch.zeros(size, dtype=torch.int64, device=dur.device)
-        blocked.index_add_(0, dst, (~resolved[src]).long())
-        ready = ~resolved & (blocked == 0)
-        ready &= ~has_pred | resolved[pred_c]
-        ready &= ~has_spred | resolved[spred_c]
+    # A resolved sentinel at index ``size`` (time 0) stands in for "no predecessor", so the loop
+    # needs no masking; index_select is used throughout as it is far faster than x[idx] on CPU.
+    sentinel = pred.new_full((1,), size)
+    pred = torch.cat([torch.where(pred >= 0, pred, size), sentinel])
+    dur = torch.cat([dur, dur.new_zeros(1)])
+    pred_dur = dur.index_select(0, pred)
+    wait_lag = dur.index_select(0, src) + gap  # s[dst] >= s[src] + d[src] + gap
+    if start_pred is not None:
+        start_pred = torch.cat([torch.where(start_pred >= 0, start_pred, size), sentinel])
+    start = dur.new_zeros(size + 1)
+    resolved = torch.cat([~real, torch.ones(1, dtype=torch.bool, device=dur.device)])
+    # Unresolved wait sources per task (wait edges join real tasks only, all unresolved at first).
+    blocked = torch.zeros(size + 1, dtype=torch.int64, device=dur.device)
+    blocked.index_add_(0, dst, torch.ones_like(dst))
+    newly = None
+    # Each iteration resolves one more level of the precedence DAG; at most N levels.
+    for _ in range(size + 1):
+        if newly is not None and len(dst):
+            blocked.index_add_(0, dst, -newly.index_select(0, src).long())
+        ready = (blocked == 0) & ~resolved & resolved.index_select(0, pred)
+        if start_pred is not None:
+            ready &= resolved.index_select(0, start_pred)
         if not ready.any():
             break
-        cand = torch.where(has_pred, finish[pred_c], 0.0)
-        cand = torch.maximum(cand, torch.where(has_spred, start[spred_c], 0.0))
-        cand = cand.scatter_reduce(0, dst, finish[src] + gap, reduce="amax", include_self=True)
+        cand = start.index_select(0, pred) + pred_dur
+        if start_pred is not None:
+            cand = torch.maximum(cand, start.index_select(0, start_pred))
+        if len(dst):
+            arrive = start.index_select(0, src) + wait_lag
+            cand = cand.scatter_reduce(0, dst, arrive, reduce="amax", include_self=True)
         start = torch.where(ready, cand, start)
-        finish = torch.where(ready, start + dur, finish)
         resolved = resolved | ready
-    return start, finish, resolved
+        newly = ready
+    return start[:size], (start + dur)[:size], resolved[:size]
 
 
 def _check(
@@ -215,14 +228,12 @@ def evaluate_schedule(
 def _evaluate_exact(td, st, d_exec, real, deadline, horizon, restrict_same_time) -> TensorDict:
     b, n = real.shape
     task = st["task"]
-    start_pred = torch.full_like(task, -1)
-    if restrict_same_time:
-        start_pred = _previous_listed(task)
+    start_pred = _to_flat(_previous_listed(task), n) if restrict_same_time else None
     edges = _wait_edges(td["wait_mask"] & real.unsqueeze(1) & real.unsqueeze(2), td["wait"], 1, n)
     start, finish, resolved = _earliest_times(
         d_exec.reshape(-1),
         _to_flat(st["pred"], n),
-        _to_flat(start_pred, n),
+        start_pred,
         real.reshape(-1),
         edges,
     )
@@ -282,19 +293,20 @@ def _reference_block(td, st, d_exec, horizon, restrict_same_time) -> TensorDict:
     dur = torch.where(scheduled, d_exec.unsqueeze(1), lo_dur.unsqueeze(1))
     pred = torch.where(scheduled, st["pred"].unsqueeze(1), -1)
     task = st["task"]
-    start_pred = torch.full((b, n, n), -1, dtype=torch.int64, device=real.device)
+    start_pred = None
     if restrict_same_time:
         own_prev = _previous_listed(task)
         last_listed = task.unsqueeze(-1).expand(b, n, n)  # row k-1 = last scheduled of prefix k
         start_pred = torch.where(scheduled, own_prev.unsqueeze(1), last_listed)
         start_pred = torch.where(real.unsqueeze(1), start_pred, -1)
+        start_pred = _to_flat(start_pred.reshape(b * n, n), n)
     rows_real = real.unsqueeze(1).expand(b, n, n)
     flat_rows = b * n
     wait_mask = td["wait_mask"] & real.unsqueeze(1) & real.unsqueeze(2)
     start, finish, resolved = _earliest_times(
         dur.reshape(-1),
         _to_flat(pred.reshape(flat_rows, n), n),
-        _to_flat(start_pred.reshape(flat_rows, n), n),
+        start_pred,
         rows_real.reshape(-1),
         _wait_edges(wait_mask, td["wait"], n, n),
     )

@@ -6,9 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from hybridnet_rl.io import load_folder
 from hybridnet_rl.problem import ProblemSpec
+
+# The suite works on small tensors, where intra-op threads only add overhead; on a busy 2-core
+# machine that overhead grows by two orders of magnitude.
+torch.set_num_threads(1)
 
 REFERENCE_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "reference"
 

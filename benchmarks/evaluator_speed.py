@@ -1,0 +1,100 @@
+"""Evaluator throughput: schedules per second, per semantics and scale, at batch 4096.
+
+Prints a markdown table, including the speed-up over the straightforward Floyd–Warshall STN
+checker from the tests (``tests/stn_oracle.py``), measured in the same run on a subset.
+
+    python benchmarks/evaluator_speed.py [--batch 4096] [--repeats 3] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from functools import partial
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hybridnet_rl.generator import get_generator  # noqa: E402
+from hybridnet_rl.problem import problem_spec  # noqa: E402
+from hybridnet_rl.schedule import evaluate_schedule  # noqa: E402
+from tests.stn_oracle import check  # noqa: E402
+
+SCALES = {
+    "small": {},
+    "medium": {},
+    "large": {},
+    "xl (100 tasks, 8 agents)": {"num_tasks": (100, 100), "num_robots": 4, "num_humans": 4},
+}
+
+
+def random_actions(td, seed: int) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    b, n = td["task_mask"].shape
+    m = td["agent_mask"].shape[-1]
+    keys = torch.rand(b, n, generator=g).masked_fill(~td["task_mask"], 2.0)
+    order = keys.argsort(-1)
+    agents = torch.randint(0, m, (b, n), generator=g)
+    valid = torch.arange(n) < td["task_mask"].sum(-1, keepdim=True)
+    return torch.stack([torch.where(valid, order, -1), torch.where(valid, agents, -1)], -1)
+
+
+def run_oracle(specs, pairs, semantics: str) -> None:
+    for spec, p in zip(specs, pairs, strict=False):
+        check(spec, p, semantics)
+
+
+def best_rate(fn, count: int, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return count / min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batch", type=int, default=4096)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--oracle-count", type=int, default=64)
+    parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    lines = [
+        f"Evaluator throughput, batch {args.batch}, {torch.get_num_threads()} torch threads "
+        f"(best of {args.repeats}).",
+        "",
+        "| scale | semantics | schedules/s | oracle schedules/s | speed-up |",
+        "|---|---|---|---|---|",
+    ]
+    for scale, overrides in SCALES.items():
+        preset = "large" if overrides else scale
+        td = get_generator(preset, seed=0, **overrides)(args.batch)
+        action = random_actions(td, seed=1)
+        specs = [problem_spec(td, i) for i in range(args.oracle_count)]
+        pairs = [[tuple(map(int, row)) for row in a if row[0] >= 0] for a in action.tolist()]
+        for semantics in ("exact", "reference"):
+            rate = best_rate(
+                partial(evaluate_schedule, td, action, semantics), args.batch, args.repeats
+            )
+            oracle_n = args.oracle_count if semantics == "exact" or "xl" not in scale else 4
+            oracle = best_rate(partial(run_oracle, specs[:oracle_n], pairs, semantics), oracle_n, 1)
+            lines.append(
+                f"| {scale} | {semantics} | {rate:,.0f} | {oracle:,.1f} | {rate / oracle:,.0f}x |"
+            )
+            print(lines[-1], flush=True)
+    text = "\n".join(lines)
+    print("\n" + text)
+    if args.out:
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,60 @@
+"""``hybridnet-rl`` command line: generate | solve | benchmark | train | show | demo.
+
+Each sub-command lives in ``hybridnet_rl/commands/<name>.py`` and exposes ``add_arguments(parser)``
+and ``run(args) -> int``. Errors a user can fix (bad arguments, missing folders, malformed data)
+end in a one-line message and exit code 2, not a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from hybridnet_rl.io import ReferenceFormatError
+from hybridnet_rl.problem import ProblemError
+
+COMMANDS: dict[str, str] = {
+    "generate": "write random problems in the reference file format",
+    "solve": "run one method on a problem set and write results JSON",
+    "benchmark": "run several methods and write a markdown table and a plot",
+    "train": "train a policy (Hydra overrides, e.g. env=medium trainer.baseline=greedy_rollout)",
+    "show": "draw the Gantt chart of one problem's schedule",
+    "demo": "generate problems, solve them with every method, print the table, draw a Gantt",
+}
+
+
+class UserError(Exception):
+    """An error caused by the user's input; printed as one line."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hybridnet-rl", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, help_text in COMMANDS.items():
+        module = importlib.import_module(f"hybridnet_rl.commands.{name}")
+        cmd = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(cmd)
+        cmd.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and args.command != "train":
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.overrides = extra
+    try:
+        return int(args._run(args) or 0)
+    except (UserError, FileNotFoundError, ProblemError, ReferenceFormatError) as err:
+        print(f"hybridnet-rl {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"hybridnet-rl {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
