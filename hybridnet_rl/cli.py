@@ -11,6 +11,8 @@ import argparse
 import importlib
 import sys
 
+import torch
+
 from hybridnet_rl.io import ReferenceFormatError
 from hybridnet_rl.problem import ProblemError
 
@@ -30,9 +32,20 @@ class UserError(Exception):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hybridnet-rl", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch intra-op threads (default 1: these small tensors gain nothing from more)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for name, help_text in COMMANDS.items():
-        module = importlib.import_module(f"hybridnet_rl.commands.{name}")
+        try:
+            module = importlib.import_module(f"hybridnet_rl.commands.{name}")
+        except ModuleNotFoundError as err:
+            if err.name != f"hybridnet_rl.commands.{name}":
+                raise
+            continue  # TEMP while commands land
         cmd = sub.add_parser(name, help=help_text, description=help_text)
         module.add_arguments(cmd)
         cmd.set_defaults(_run=module.run)
@@ -46,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     if extra and args.command != "train":
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.overrides = extra
+    torch.set_num_threads(max(1, args.threads))
     try:
         return int(args._run(args) or 0)
     except (UserError, FileNotFoundError, ProblemError, ReferenceFormatError) as err:

@@ -1,0 +1,96 @@
+"""Arguments and helpers shared by the ``solve``, ``benchmark``, ``show`` and ``demo`` commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import warnings
+from pathlib import Path
+
+from tensordict import TensorDict
+
+from hybridnet_rl.cli import UserError
+from hybridnet_rl.constants import DEFAULT_ROUNDS, SEMANTICS
+from hybridnet_rl.generator import PRESETS, get_generator
+from hybridnet_rl.io import load_folder
+from hybridnet_rl.methods import build_method
+from hybridnet_rl.problem import problem_batch
+
+
+def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--data", type=Path, help="folder of reference-format problems")
+    source.add_argument(
+        "--generate",
+        metavar="SCALE:COUNT[:SEED]",
+        help=f"generate COUNT problems of a preset ({', '.join(PRESETS)}), seed 0 by default",
+    )
+    parser.add_argument("--limit", type=int, default=None, help="use only the first N problems")
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--semantics", choices=SEMANTICS, default="exact")
+    parser.add_argument("--rounds", type=int, default=DEFAULT_ROUNDS)
+    parser.add_argument("--stochastic", action="store_true", help="stochastic human durations")
+    parser.add_argument(
+        "--estimator-noise", action="store_true", help="noisy Learning Curve Estimator"
+    )
+    parser.add_argument("--samples", type=int, default=16, help="K of best-of-K for policies")
+    parser.add_argument("--time-limit", type=float, default=None, help="CP-SAT seconds/problem")
+    parser.add_argument("--workers", type=int, default=None, help="CP-SAT search workers")
+    parser.add_argument("--checkpoint", default=None, help="policy checkpoint path or name")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
+
+
+def parse_generate(spec: str) -> tuple[str, int, int]:
+    parts = spec.split(":")
+    if len(parts) not in (2, 3) or parts[0] not in PRESETS:
+        raise UserError(f"--generate wants SCALE:COUNT[:SEED] with SCALE in {list(PRESETS)}")
+    try:
+        count, seed = int(parts[1]), int(parts[2]) if len(parts) == 3 else 0
+    except ValueError:
+        raise UserError(f"--generate {spec!r}: COUNT and SEED must be integers") from None
+    if count < 1:
+        raise UserError(f"--generate {spec!r}: COUNT must be at least 1")
+    return parts[0], count, seed
+
+
+def load_problems(args: argparse.Namespace) -> tuple[TensorDict, list[str]]:
+    """The problem batch and problem names selected by ``--data`` / ``--generate``."""
+    if args.data is not None:
+        if not args.data.is_dir():
+            raise UserError(f"--data {args.data}: no such folder")
+        specs = load_folder(args.data, limit=args.limit)
+    else:
+        scale, count, seed = parse_generate(args.generate)
+        specs = get_generator(scale, seed=seed).sample(count)[: args.limit]
+        for idx, spec in enumerate(specs, start=1):
+            spec.name = f"{scale}_{seed}_{idx:04d}"
+    if args.limit is not None and args.limit < 1:
+        raise UserError("--limit must be at least 1")
+    return problem_batch(specs), [s.name for s in specs]
+
+
+def make_method(name: str, args: argparse.Namespace):
+    if args.rounds < 1 or args.samples < 1:
+        raise UserError("--rounds and --samples must be at least 1")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            return build_method(
+                name,
+                semantics=args.semantics,
+                samples=args.samples,
+                checkpoint=args.checkpoint,
+                seed=args.seed,
+                time_limit=args.time_limit,
+                num_workers=args.workers,
+            )
+    except (KeyError, ValueError) as err:
+        raise UserError(err.args[0] if err.args else str(err)) from None
+
+
+def write_json(path: Path, payload: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=1))

@@ -1,0 +1,163 @@
+"""Run any method on a problem batch through the multi-round environment; collect results.
+
+This is the single evaluation path of the CLI, the benchmarks and the trainer's validation:
+problems -> :class:`~hybridnet_rl.envs.MultiRoundSchedulingEnv` -> method -> evaluator ->
+:mod:`hybridnet_rl.metrics`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict
+from tqdm.auto import tqdm
+
+from hybridnet_rl import metrics
+from hybridnet_rl.constants import DEFAULT_ROUNDS, EVAL_INFEASIBLE_COEF
+from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.solvers.base import SolverStatus
+
+STATUS_NAMES: tuple[str, ...] = ("feasible", "infeasible", "stalled", "unknown")
+
+
+@dataclass
+class RunResult:
+    """Per (problem, round) results of one method; tensors are ``[P, R, ...]``."""
+
+    method: str
+    makespan: torch.Tensor
+    feasible: torch.Tensor
+    num_executed: torch.Tensor
+    failure: torch.Tensor
+    solver_status: torch.Tensor
+    runtime_s: torch.Tensor
+    action: torch.Tensor
+    start_time: torch.Tensor
+    finish_time: torch.Tensor
+    horizon: torch.Tensor  # [P, 1]
+
+    @property
+    def stalled(self) -> torch.Tensor:
+        return self.solver_status == SolverStatus.STALLED
+
+    def status(self) -> torch.Tensor:
+        """Index into :data:`STATUS_NAMES` per (problem, round)."""
+        code = torch.where(self.feasible, 0, 1)
+        code = torch.where(self.solver_status == SolverStatus.UNKNOWN, 3, code)
+        return torch.where(self.stalled, 2, code)
+
+    def optimum(self) -> torch.Tensor:
+        """Per execution: the makespan where proven optimal, ``inf`` where infeasible, else nan."""
+        value = torch.full_like(self.makespan, math.nan, dtype=torch.float64)
+        proven = (self.solver_status == SolverStatus.OPTIMAL) & self.feasible
+        value = torch.where(proven, self.makespan.double(), value)
+        return torch.where(self.solver_status == SolverStatus.INFEASIBLE, math.inf, value)
+
+    def summary(self, optimum: torch.Tensor | None = None) -> dict[str, float]:
+        """All metrics (:func:`hybridnet_rl.metrics.summarize`); gaps against ``optimum``."""
+        solvable = None if optimum is None else ~torch.isinf(optimum)
+        return metrics.summarize(
+            self.makespan,
+            self.feasible,
+            self.horizon,
+            runtime_s=self.runtime_s,
+            stalled=self.stalled,
+            optimum=optimum,
+            solvable=solvable,
+        )
+
+    def records(self, names: list[str]) -> list[dict]:
+        """One JSON-ready dict per (problem, round); task ids 1-based, agents 0-based."""
+        out = []
+        status = self.status()
+        value = metrics.execution_value(self.makespan, self.feasible, self.horizon)
+        for p, name in enumerate(names):
+            for r in range(self.makespan.shape[1]):
+                pairs = [[t + 1, a] for t, a in self.action[p, r].tolist() if t >= 0]
+                out.append(
+                    {
+                        "id": name,
+                        "round": r,
+                        "status": STATUS_NAMES[int(status[p, r])],
+                        "makespan": float(self.makespan[p, r]),
+                        "adjusted_makespan": float(value[p, r]),
+                        "runtime_s": float(self.runtime_s[p, r]),
+                        "schedule": pairs,
+                    }
+                )
+        return out
+
+
+def run_method(
+    method: Callable[[TensorDict], TensorDict],
+    problems: TensorDict,
+    *,
+    name: str | None = None,
+    rounds: int = DEFAULT_ROUNDS,
+    semantics: str = "exact",
+    stochastic: bool = False,
+    estimator_noise: bool = False,
+    seed: int = 0,
+    chunk_size: int = 50,
+    progress: bool = True,
+) -> RunResult:
+    """Solve every problem for ``rounds`` rounds (learning between rounds as the env defines).
+
+    Problems are processed in chunks of ``chunk_size`` (one progress-bar tick each). The
+    runtime of a chunk is shared equally by its problems, unless the method reports its own
+    per-problem ``solve_time``.
+    """
+    name = name or getattr(method, "name", type(method).__name__)
+    total = problems.batch_size[0]
+    chunks = []
+    bar = tqdm(total=total * rounds, desc=name, unit="run", disable=not progress, leave=False)
+    for lo in range(0, total, chunk_size):
+        part = problems[lo : lo + chunk_size]
+        env = MultiRoundSchedulingEnv(
+            problems=part,
+            rounds=rounds,
+            semantics=semantics,
+            stochastic=stochastic,
+            estimator_noise=estimator_noise,
+            infeasible_coef=EVAL_INFEASIBLE_COEF,
+            seed=seed + lo,
+        )
+        chunks.append(_run_chunk(method, env, part, rounds, bar))
+    bar.close()
+    fields = {key: torch.cat([c[key] for c in chunks]) for key in chunks[0]}
+    return RunResult(method=name, horizon=problems["horizon"].unsqueeze(-1), **fields)
+
+
+def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
+    td = env.reset()
+    per_round = []
+    b = part.batch_size[0]
+    for _ in range(rounds):
+        start = time.perf_counter()
+        td = method(td)
+        elapsed = time.perf_counter() - start
+        status = td.get("solver_status", torch.zeros(b, dtype=torch.int64))
+        solve_time = td.get("solve_time", torch.full((b,), math.nan))
+        runtime = torch.where(torch.isfinite(solve_time), solve_time, elapsed / b)
+        stepped = env.step(td)
+        nxt = stepped["next"]
+        per_round.append(
+            {
+                "makespan": nxt["makespan"],
+                "feasible": nxt["feasible"],
+                "num_executed": nxt["num_executed"],
+                "failure": nxt["failure"],
+                "solver_status": status.clone(),
+                "runtime_s": runtime.double(),
+                "action": td["action"].clone(),
+                "start_time": nxt["start_time"],
+                "finish_time": nxt["finish_time"],
+            }
+        )
+        td = nxt.exclude("reward", "done", "terminated")
+        bar.update(b)
+    return {key: torch.stack([r[key] for r in per_round], 1) for key in per_round[0]}
