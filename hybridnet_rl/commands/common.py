@@ -17,8 +17,8 @@ from hybridnet_rl.methods import build_method
 from hybridnet_rl.problem import problem_batch
 
 
-def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
-    source = parser.add_mutually_exclusive_group(required=True)
+def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
+    source = parser.add_mutually_exclusive_group(required=required)
     source.add_argument("--data", type=Path, help="folder of reference-format problems")
     source.add_argument(
         "--generate",
@@ -58,6 +58,8 @@ def parse_generate(spec: str) -> tuple[str, int, int]:
 
 def load_problems(args: argparse.Namespace) -> tuple[TensorDict, list[str]]:
     """The problem batch and problem names selected by ``--data`` / ``--generate``."""
+    if args.data is None and args.generate is None:
+        raise UserError("one of --data or --generate is required")
     if args.data is not None:
         if not args.data.is_dir():
             raise UserError(f"--data {args.data}: no such folder")
