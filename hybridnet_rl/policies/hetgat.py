@@ -63,41 +63,67 @@ class HetGATLayer(nn.Module):
     def output_dim(self) -> int:
         return self.num_heads * self.out_dim if self.concat else self.out_dim
 
-    def _heads(self, h: torch.Tensor) -> torch.Tensor:
-        b, n, _ = h.shape
-        return h.view(b, n, self.num_heads, self.out_dim).transpose(1, 2)  # [B, H, n, o]
+    def _fused(self, specs: list[tuple[nn.Linear, torch.Tensor | None]], x: torch.Tensor):
+        """One matmul for several projections of the same input (``attn``: fold into scores)."""
+        h, o = self.num_heads, self.out_dim
+        weights, biases = [], []
+        for lin, attn in specs:
+            if attn is None:
+                weights.append(lin.weight)
+                biases.append(lin.bias)
+            else:  # attn . (W x + b) per head
+                weights.append(torch.einsum("ho,hoi->hi", attn, lin.weight.view(h, o, -1)))
+                biases.append((lin.bias.view(h, o) * attn).sum(-1))
+        return F.linear(x, torch.cat(weights), torch.cat(biases))
 
     def forward(self, x: dict[str, torch.Tensor], graph: HetGraph) -> dict[str, torch.Tensor]:
         """Map node features ``x`` (type -> ``[B, n, in]``) to type -> ``[B, n, output_dim]``."""
-        proj = {rel: self._heads(self.fc[rel](x[src])) for rel, (src, _, _) in RELATIONS.items()}
-        out: dict[str, torch.Tensor] = {}
-        for rel, (_, dst, _) in RELATIONS.items():
-            src_h = proj[rel]
-            score = (src_h * self.attn_src[rel][None, :, None]).sum(-1).unsqueeze(-2)
-            dst_h = proj[SELF_RELATION[dst]]
-            score = score + (dst_h * self.attn_dst[rel][None, :, None]).sum(-1).unsqueeze(-1)
-            edge = graph.edge_attr.get(rel)
-            if edge is not None:
-                w_e = self.edge_fc[rel].weight.view(self.num_heads, self.out_dim, -1)
-                b_e = self.edge_fc[rel].bias.view(self.num_heads, self.out_dim)
-                a_e = self.attn_edge[rel]
-                vec = torch.einsum("hoe,ho->he", w_e, a_e)
-                score = score + torch.einsum("bdse,he->bhds", edge, vec)
-                score = score + (b_e * a_e).sum(-1)[None, :, None, None]
-            adj = graph.adj[rel].unsqueeze(1)  # [B, 1, n_dst, n_src]
-            score = F.leaky_relu(score, NEGATIVE_SLOPE).masked_fill(~adj, float("-inf"))
-            alpha = torch.where(adj, torch.softmax(score, dim=-1), 0.0)  # no edge: no message
-            msg = alpha @ src_h  # [B, H, n_dst, o]
-            if edge is not None:
-                mean_edge = torch.einsum("bhds,bdse->bhde", alpha, edge)
-                msg = msg + torch.einsum("bhde,hoe->bhdo", mean_edge, w_e)
-                msg = msg + alpha.sum(-1, keepdim=True) * b_e[None, :, None]
-            out[dst] = out[dst] + msg if dst in out else msg
+        h, o = self.num_heads, self.out_dim
+        scores, proj = {}, {}
+        for kind, feats in x.items():
+            b, n, _ = feats.shape
+            keys = [("src", r) for r, (s, _, _) in RELATIONS.items() if s == kind]
+            keys += [("dst", r) for r, (_, d, _) in RELATIONS.items() if d == kind]
+            attn = {"src": self.attn_src, "dst": self.attn_dst}
+            specs = [
+                (self.fc[r if side == "src" else SELF_RELATION[kind]], attn[side][r])
+                for side, r in keys
+            ]
+            fused = self._fused(specs, feats).view(b, n, len(keys), h)
+            scores.update({key: fused[:, :, i].transpose(1, 2) for i, key in enumerate(keys)})
+            rels = [r for r, (s, _, _) in RELATIONS.items() if s == kind]
+            fused = self._fused([(self.fc[r], None) for r in rels], feats)
+            fused = fused.view(b, n, len(rels), h, o)
+            proj.update({r: fused[:, :, i].transpose(1, 2) for i, r in enumerate(rels)})
         result = {}
-        for kind, h in out.items():
-            h = h.transpose(1, 2)  # [B, n, H, o]
-            h = h.flatten(2) if self.concat else h.mean(2)
-            result[kind] = h * graph.mask[kind].unsqueeze(-1)
+        for kind, mask in graph.mask.items():
+            alphas, values = [], []
+            for rel, (_, dst, _) in RELATIONS.items():
+                if dst != kind:
+                    continue
+                score = scores["src", rel].unsqueeze(-2) + scores["dst", rel].unsqueeze(-1)
+                edge = graph.edge_attr.get(rel)  # [B, n_dst, n_src, e]
+                if edge is not None:
+                    lin, a_e = self.edge_fc[rel], self.attn_edge[rel]
+                    w_e, b_e = lin.weight.view(h, o, -1), lin.bias.view(h, o)
+                    vec = torch.einsum("hoe,ho->he", w_e, a_e)
+                    score = score + F.linear(edge, vec, (b_e * a_e).sum(-1)).permute(0, 3, 1, 2)
+                adj = graph.adj[rel].unsqueeze(1)  # [B, 1, n_dst, n_src]
+                score = F.leaky_relu(score, NEGATIVE_SLOPE).masked_fill(~adj, float("-inf"))
+                alpha = torch.where(adj, torch.softmax(score, dim=-1), 0.0)  # no edge: nothing
+                alphas.append(alpha)
+                values.append(proj[rel])
+                if edge is not None:
+                    # sum_s alpha (W_e e + b_e) = [W_e | b_e] [sum_s alpha e ; sum_s alpha]: the
+                    # attention-weighted edge mean joins the sources, [W_e | b_e] their values
+                    mean_edge = (alpha.unsqueeze(-1) * edge.unsqueeze(1)).sum(-2)
+                    alphas.append(torch.cat([mean_edge, alpha.sum(-1, keepdim=True)], -1))
+                    weight = torch.cat([w_e, b_e.unsqueeze(-1)], -1).transpose(1, 2)
+                    values.append(weight.unsqueeze(0).expand(alpha.shape[0], -1, -1, -1))
+            # every relation into this type in one product: [B, H, n, S] @ [B, H, S, o]
+            msg = (torch.cat(alphas, -1) @ torch.cat(values, 2)).transpose(1, 2)  # [B, n, H, o]
+            msg = msg.flatten(2) if self.concat else msg.mean(2)
+            result[kind] = msg * mask.unsqueeze(-1)
         return result
 
 

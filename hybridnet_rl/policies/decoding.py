@@ -1,0 +1,235 @@
+"""Decoding machinery shared by the policies: masks, one categorical pick, best-of-K selection.
+
+A schedule is decoded in ``N`` steps over a batch of ``R`` rows (problems, or problems times
+samples): pick an agent, then a task for it. A row with ``N_b < N`` real tasks is done after
+``N_b`` steps; its remaining action rows are ``-1``.
+
+Masks: padded agents are never selectable, padded and scheduled tasks never eligible, and a task
+whose wait predecessors are not all scheduled is masked (so waits never close a cycle). If a row's
+waits are themselves cyclic, nothing is eligible; every unscheduled task is then allowed and the
+evaluator reports the cycle.
+
+The optional deadline-aware mask (off by default, an ablation) uses the estimated durations and
+the earliest finish ``f(i, a) = max(agent a free, waits of i ready) + d(i, a)``. It drops a pair
+``(i, a)`` if ``i`` would miss its deadline or the horizon, or if some other unscheduled task that
+can still make its limit could then make it on no agent (it needs ``a`` and ``a`` would be busy too
+long). Waits of unscheduled tasks count only through their scheduled predecessors, so ``f`` is a
+lower bound and only certain misses are masked. A row where no pair passes keeps the plain masks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict
+
+from hybridnet_rl.schedule import evaluate_schedule
+
+MODES: tuple[str, ...] = ("sample", "greedy", "teacher")
+
+
+@dataclass
+class Decoded:
+    """Schedules decoded for ``R`` rows.
+
+    Attributes:
+        action: ``[R, N, 2]`` int64 ``(task, agent)`` pairs, padding rows ``-1``.
+        log_prob_agent: ``[R]`` summed log-probabilities of the agent picks.
+        log_prob_task: ``[R]`` summed log-probabilities of the task picks.
+        entropy: ``[R]`` summed entropies of the per-step agent and task distributions (the chain
+            rule estimate of the schedule entropy along this trajectory).
+    """
+
+    action: torch.Tensor
+    log_prob_agent: torch.Tensor
+    log_prob_task: torch.Tensor
+    entropy: torch.Tensor
+
+    @property
+    def log_prob(self) -> torch.Tensor:
+        return self.log_prob_agent + self.log_prob_task
+
+    def index(self, rows: torch.Tensor) -> Decoded:
+        return Decoded(*(t[rows] for t in vars(self).values()))
+
+
+def pick(
+    logits: torch.Tensor,
+    mask: torch.Tensor,
+    mode: str,
+    forced: torch.Tensor | None = None,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One categorical decision per row over ``mask``ed ``logits`` ``[R, C]``.
+
+    Returns the chosen index, its log-probability (``-inf`` if a forced choice is masked) and
+    the entropy. Every row's mask must allow at least one choice.
+    """
+    logp = torch.log_softmax(logits.masked_fill(~mask, float("-inf")), dim=-1)
+    if mode == "sample":
+        choice = torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1)
+    elif mode == "greedy":
+        choice = logp.argmax(-1)
+    elif mode == "teacher":
+        choice = forced
+    else:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    chosen = logp.gather(1, choice.unsqueeze(-1)).squeeze(-1)
+    # masked entries have p = 0 and log p = -inf; zero the log first so no inf reaches a gradient
+    entropy = -(logp.exp() * logp.masked_fill(~mask, 0.0)).sum(-1)
+    return choice, chosen, entropy
+
+
+class ScheduleState:
+    """Partial schedules of ``R`` rows and the masks they imply.
+
+    Args:
+        obs: observation tensors (``OBS_KEYS``) of the ``R`` rows.
+        deadline_mask: enable the deadline-aware mask (estimated durations).
+    """
+
+    def __init__(self, obs: dict[str, torch.Tensor], deadline_mask: bool = False):
+        self.obs = obs
+        self.task_mask, self.agent_mask = obs["task_mask"], obs["agent_mask"]
+        r, n = self.task_mask.shape
+        m = self.agent_mask.shape[1]
+        dev = self.task_mask.device
+        self.num_tasks = self.task_mask.sum(-1)
+        self.wait_mask = obs["wait_mask"] & self.task_mask.unsqueeze(1) & self.task_mask[:, :, None]
+        self.pending = self.wait_mask.sum(-1)  # unscheduled wait predecessors per task
+        self.assigned = torch.full((r, n), -1, dtype=torch.long, device=dev)
+        self.last_task = torch.full((r, m), -1, dtype=torch.long, device=dev)
+        self.rows = torch.arange(r, device=dev)
+        self.deadline_mask = deadline_mask
+        if deadline_mask:
+            est = obs["estimated_durations"]
+            self.agent_free = est.new_zeros(r, m)
+            self.finish = est.new_zeros(r, n)
+            self.limit = torch.minimum(obs["deadline"], obs["horizon"].unsqueeze(-1))
+
+    @property
+    def scheduled(self) -> torch.Tensor:
+        return self.assigned >= 0
+
+    def active(self, step: int) -> torch.Tensor:
+        """``[R]`` rows that still have a task to place at ``step``."""
+        return step < self.num_tasks
+
+    def _eligible(self) -> torch.Tensor:
+        open_ = self.task_mask & ~self.scheduled
+        eligible = open_ & (self.pending == 0)
+        stuck = ~eligible.any(-1, keepdim=True)
+        return torch.where(stuck, open_, eligible)
+
+    def _pair_ok(self, eligible: torch.Tensor) -> torch.Tensor:
+        est = self.obs["estimated_durations"]
+        amask = self.agent_mask.unsqueeze(1)
+        start = torch.maximum(self._ready().unsqueeze(-1), self.agent_free.unsqueeze(1))
+        finish = torch.where(amask, start + est, float("inf"))  # [R, N, M]
+        limit = self.limit.unsqueeze(-1)
+        reachable = (self.task_mask & ~self.scheduled).unsqueeze(-1) & (
+            finish.amin(-1, keepdim=True) <= limit
+        )
+        # a reachable task j needs agent a if no other agent can finish it in time; then a must
+        # be free again by limit_j - d(j, a)
+        needs = reachable & (_min_of_others(finish, -1) > limit)
+        latest_end = torch.where(needs, limit - est, float("inf"))
+        others_ok = finish <= _min_of_others(latest_end, 1)  # excluding the candidate itself
+        return (finish <= limit) & others_ok & eligible.unsqueeze(-1) & amask
+
+    def masks(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """``agent_ok [R, M]`` and ``task_ok [R, N, M]`` for the next decision.
+
+        Rows that are done get a harmless all-real mask, so every row has a valid choice.
+        """
+        eligible = self._eligible()
+        done = ~eligible.any(-1, keepdim=True)
+        eligible = torch.where(done, self.task_mask, eligible)
+        task_ok = eligible.unsqueeze(-1) & self.agent_mask.unsqueeze(1)
+        if self.deadline_mask:
+            ok = self._pair_ok(eligible)
+            keep = ok.flatten(1).any(-1).view(-1, 1, 1)
+            task_ok = torch.where(keep, ok, task_ok)
+        agent_ok = task_ok.any(1)
+        return agent_ok, task_ok
+
+    def _ready(self) -> torch.Tensor:
+        """``[R, N]`` earliest start allowed by the scheduled wait predecessors."""
+        done = self.scheduled.unsqueeze(1) & self.wait_mask
+        return torch.where(done, self.finish.unsqueeze(1) + self.obs["wait"], 0.0).amax(-1)
+
+    def place(self, task: torch.Tensor, agent: torch.Tensor, active: torch.Tensor) -> None:
+        """Append ``(task, agent)`` to every ``active`` row."""
+        t, a = task.clamp(min=0), agent.clamp(min=0)
+        hit = torch.zeros_like(self.task_mask)
+        hit[self.rows, t] = active
+        agent_hit = torch.zeros_like(self.agent_mask)
+        agent_hit[self.rows, a] = active
+        if self.deadline_mask:
+            est = self.obs["estimated_durations"][self.rows, t, a]
+            start = torch.maximum(self._ready()[self.rows, t], self.agent_free[self.rows, a])
+            end = (start + est).unsqueeze(-1)
+            self.finish = torch.where(hit, end, self.finish)
+            self.agent_free = torch.where(agent_hit, end, self.agent_free)
+        self.pending = self.pending - (self.wait_mask & hit.unsqueeze(1)).sum(-1)
+        self.assigned = torch.where(hit, a.unsqueeze(-1), self.assigned)
+        self.last_task = torch.where(agent_hit, t.unsqueeze(-1), self.last_task)
+
+
+def _min_of_others(x: torch.Tensor, dim: int) -> torch.Tensor:
+    """Each entry replaced by the minimum of the other entries along ``dim`` (``inf`` if none)."""
+    if x.shape[dim] == 1:
+        return torch.full_like(x, float("inf"))
+    low, idx = x.topk(2, dim=dim, largest=False)
+    first, second = low.narrow(dim, 0, 1), low.narrow(dim, 1, 1)
+    shape = [1] * x.dim()
+    shape[dim] = x.shape[dim]
+    position = torch.arange(x.shape[dim], device=x.device).view(shape)
+    return torch.where(position == idx.narrow(dim, 0, 1), second, first)
+
+
+def check_forced(action: torch.Tensor, state: ScheduleState) -> torch.Tensor:
+    """Check a teacher-forcing ``action`` ``[R, N, 2]``: real rows hold ids, padding ``-1``."""
+    n, m = action.shape[1], state.agent_mask.shape[1]
+    used = torch.arange(n, device=action.device) < state.num_tasks.unsqueeze(-1)
+    task, agent = action[..., 0], action[..., 1]
+    out_of_range = (task < 0) | (agent < 0) | (task >= n) | (agent >= m)
+    bad = (used & out_of_range) | (~used & ((task != -1) | (agent != -1)))
+    if bad.any():
+        row = int(torch.nonzero(bad.any(-1))[0, 0])
+        raise ValueError(
+            f"row {row}: action is not a schedule of its {int(state.num_tasks[row])} tasks "
+            f"(pairs first, then -1 padding): {action[row].tolist()}"
+        )
+    return action.long()
+
+
+def best_of(
+    obs: dict[str, torch.Tensor],
+    decoded: Decoded,
+    k: int,
+    semantics: str = "exact",
+    file_durations: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Row index ``[B]`` of the best of each problem's ``k`` consecutive samples.
+
+    Scored with :func:`~hybridnet_rl.schedule.evaluate_schedule` under the *estimated* durations,
+    so true durations never leak: feasible first, then more executed pairs, then smaller makespan.
+    """
+    keys = ("task_mask", "agent_mask", "deadline", "wait", "wait_mask", "horizon")
+    rows = obs["task_mask"].shape[0]
+    td = TensorDict({key: obs[key] for key in keys}, batch_size=[rows])
+    if semantics == "reference":
+        td["file_durations"] = file_durations
+    res = evaluate_schedule(
+        td, decoded.action, semantics=semantics, durations=obs["estimated_durations"]
+    )
+    feasible = res["feasible"].view(-1, k)
+    executed = res["num_executed"].view(-1, k)
+    makespan = torch.nan_to_num(res["makespan"], nan=0.0).view(-1, k)
+    best = feasible == feasible.amax(-1, keepdim=True)
+    executed = torch.where(best, executed, -1)
+    best &= executed == executed.amax(-1, keepdim=True)
+    choice = torch.where(best, makespan, float("inf")).argmin(-1)
+    return torch.arange(feasible.shape[0], device=choice.device) * k + choice
