@@ -28,7 +28,7 @@ def random_specs(sizes, seed=0, agents=4):
     specs = []
     for n in sizes:
         dur = rng.integers(15, 101, size=(n, agents)).astype(float)
-        deadline = np.where(rng.random(n) < 0.25, rng.integers(60, 20 * n, size=n), np.inf)
+        deadline = np.where(rng.random(n) < 0.25, rng.integers(30, 30 + 20 * n, size=n), np.inf)
         waits = [(i, j, 5) for i in range(n) for j in range(i) if rng.random() < 0.25 / n * 2]
         human = np.arange(agents) >= agents // 2
         specs.append(ProblemSpec(dur, deadline, np.array(waits).reshape(-1, 3), human))
