@@ -1,7 +1,7 @@
 """Random problem instances with the reference distributions (reference-semantics §2.1).
 
-:class:`ProblemGenerator` draws problems one at a time with a seeded ``numpy`` generator and
-returns either :class:`~hybridnet_rl.problem.ProblemSpec` lists or a padded problem batch
+:class:`ProblemGenerator` draws problems (vectorized, in chunks) with a seeded ``numpy`` generator
+and returns either :class:`~hybridnet_rl.problem.ProblemSpec` lists or a padded problem batch
 TensorDict (always padded to the largest task count the generator can draw, so environments built
 on it have fixed shapes). Presets ``small`` / ``medium`` / ``large`` are in :data:`PRESETS`.
 

@@ -7,11 +7,11 @@ from hybridnet_rl.envs import (
     MultiRoundSchedulingEnv,
     get_env,
     priority_schedule,
-    random_schedule,
 )
 from hybridnet_rl.generator import ProblemGenerator
 from hybridnet_rl.humans import human_cells
 from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.solvers.random import random_schedule
 
 
 def tiny_generator(**kwargs) -> ProblemGenerator:

@@ -6,7 +6,7 @@ Importing this package registers the gymnasium id ``hybridnet_rl/MultiRoundSched
 from __future__ import annotations
 
 from hybridnet_rl.envs import gym_env
-from hybridnet_rl.envs.actions import priority_schedule, random_schedule
+from hybridnet_rl.envs.actions import priority_schedule
 from hybridnet_rl.envs.multi_round import RESULT_KEYS, MultiRoundSchedulingEnv, executed_pairs
 from hybridnet_rl.envs.reward import remaining_penalty, schedule_reward
 
@@ -33,7 +33,6 @@ __all__ = [
     "gym_env",
     "get_env",
     "priority_schedule",
-    "random_schedule",
     "remaining_penalty",
     "schedule_reward",
 ]

@@ -1,9 +1,8 @@
-"""Schedule encodings: random valid schedules and random-key (priority) decoding."""
+"""Random-key (priority) schedule encoding: every real-valued key vector is a valid schedule."""
 
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
 
 
 def priority_schedule(
@@ -25,17 +24,3 @@ def priority_schedule(
     listed = torch.arange(order.shape[-1], device=order.device) < task_mask.sum(-1, keepdim=True)
     pairs = torch.stack([order, agent.long().gather(-1, order)], dim=-1)
     return torch.where(listed.unsqueeze(-1), pairs, -1)
-
-
-def random_schedule(td: TensorDictBase, generator: torch.Generator | None = None) -> torch.Tensor:
-    """A uniformly random valid schedule per problem: random task order, random real agents.
-
-    It ignores waits and deadlines, so under ``exact`` semantics it may contain cycles.
-    """
-    task_mask, agent_mask = td["task_mask"], td["agent_mask"]
-    device = generator.device if generator is not None else task_mask.device
-    priority = torch.rand(task_mask.shape, generator=generator, device=device)
-    weights = agent_mask.float().unsqueeze(1).expand(-1, task_mask.shape[-1], -1)
-    flat = weights.reshape(-1, weights.shape[-1]).to(device)
-    agent = torch.multinomial(flat, 1, generator=generator).view(task_mask.shape)
-    return priority_schedule(priority.to(task_mask.device), agent.to(task_mask.device), task_mask)

@@ -16,11 +16,11 @@ from hybridnet_rl.constants import (
     SEMANTICS,
     TRAIN_INFEASIBLE_COEF,
 )
-from hybridnet_rl.envs.actions import random_schedule
 from hybridnet_rl.envs.reward import schedule_reward
 from hybridnet_rl.generator import ProblemGenerator, get_generator
 from hybridnet_rl.humans import estimate_durations, expected_durations, sample_durations
 from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.solvers.random import random_schedule
 
 #: Evaluation results written by every step (and their initial values at reset).
 RESULT_KEYS: tuple[str, ...] = (
@@ -53,7 +53,13 @@ class MultiRoundSchedulingEnv(EnvBase):
     Under ``semantics="reference"`` the environment behaves as the reference code actually ran
     (reference-semantics §3.6): repetitions are never recorded, so human durations and the
     estimator noise never change between rounds; schedules are checked with the reference
-    prefix rule.
+    prefix rule. (The reference estimator ignored its noise flag and was always noisy: pass
+    ``estimator_noise=True`` to match it; ``reference_reward`` and ``horizon_coef=2.0`` reproduce
+    its training reward and horizon.)
+
+    The estimator is centred on the expected durations (``durations``), also in stochastic
+    mode; the penalty term of an infeasible reward uses them too, since pairs that did not run
+    have no realized duration.
 
     Args:
         generator: draws fresh problems at every reset (a :class:`ProblemGenerator` or a preset
@@ -258,7 +264,7 @@ class MultiRoundSchedulingEnv(EnvBase):
         return out
 
     def rand_action(self, tensordict: TensorDictBase | None = None) -> TensorDictBase:
-        """Write a uniformly random *valid* schedule (:func:`random_schedule`) into ``action``.
+        """Write a uniformly random *valid* schedule into ``action``.
 
         Overrides the spec-based default, which would draw invalid schedules; it uses torch's
         global generator, like TorchRL's specs.
