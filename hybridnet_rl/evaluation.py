@@ -70,6 +70,13 @@ class RunResult:
             solvable=solvable,
         )
 
+    def round_result(self, r: int) -> TensorDict:
+        """Round ``r``'s evaluation as a ``[P]`` TensorDict (the evaluator's keys)."""
+        keys = ("start_time", "finish_time", "feasible", "failure", "makespan", "num_executed")
+        return TensorDict(
+            {key: getattr(self, key)[:, r] for key in keys}, batch_size=[self.makespan.shape[0]]
+        )
+
     def records(self, names: list[str]) -> list[dict]:
         """One JSON-ready dict per (problem, round); task ids 1-based, agents 0-based."""
         out = []

@@ -76,9 +76,13 @@ def build_method(
     decode: str = "best_of_k",
     checkpoint: str | Path | None = None,
     seed: int = 0,
+    warn_ignored: bool = True,
     **solver_options,
 ):
-    """A callable scheduler by name; ``solver_options`` go to solvers that accept them."""
+    """A callable scheduler by name; ``solver_options`` go to solvers that accept them.
+
+    Options a solver does not take are dropped, with a warning if ``warn_ignored``.
+    """
     if name in POLICIES:
         if checkpoint is None:
             warnings.warn(f"{name}: no --checkpoint given, using an untrained policy", stacklevel=2)
@@ -94,7 +98,7 @@ def build_method(
     accepted = _accepted(SOLVERS[name])
     given = {k: v for k, v in solver_options.items() if v is not None}
     ignored = sorted(set(given) - accepted)
-    if ignored:
+    if ignored and warn_ignored:
         warnings.warn(f"{name}: ignoring options it does not take: {ignored}", stacklevel=2)
     kwargs = {k: v for k, v in given.items() if k in accepted}
     return get_solver(name, semantics=semantics, seed=seed, **kwargs)

@@ -41,7 +41,7 @@ def run_benchmark(args: argparse.Namespace, methods: list[str]) -> dict[str, Run
     ordered = list(dict.fromkeys(methods + ([] if args.no_ceiling else [CEILING_METHOD])))
     for name in ordered:
         results[name] = run_method(
-            make_method(name, args),
+            make_method(name, args, warn_ignored=False),
             problems,
             name=name,
             rounds=args.rounds,
@@ -51,7 +51,7 @@ def run_benchmark(args: argparse.Namespace, methods: list[str]) -> dict[str, Run
             seed=args.seed,
             progress=not args.no_progress,
         )
-    args._names = names
+    args._names, args._problems = names, problems
     return results
 
 

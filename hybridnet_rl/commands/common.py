@@ -74,7 +74,7 @@ def load_problems(args: argparse.Namespace) -> tuple[TensorDict, list[str]]:
     return problem_batch(specs), [s.name for s in specs]
 
 
-def make_method(name: str, args: argparse.Namespace):
+def make_method(name: str, args: argparse.Namespace, warn_ignored: bool = True):
     if args.rounds < 1 or args.samples < 1:
         raise UserError("--rounds and --samples must be at least 1")
     try:
@@ -86,6 +86,7 @@ def make_method(name: str, args: argparse.Namespace):
                 samples=args.samples,
                 checkpoint=args.checkpoint,
                 seed=args.seed,
+                warn_ignored=warn_ignored,
                 time_limit=args.time_limit,
                 num_workers=args.workers,
             )

@@ -1,0 +1,47 @@
+"""``hybridnet-rl show``: draw the Gantt chart of one problem's schedule by one method."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from hybridnet_rl.cli import UserError
+from hybridnet_rl.commands.common import add_run_arguments, make_method
+from hybridnet_rl.evaluation import run_method
+from hybridnet_rl.gantt import draw_gantt
+from hybridnet_rl.io import read_problem
+from hybridnet_rl.problem import problem_batch
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("problem", type=Path, help="a problem's header file, problem_XXXX.txt")
+    parser.add_argument("--method", default="cpsat", help="solver or policy name")
+    add_run_arguments(parser)
+    parser.set_defaults(rounds=1)
+    parser.add_argument("--round", type=int, default=None, help="round to draw (default: last)")
+    parser.add_argument("--out", type=Path, required=True, help="PNG file")
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.problem.is_file():
+        raise UserError(f"{args.problem}: no such problem file")
+    spec = read_problem(args.problem)
+    r = args.rounds - 1 if args.round is None else args.round
+    if not 0 <= r < args.rounds:
+        raise UserError(f"--round must be in 0..{args.rounds - 1}")
+    problems = problem_batch([spec])
+    result = run_method(
+        make_method(args.method, args),
+        problems,
+        name=args.method,
+        rounds=args.rounds,
+        semantics=args.semantics,
+        stochastic=args.stochastic,
+        estimator_noise=args.estimator_noise,
+        seed=args.seed,
+        progress=False,
+    )
+    title = f"{spec.name}: {args.method}, round {r} ({args.semantics} semantics)"
+    draw_gantt(problems, 0, result.action[0, r], result.round_result(r), path=args.out, title=title)
+    print(f"wrote {args.out}")
+    return 0

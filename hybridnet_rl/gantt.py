@@ -1,0 +1,130 @@
+"""Gantt charts of evaluated schedules: one lane per agent, constraints and failures marked.
+
+Robots and humans get different colours; every bar is labelled with its 1-based task id (as in
+the reference files). Deadlines are red ticks at the deadline on the task's lane, waits are grey
+arrows from the end of the awaited task to the start of the waiting one, and tasks that miss their
+deadline or the horizon are outlined in red. Tasks without times (not executed, or on a cycle)
+are listed under the chart.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from hybridnet_rl.schedule import FAILURES
+
+ROBOT_COLOUR, HUMAN_COLOUR, LATE_COLOUR = "#4c72b0", "#dd8452", "#c44e52"
+
+
+def draw_gantt(
+    problem: TensorDict,
+    index: int,
+    action: torch.Tensor,
+    result: TensorDict,
+    path: str | Path | None = None,
+    ax=None,
+    title: str = "",
+):
+    """Draw problem ``index``'s schedule ``action`` ``[N, 2]`` with its evaluation ``result``.
+
+    Args:
+        problem: the problem batch.
+        index: which problem of the batch.
+        action: its schedule (0-based ``(task, agent)`` rows, padding ``-1``).
+        result: the evaluator's output for the batch (or the env's next-step TensorDict).
+        path: if given, save the figure there (PNG).
+        ax: draw into this matplotlib axis instead of a new figure.
+        title: figure title (a feasibility line is appended).
+
+    Returns:
+        The matplotlib figure.
+    """
+    import matplotlib
+
+    if ax is None:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    row = problem[index]
+    n_agents = int(row["agent_mask"].sum())
+    start = result["start_time"][index].double()
+    finish = result["finish_time"][index].double()
+    deadline, horizon = row["deadline"].double(), float(row["horizon"])
+    is_human = row["is_human"]
+    if ax is None:
+        width = max(8.0, min(20.0, float(torch.nan_to_num(finish, nan=0).max()) / 40 + 6))
+        fig, ax = plt.subplots(figsize=(width, 1.0 + 0.7 * n_agents))
+    else:
+        fig = ax.figure
+    lane_of = {}
+    untimed = []
+    for task, agent in action.tolist():
+        if task < 0:
+            continue
+        lane_of[task] = agent
+        s, f = float(start[task]), float(finish[task])
+        if math.isnan(s):
+            untimed.append(task + 1)
+            continue
+        late = f > float(deadline[task]) or f > horizon
+        colour = HUMAN_COLOUR if bool(is_human[agent]) else ROBOT_COLOUR
+        ax.barh(
+            agent,
+            f - s,
+            left=s,
+            height=0.6,
+            color=colour,
+            edgecolor=LATE_COLOUR if late else "black",
+            linewidth=2.5 if late else 0.6,
+        )
+        ax.text((s + f) / 2, agent, str(task + 1), ha="center", va="center", fontsize=8)
+        if math.isfinite(float(deadline[task])):
+            d = float(deadline[task])
+            ax.plot([d, d], [agent - 0.4, agent + 0.4], color=LATE_COLOUR, linewidth=1.5)
+            ax.text(d, agent + 0.42, f"d{task + 1}", color=LATE_COLOUR, fontsize=6, ha="center")
+    waits = torch.nonzero(row["wait_mask"])
+    for i, j in waits.tolist():
+        if i in lane_of and j in lane_of and not (math.isnan(start[i]) or math.isnan(finish[j])):
+            ax.annotate(
+                "",
+                xy=(float(start[i]), lane_of[i]),
+                xytext=(float(finish[j]), lane_of[j]),
+                arrowprops={"arrowstyle": "->", "color": "0.4", "linewidth": 0.8},
+            )
+    finite = [float(v) for v in torch.cat([finish, deadline]) if math.isfinite(float(v))]
+    right = max(finite, default=horizon) * 1.05
+    if horizon <= 1.5 * right:  # far beyond the schedule, the horizon line would only squash it
+        ax.axvline(horizon, color=LATE_COLOUR, linestyle="--", linewidth=1)
+        right = max(right, horizon * 1.02)
+    ax.set_xlim(0, right)
+    from matplotlib.patches import Patch
+
+    ax.legend(
+        handles=[
+            Patch(color=ROBOT_COLOUR, label="robot"),
+            Patch(color=HUMAN_COLOUR, label="human"),
+        ],
+        loc="upper right",
+        fontsize=7,
+    )
+    labels = [f"{'human' if bool(is_human[a]) else 'robot'} {a}" for a in range(n_agents)]
+    ax.set_yticks(range(n_agents), labels)
+    ax.set_ylim(-0.7, n_agents - 0.3)
+    ax.invert_yaxis()
+    ax.set_xlabel("time")
+    feasible = bool(result["feasible"][index])
+    verdict = "feasible" if feasible else f"infeasible ({FAILURES[int(result['failure'][index])]})"
+    makespan = float(result["makespan"][index])
+    summary = f"{verdict}, makespan {makespan:g}, horizon {horizon:g}"
+    if untimed:
+        summary += f"; not executed / on a cycle: tasks {untimed}"
+    ax.set_title(f"{title}\n{summary}" if title else summary, fontsize=9)
+    fig.tight_layout()
+    if path is not None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=120)
+    return fig
