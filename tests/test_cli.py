@@ -1,0 +1,126 @@
+"""The command line end to end, on a few problems."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hybridnet_rl.cli import main
+from tests.conftest import reference_set
+
+
+def test_solve_writes_checkable_json(tmp_path):
+    out = tmp_path / "r.json"
+    assert (
+        main(
+            [
+                "solve",
+                "--method",
+                "edf",
+                "--generate",
+                "small:4:1",
+                "--rounds",
+                "2",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    payload = json.loads(out.read_text())
+    assert payload["method"] == "edf"
+    assert {"feasibility_pct", "adjusted_makespan", "feasible_makespan"} <= set(payload["summary"])
+    assert len(payload["problems"]) == 8
+    row = payload["problems"][0]
+    assert set(row) == {
+        "id",
+        "round",
+        "status",
+        "makespan",
+        "adjusted_makespan",
+        "runtime_s",
+        "schedule",
+    }
+    tasks = sorted(t for t, _ in row["schedule"])
+    assert tasks == list(range(1, len(tasks) + 1))  # 1-based, every task once
+
+
+def test_solve_reference_data_reports_stalls(tmp_path):
+    out = tmp_path / "r.json"
+    data = reference_set("small")
+    assert (
+        main(
+            [
+                "solve",
+                "--method",
+                "edf-reference",
+                "--data",
+                str(data),
+                "--limit",
+                "5",
+                "--semantics",
+                "reference",
+                "--rounds",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    payload = json.loads(out.read_text())
+    statuses = {p["id"]: p["status"] for p in payload["problems"]}
+    assert statuses["problem_0004"] == "stalled"  # a known EDF stall (reference-semantics §7.1)
+    assert "adjusted_makespan_excluding_stalls" in payload["summary"]
+
+
+def test_benchmark_table_and_plot(tmp_path):
+    assert (
+        main(
+            [
+                "benchmark",
+                "--methods",
+                "random,edf",
+                "--generate",
+                "small:3",
+                "--rounds",
+                "1",
+                "--time-limit",
+                "5",
+                "--out",
+                str(tmp_path),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    table = (tmp_path / "table.md").read_text()
+    for method in ("random", "edf", "cpsat"):
+        assert f"| {method} |" in table
+    assert (tmp_path / "plot.png").stat().st_size > 1000
+
+
+def test_show_draws_png(tmp_path):
+    header = reference_set("small") / "problem_0001.txt"
+    out = tmp_path / "g.png"
+    assert main(["show", str(header), "--method", "edf", "--out", str(out)]) == 0
+    assert out.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["solve", "--method", "nope", "--generate", "small:2"], "unknown method 'nope'"),
+        (["solve", "--method", "edf", "--data", "/no/such/dir"], "no such folder"),
+        (["solve", "--method", "edf", "--generate", "tiny:2"], "SCALE:COUNT"),
+        (["solve", "--method", "edf", "--generate", "small:x"], "must be integers"),
+        (["benchmark", "--generate", "small:2"], "--methods is required"),
+    ],
+)
+def test_user_errors_are_one_line(tmp_path, capsys, argv, message):
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
