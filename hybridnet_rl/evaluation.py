@@ -114,7 +114,9 @@ def run_method(
 ) -> RunResult:
     """Solve every problem for ``rounds`` rounds (learning between rounds as the env defines).
 
-    Problems are processed in chunks of ``chunk_size`` (one progress-bar tick each). The
+    Problems are processed in chunks of ``chunk_size`` (one progress-bar tick each). A method
+    with a true ``restrict_same_time`` attribute (the reference dispatcher) is executed under
+    that reference rule, as the reference evaluated it. The
     runtime of a chunk is shared equally by its problems, unless the method reports its own
     per-problem ``solve_time``.
     """
@@ -131,6 +133,7 @@ def run_method(
             stochastic=stochastic,
             estimator_noise=estimator_noise,
             infeasible_coef=EVAL_INFEASIBLE_COEF,
+            restrict_same_time=getattr(method, "restrict_same_time", False),
             seed=seed + lo,
         )
         chunks.append(_run_chunk(method, env, part, rounds, bar))

@@ -77,6 +77,8 @@ class MultiRoundSchedulingEnv(EnvBase):
         horizon_coef: if given, evaluate with horizon ``horizon_coef * max column sum of
             file_durations`` (the reference training env used 2.0); by default each problem's
             ``horizon`` (``C = 1``, the evaluation setting of the paper's tables).
+        restrict_same_time: the reference EDF/GA execution rule that a later-listed task never
+            starts before an earlier-listed one (see :mod:`hybridnet_rl.schedule`).
         duration_range: clip range of stochastic draws (default: the generator's range, or
             ``MIN_DURATION..MAX_DURATION``).
         seed: seed of the environment's randomness (problems, stochastic draws, estimator).
@@ -97,6 +99,7 @@ class MultiRoundSchedulingEnv(EnvBase):
         infeasible_coef: float = TRAIN_INFEASIBLE_COEF,
         reference_reward: bool = False,
         horizon_coef: float | None = None,
+        restrict_same_time: bool = False,
         duration_range: tuple[float, float] | None = None,
         seed: int | None = None,
         device: torch.device | str = "cpu",
@@ -122,6 +125,7 @@ class MultiRoundSchedulingEnv(EnvBase):
         self.infeasible_coef = float(infeasible_coef)
         self.reference_reward = bool(reference_reward)
         self.horizon_coef = horizon_coef
+        self.restrict_same_time = bool(restrict_same_time)
         if duration_range is None:
             duration_range = getattr(generator, "duration_range", (MIN_DURATION, MAX_DURATION))
         self.duration_range = tuple(float(v) for v in duration_range)
@@ -237,7 +241,12 @@ class MultiRoundSchedulingEnv(EnvBase):
             clip = self.duration_range
             durations = sample_durations(td, generator=self.rng, clip=clip)
         result = evaluate_schedule(
-            td, action, semantics=self.semantics, durations=durations, horizon=self._horizon(td)
+            td,
+            action,
+            semantics=self.semantics,
+            durations=durations,
+            horizon=self._horizon(td),
+            restrict_same_time=self.restrict_same_time,
         )
         reward = schedule_reward(
             result,

@@ -172,7 +172,8 @@ def static_problems(td: TensorDict, duration_key: str) -> list[StaticProblem]:
 class EDFReferenceSolver(Solver):
     """The reference EDF dispatcher (reference §7.1), for reproducing its published numbers.
 
-    Evaluate its schedules with ``semantics="reference", restrict_same_time=True``; stalled
+    Evaluate its schedules with ``semantics="reference", restrict_same_time=True`` (the
+    ``restrict_same_time`` attribute tells :func:`hybridnet_rl.evaluation.run_method` so); stalled
     problems carry ``SolverStatus.STALLED`` so metrics can drop them as the reference does.
 
     Args:
@@ -181,6 +182,8 @@ class EDFReferenceSolver(Solver):
         semantics: the semantics its schedules are meant for; ``reference`` by default.
         seed: unused (the dispatcher is deterministic).
     """
+
+    restrict_same_time = True
 
     def __init__(
         self,
