@@ -11,6 +11,7 @@ import torch
 from ortools.sat.python import cp_model
 from tensordict import TensorDict
 
+from hybridnet_rl.schedule import evaluate_schedule
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
 from hybridnet_rl.solvers.edf import edf_schedule
@@ -31,9 +32,11 @@ class CPSATResult:
 
     Attributes:
         status: optimal, feasible, infeasible or unknown.
-        pairs: ``(task, agent)`` list sorted by start time, then finish, then task id; empty when
-            no schedule was found.
-        start, finish: ``[N]`` planned times (``nan`` when no schedule was found).
+        pairs: ``(task, agent)`` list sorted by CP-SAT start time, then finish, then task id;
+            empty when no schedule was found.
+        start, finish: ``[N]`` CP-SAT's times (``nan`` when no schedule was found). They meet
+            every constraint but need not be the earliest: a task off the critical path may
+            start later than it could.
         objective: makespan of the schedule found (``nan`` if none).
         bound: proven lower bound on the makespan (``nan`` when infeasible or unknown).
         wall_time: seconds spent building and solving the model.
@@ -127,8 +130,6 @@ def solve_cpsat(
         f = s + dur[np.arange(n), agent]
         s_int = s.astype(np.int64)
         f_int = s_int + size[np.arange(n), agent]
-        # Start order keeps each agent's sequence and lists a task only after the tasks it waits
-        # on, which also makes every prefix consistent for the reference rule in most cases.
         order = sorted(range(n), key=lambda i: (s_int[i], f_int[i], i))
         pairs = [(i, agent[i]) for i in order]
         s, f = s / time_scale, f / time_scale
@@ -145,6 +146,11 @@ class CPSATSolver(Solver):
     makespan lower bound and ``solve_time`` the wall time per problem. Where CP-SAT finds no
     schedule (infeasible or out of time) the EDF schedule is emitted instead, so every problem
     still has a complete schedule for the evaluator; its status says it is not CP-SAT's.
+
+    A CP-SAT schedule is listed by the earliest start times of its agent sequences (then finish,
+    then task id). That order keeps every agent's sequence, lists a task after the tasks it waits
+    on, and in practice also passes the ``reference`` prefix rule (every optimal schedule of the
+    shared small and medium sets does).
 
     Args:
         time_limit: seconds per problem.
@@ -196,7 +202,26 @@ class CPSATSolver(Solver):
                 rows = torch.tensor([[int(tasks[i]), int(agents[a])] for i, a in res.pairs])
                 action[idx] = -1
                 action[idx, : len(rows)] = rows
+        found = (status == SolverStatus.OPTIMAL) | (status == SolverStatus.FEASIBLE)
+        if found.any():
+            action[found] = _by_earliest_start(td[found], action[found], dur[found])
         return TensorDict(
             {"action": action, "solver_status": status, "solver_bound": bound, "solve_time": wall},
             batch_size=td.batch_size,
         )
+
+
+def _by_earliest_start(td: TensorDict, action: torch.Tensor, dur: torch.Tensor) -> torch.Tensor:
+    """Reorder feasible schedules by their earliest (left-justified) start, finish, task id."""
+    res = evaluate_schedule(td, action, "exact", durations=dur, validate=False)
+    task = action[..., 0]
+    used = task >= 0
+    key = torch.stack(
+        [res[k].gather(1, task.clamp(min=0)) for k in ("start_time", "finish_time")], -1
+    )
+    key = key.double().masked_fill(~used[..., None], float("inf"))
+    perm = task.masked_fill(~used, task.shape[1]).argsort(dim=1, stable=True)
+    for col in (1, 0):  # least significant key first; stable sorts compose lexicographically
+        k = key[..., col].gather(1, perm)
+        perm = perm.gather(1, k.argsort(dim=1, stable=True))
+    return action.gather(1, perm[..., None].expand_as(action))

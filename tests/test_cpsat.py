@@ -1,0 +1,133 @@
+"""The CP-SAT exact solver: optimality on brute-forceable problems, proofs, the shared sets."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import torch
+
+from hybridnet_rl.io import load_folder
+from hybridnet_rl.metrics import adjusted_makespan
+from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.schedule import evaluate_schedule, validate_action
+from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
+from tests.conftest import random_spec, reference_set
+
+
+def brute_force_optimum(spec: ProblemSpec) -> float:
+    """Smallest feasible makespan over every (order, assignment), ``inf`` if none is feasible."""
+    n, m = spec.num_tasks, spec.num_agents
+    rows = [
+        list(zip(order, agents, strict=True))
+        for order in itertools.permutations(range(n))
+        for agents in itertools.product(range(m), repeat=n)
+    ]
+    td = problem_batch([spec] * len(rows))
+    res = evaluate_schedule(td, torch.tensor(rows))
+    return res["makespan"][res["feasible"]].min().item() if res["feasible"].any() else np.inf
+
+
+@pytest.mark.parametrize("acyclic", [True, False])
+@pytest.mark.parametrize("seed", range(6))
+def test_optimum_matches_brute_force(seed, acyclic):
+    spec = random_spec(np.random.default_rng(seed), 4, 2)
+    if acyclic:  # keep waits i -> j with i > j only, so most of these problems are solvable
+        spec.waits = spec.waits[spec.waits[:, 0] > spec.waits[:, 1]]
+    best = brute_force_optimum(spec)
+    td = get_solver("cpsat")(problem_batch([spec]))
+    status = SolverStatus(int(td["solver_status"][0]))
+    if np.isinf(best):
+        assert status == SolverStatus.INFEASIBLE
+        return
+    assert status == SolverStatus.OPTIMAL
+    assert td["solver_bound"][0].item() == best
+    res = evaluate_schedule(td, td["action"])
+    assert res["feasible"][0] and res["makespan"][0].item() == best
+
+
+def test_hand_made_optimum():
+    # Tasks 0 and 1 are fast only on agent 0; task 2 must wait 4 after task 0. Optimum: agent 0
+    # runs 0 then 1 (finish 8); task 2 on agent 1 starts at 3 + 4 = 7 and ends at 13.
+    spec = ProblemSpec(
+        durations=np.array([[3.0, 20.0], [5.0, 20.0], [9.0, 6.0]]),
+        waits=np.array([[2, 0, 4.0]]),
+    )
+    res = solve_cpsat(spec.durations, spec.deadline, [(2, 0, 4.0)], spec.horizon)
+    assert res.status == SolverStatus.OPTIMAL and res.objective == 13.0 == res.bound
+    assert res.finish[2] == 13.0 and {(0, 0), (1, 0), (2, 1)} == set(res.pairs)
+    td = get_solver("cpsat")(problem_batch([spec]))
+    # listed by earliest start, which CP-SAT's own times (task 1 may start anywhere in 3..8) miss
+    assert td["action"][0].tolist() == [[0, 0], [1, 0], [2, 1]]
+    assert evaluate_schedule(td, td["action"])["finish_time"][0].tolist() == [3.0, 8.0, 13.0]
+
+
+@pytest.mark.parametrize(
+    "durations, deadline, waits",
+    [
+        ([[10.0, 12.0]], [9.0], []),  # too slow on every agent
+        ([[5.0, 5.0], [5.0, 5.0]], [np.inf, 12.0], [(1, 0, 3.0)]),  # wait chain 5 + 3 + 5 > 12
+        ([[4.0, 30.0], [4.0, 30.0]], [6.0, 6.0], []),  # both need agent 0 by t = 6
+    ],
+)
+def test_proves_infeasible_and_still_emits_a_schedule(durations, deadline, waits):
+    spec = ProblemSpec(
+        durations=np.array(durations), deadline=np.array(deadline), waits=np.array(waits)
+    )
+    td = problem_batch([spec])
+    out = get_solver("cpsat")(td.clone())
+    assert out["solver_status"][0] == SolverStatus.INFEASIBLE
+    assert torch.isnan(out["solver_bound"][0])
+    validate_action(td, out["action"])
+    assert not evaluate_schedule(td, out["action"])["feasible"][0]
+
+
+def test_time_scale_handles_fractional_times():
+    spec = ProblemSpec(durations=np.array([[2.5, 4.0], [2.5, 4.0], [2.5, 4.0]]))
+    exact = solve_cpsat(spec.durations, spec.deadline, [], spec.horizon, time_scale=2.0)
+    assert exact.status == SolverStatus.OPTIMAL and exact.objective == 5.0  # 2 x 2.5 vs 4
+
+
+def test_options_are_checked():
+    with pytest.raises(ValueError, match="positive"):
+        get_solver("cpsat", time_limit=0)
+    with pytest.raises(ValueError, match="num_workers"):
+        get_solver("cpsat", num_workers=0)
+
+
+def test_shared_problems_optimal_or_proven_infeasible():
+    specs = load_folder(reference_set("small"), limit=12) + load_folder(
+        reference_set("medium"), limit=2
+    )
+    td = problem_batch(specs)
+    out = get_solver("cpsat", time_limit=10.0)(td.clone())
+    status = out["solver_status"]
+    assert ((status == SolverStatus.OPTIMAL) | (status == SolverStatus.INFEASIBLE)).all()
+    assert status[1] == SolverStatus.INFEASIBLE  # small problem 2 (reference §1.5)
+    opt = status == SolverStatus.OPTIMAL
+    for semantics in ("exact", "reference"):
+        res = evaluate_schedule(td, out["action"], semantics)
+        assert torch.equal(res["feasible"], opt)
+        torch.testing.assert_close(res["makespan"][opt], out["solver_bound"][opt])
+    assert (out["solve_time"] > 0).all()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name, optimal, infeasible, adjusted",
+    [("small", 175, 25, 206.05), ("medium", 154, 46, 489.73)],
+)
+def test_reproduces_shared_set_ceilings(name, optimal, infeasible, adjusted):
+    td = problem_batch(load_folder(reference_set(name)))
+    out = get_solver("cpsat", time_limit=20.0)(td.clone())
+    status = out["solver_status"]
+    assert (status == SolverStatus.OPTIMAL).sum() == optimal
+    assert (status == SolverStatus.INFEASIBLE).sum() == infeasible
+    res = evaluate_schedule(td, out["action"])
+    assert torch.equal(res["feasible"], status == SolverStatus.OPTIMAL)
+    assert adjusted_makespan(res["makespan"], res["feasible"], td["horizon"]) == pytest.approx(
+        adjusted, abs=0.005
+    )
+    ref = evaluate_schedule(td, out["action"], "reference")
+    assert torch.equal(ref["feasible"], res["feasible"])  # the emitted order passes the prefix rule
