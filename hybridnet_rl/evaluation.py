@@ -39,6 +39,7 @@ class RunResult:
     start_time: torch.Tensor
     finish_time: torch.Tensor
     horizon: torch.Tensor  # [P, 1]
+    realized_durations: torch.Tensor  # [P, R, N, M]: what each round executed with
 
     @property
     def stalled(self) -> torch.Tensor:
@@ -166,6 +167,7 @@ def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
                 "action": td["action"].clone(),
                 "start_time": nxt["start_time"],
                 "finish_time": nxt["finish_time"],
+                "realized_durations": nxt["realized_durations"],
             }
         )
         td = nxt.exclude("reward", "done", "terminated")

@@ -177,6 +177,11 @@ def test_stochastic_realizations_vary_between_rounds():
     finish = out["next", "finish_time"]  # human tasks' finish times move with the draws
     assert (finish != finish[:, :1]).any()
     assert torch.equal(out["durations"], out["durations"][:, :1].expand_as(out["durations"]))
+    realized, cells = out["next", "realized_durations"], human_cells(out[:, 0])
+    assert (realized[:, 0][cells] != out["durations"][:, 0][cells]).any()
+    assert torch.equal(realized[:, 0][~cells], out["durations"][:, 0][~cells])
+    assert realized[:, 0][cells].min() >= env.duration_range[0]
+    assert realized[:, 0][cells].max() <= env.duration_range[1]
 
 
 def test_partial_reset_keeps_other_problems():

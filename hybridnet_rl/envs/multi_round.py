@@ -38,7 +38,9 @@ class MultiRoundSchedulingEnv(EnvBase):
 
     The state is a problem batch TensorDict (:mod:`hybridnet_rl.problem`); the observation holds
     all of its keys plus the previous round's results (:data:`RESULT_KEYS`; at reset
-    ``makespan = 0``, ``feasible = False``, ``num_executed = 0``, times ``nan``). ``durations`` are
+    ``makespan = 0``, ``feasible = False``, ``num_executed = 0``, times ``nan``) and
+    ``realized_durations``, the durations the last round actually executed with (one stochastic
+    draw per cell in stochastic mode; at reset, the expected durations). ``durations`` are
     the true expected durations of the current round; policies should plan with
     ``estimated_durations`` (the Learning Curve Estimator's output), which equals ``durations``
     when ``estimator_noise`` is off.
@@ -193,6 +195,7 @@ class MultiRoundSchedulingEnv(EnvBase):
             "failure": torch.zeros(b, dtype=torch.int64, device=dev),
             "start_time": torch.full((b, n), float("nan"), device=dev),
             "finish_time": torch.full((b, n), float("nan"), device=dev),
+            "realized_durations": td["durations"].clone(),
         }
 
     def _set_seed(self, seed: int | None) -> None:
@@ -265,6 +268,7 @@ class MultiRoundSchedulingEnv(EnvBase):
         out["estimated_durations"] = self._estimate(out)
         out["round"] = td["round"] + 1
         out.update(result.select(*RESULT_KEYS))
+        out["realized_durations"] = durations
         out["num_executed"] = out["num_executed"].long()
         done = (out["round"] >= self.rounds).unsqueeze(-1)
         out["reward"] = reward.unsqueeze(-1)
