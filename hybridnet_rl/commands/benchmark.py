@@ -15,9 +15,10 @@ from hybridnet_rl.commands.common import (
     add_run_arguments,
     load_problems,
     make_method,
+    run_from_args,
     write_json,
 )
-from hybridnet_rl.evaluation import RunResult, run_method
+from hybridnet_rl.evaluation import RunResult
 from hybridnet_rl.report import markdown_table, plot_summary
 
 CEILING_METHOD = "cpsat"
@@ -40,17 +41,8 @@ def run_benchmark(args: argparse.Namespace, methods: list[str]) -> dict[str, Run
     results: dict[str, RunResult] = {}
     ordered = list(dict.fromkeys(methods + ([] if args.no_ceiling else [CEILING_METHOD])))
     for name in ordered:
-        results[name] = run_method(
-            make_method(name, args, warn_ignored=False),
-            problems,
-            name=name,
-            rounds=args.rounds,
-            semantics=args.semantics,
-            stochastic=args.stochastic,
-            estimator_noise=args.estimator_noise,
-            seed=args.seed,
-            progress=not args.no_progress,
-        )
+        method = make_method(name, args, warn_ignored=False)
+        results[name] = run_from_args(method, problems, args, name)
     args._names, args._problems = names, problems
     return results
 

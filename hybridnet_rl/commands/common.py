@@ -11,6 +11,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl.cli import UserError
 from hybridnet_rl.constants import DEFAULT_ROUNDS, SEMANTICS
+from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, get_generator
 from hybridnet_rl.io import load_folder
 from hybridnet_rl.methods import build_method
@@ -92,6 +93,21 @@ def make_method(name: str, args: argparse.Namespace, warn_ignored: bool = True):
             )
     except (KeyError, ValueError) as err:
         raise UserError(err.args[0] if err.args else str(err)) from None
+
+
+def run_from_args(method, problems: TensorDict, args: argparse.Namespace, name: str) -> RunResult:
+    """:func:`~hybridnet_rl.evaluation.run_method` with the run settings of the command line."""
+    return run_method(
+        method,
+        problems,
+        name=name,
+        rounds=args.rounds,
+        semantics=args.semantics,
+        stochastic=args.stochastic,
+        estimator_noise=args.estimator_noise,
+        seed=args.seed,
+        progress=not args.no_progress,
+    )
 
 
 def write_json(path: Path, payload: dict) -> None:

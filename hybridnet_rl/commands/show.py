@@ -6,8 +6,7 @@ import argparse
 from pathlib import Path
 
 from hybridnet_rl.cli import UserError
-from hybridnet_rl.commands.common import add_run_arguments, make_method
-from hybridnet_rl.evaluation import run_method
+from hybridnet_rl.commands.common import add_run_arguments, make_method, run_from_args
 from hybridnet_rl.gantt import draw_gantt
 from hybridnet_rl.io import read_problem
 from hybridnet_rl.problem import problem_batch
@@ -30,17 +29,8 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= r < args.rounds:
         raise UserError(f"--round must be in 0..{args.rounds - 1}")
     problems = problem_batch([spec])
-    result = run_method(
-        make_method(args.method, args),
-        problems,
-        name=args.method,
-        rounds=args.rounds,
-        semantics=args.semantics,
-        stochastic=args.stochastic,
-        estimator_noise=args.estimator_noise,
-        seed=args.seed,
-        progress=False,
-    )
+    args.no_progress = True
+    result = run_from_args(make_method(args.method, args), problems, args, args.method)
     title = f"{spec.name}: {args.method}, round {r} ({args.semantics} semantics)"
     draw_gantt(problems, 0, result.action[0, r], result.round_result(r), path=args.out, title=title)
     print(f"wrote {args.out}")

@@ -10,9 +10,9 @@ from hybridnet_rl.commands.common import (
     add_run_arguments,
     load_problems,
     make_method,
+    run_from_args,
     write_json,
 )
-from hybridnet_rl.evaluation import run_method
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,17 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     problems, names = load_problems(args)
     method = make_method(args.method, args)
-    result = run_method(
-        method,
-        problems,
-        name=args.method,
-        rounds=args.rounds,
-        semantics=args.semantics,
-        stochastic=args.stochastic,
-        estimator_noise=args.estimator_noise,
-        seed=args.seed,
-        progress=not args.no_progress,
-    )
+    result = run_from_args(method, problems, args, args.method)
     summary = result.summary()
     payload = {
         "method": args.method,
