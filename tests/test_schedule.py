@@ -201,3 +201,21 @@ def test_unknown_semantics_is_rejected(small_specs):
         evaluate_schedule(
             td, as_action([random_pairs(small_specs[0], np.random.default_rng())], 10), "x"
         )
+
+
+@pytest.mark.parametrize("semantics", ["exact", "reference"])
+def test_agrees_with_oracle_on_good_schedules(medium_specs, semantics):
+    """EDF schedules are mostly feasible on medium, where random ones almost never are."""
+    from hybridnet_rl.solvers.base import get_solver
+
+    specs = medium_specs[:100]
+    td = problem_batch(specs)
+    action = get_solver("edf")(td.clone())["action"]
+    res = evaluate_schedule(td, action, semantics)
+    for idx, spec in enumerate(specs):
+        pairs = [tuple(row) for row in action[idx].tolist() if row[0] >= 0]
+        ok, makespan, executed = check(spec, pairs, semantics)
+        assert bool(res["feasible"][idx]) == ok, spec.name
+        if ok:
+            assert res["makespan"][idx].item() == pytest.approx(makespan)
+    assert res["feasible"].sum() > 50
