@@ -233,3 +233,18 @@ def test_registry_and_checkpoint_round_trip(policy, tmp_path):
     torch.save({"state_dict": {}}, tmp_path / "worse.pt")
     with pytest.raises(CheckpointError, match="needs the keys"):
         load_checkpoint(tmp_path / "worse.pt")
+
+
+def test_chunked_decoding_matches_one_pass():
+    torch.manual_seed(2)
+    pol = HybridNetPolicy(**SMALL_NET)
+    td = problem_batch(random_specs([5, 9, 7, 6], seed=10))
+    obs = pol.observe(td)
+    enc = pol.encode(obs)
+    whole = pol.decode(obs, enc, "greedy")
+    pol.max_rows = 3
+    chunked = pol.decode(obs, enc, "greedy")
+    scored = pol.decode(obs, enc, "teacher", action=whole.action)
+    assert torch.equal(whole.action, chunked.action)
+    torch.testing.assert_close(chunked.log_prob, whole.log_prob)
+    torch.testing.assert_close(scored.log_prob, whole.log_prob)

@@ -24,6 +24,7 @@ from hybridnet_rl.policies.graph import OBS_KEYS
 DECODE_STRATEGIES: tuple[str, ...] = ("sample", "greedy", "best_of_k")
 #: Samples per problem of ``best_of_k`` unless told otherwise (the paper evaluates 8 and 16).
 DEFAULT_NUM_SAMPLES = 16
+DEFAULT_MAX_ROWS = 4096
 
 
 class SchedulingPolicy(nn.Module, abc.ABC):
@@ -34,6 +35,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             under the estimated durations (an ablation; off in the paper).
         semantics: evaluator semantics used to rank ``best_of_k`` samples.
         num_samples: default ``K`` of ``best_of_k``.
+        max_rows: rows decoded at once (larger batches are decoded in chunks).
 
     Subclasses set ``name``, ``enc_keys`` (the names of :meth:`encode`'s outputs) and
     ``self.config`` (their constructor keyword arguments, for checkpoints).
@@ -47,13 +49,17 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         deadline_mask: bool = False,
         semantics: str = "exact",
         num_samples: int = DEFAULT_NUM_SAMPLES,
+        max_rows: int = DEFAULT_MAX_ROWS,
     ) -> None:
         super().__init__()
-        if num_samples < 1:
-            raise ValueError(f"num_samples must be >= 1, got {num_samples}")
+        if num_samples < 1 or max_rows < 1:
+            raise ValueError(
+                f"num_samples and max_rows must be >= 1, got {num_samples}, {max_rows}"
+            )
         self.deadline_mask = deadline_mask
         self.semantics = semantics
         self.num_samples = num_samples
+        self.max_rows = max_rows
         self.config: dict = {}
 
     @abc.abstractmethod
@@ -61,7 +67,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         """Embeddings (``enc_keys`` -> tensors with leading dim ``B``) of a batch."""
 
     @abc.abstractmethod
-    def decode(
+    def decode_rows(
         self,
         obs: dict[str, torch.Tensor],
         enc: dict[str, torch.Tensor],
@@ -70,6 +76,37 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         generator: torch.Generator | None = None,
     ) -> Decoded:
         """Decode one schedule per row: ``mode`` is ``sample``, ``greedy`` or ``teacher``."""
+
+    def decode(
+        self,
+        obs: dict[str, torch.Tensor],
+        enc: dict[str, torch.Tensor],
+        mode: str,
+        action: torch.Tensor | None = None,
+        generator: torch.Generator | None = None,
+    ) -> Decoded:
+        """:meth:`decode_rows` in chunks of at most ``max_rows`` rows.
+
+        The per-step tensors of a chunk stay cache-sized: decoding 25,600 rows at once is
+        about 3x slower per row than in chunks of 4,096.
+        """
+        rows = obs["task_mask"].shape[0]
+        if rows <= self.max_rows:
+            return self.decode_rows(obs, enc, mode, action, generator)
+        parts = []
+        for lo in range(0, rows, self.max_rows):
+            part = slice(lo, lo + self.max_rows)
+            parts.append(
+                self.decode_rows(
+                    {k: v[part] for k, v in obs.items()},
+                    {k: v[part] for k, v in enc.items()},
+                    mode,
+                    None if action is None else action[part],
+                    generator,
+                )
+            )
+        fields = zip(*(vars(p).values() for p in parts), strict=True)
+        return Decoded(*(torch.cat(ts) for ts in fields))
 
     @staticmethod
     def observe(td: TensorDict) -> dict[str, torch.Tensor]:

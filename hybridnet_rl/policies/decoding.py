@@ -221,6 +221,8 @@ def best_of(
     rows = obs["task_mask"].shape[0]
     td = TensorDict({key: obs[key] for key in keys}, batch_size=[rows])
     if semantics == "reference":
+        if file_durations is None:
+            raise KeyError("best_of_k under the reference semantics needs file_durations")
         td["file_durations"] = file_durations
     res = evaluate_schedule(
         td, decoded.action, semantics=semantics, durations=obs["estimated_durations"]

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import torch
 from torch_geometric.data import HeteroData
 
-from hybridnet_rl.constants import ESTIMATOR_DECAY, ESTIMATOR_STD0
+from hybridnet_rl.humans import estimator_std
 from hybridnet_rl.policies.stn import floyd_warshall, stn_weights
 
 #: Problem keys a policy may read (true ``durations`` are hidden in stochastic mode).
@@ -84,10 +84,9 @@ class HetGraph:
     edge_attr: dict[str, torch.Tensor]
 
 
-def estimator_std(obs: dict[str, torch.Tensor]) -> torch.Tensor:
+def _estimator_std(obs: dict[str, torch.Tensor]) -> torch.Tensor:
     """``[B, N, M]`` std of the Learning Curve Estimator (humans only; robots are exact)."""
-    reps = obs["repetitions"].to(obs["estimated_durations"].dtype)
-    std = ESTIMATOR_STD0 * torch.exp(-ESTIMATOR_DECAY * reps)
+    std = estimator_std(obs["repetitions"]).to(obs["estimated_durations"].dtype)
     return std * obs["is_human"].unsqueeze(-2)
 
 
@@ -112,7 +111,9 @@ def initial_distances(obs: dict[str, torch.Tensor]) -> torch.Tensor:
     return floyd_warshall(weights)
 
 
-def _task_features(obs, assigned, scale) -> torch.Tensor:
+def _task_features(
+    obs: dict[str, torch.Tensor], assigned: torch.Tensor, scale: torch.Tensor
+) -> torch.Tensor:
     est = obs["estimated_durations"] / scale.view(-1, 1, 1)
     b, n, _ = est.shape
     amask = obs["agent_mask"].unsqueeze(-2).expand_as(est)
@@ -206,7 +207,7 @@ def build_graph(
         [
             est / scale.view(-1, 1, 1),
             torch.log1p(obs["repetitions"].to(est.dtype)),
-            estimator_std(obs) / scale.view(-1, 1, 1),
+            _estimator_std(obs) / scale.view(-1, 1, 1),
         ],
         dim=-1,
     )  # [B, N, M, 3]

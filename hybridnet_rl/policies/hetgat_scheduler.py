@@ -64,7 +64,7 @@ class HetGATScheduler(SchedulingPolicy):
     def encode(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         return {"stn_distance": initial_distances(obs)}
 
-    def decode(self, obs, enc, mode, action=None, generator=None) -> Decoded:
+    def decode_rows(self, obs, enc, mode, action=None, generator=None) -> Decoded:
         est = obs["estimated_durations"]
         weights = stn_weights(
             est,

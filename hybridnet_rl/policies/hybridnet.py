@@ -111,7 +111,7 @@ class HybridNetPolicy(SchedulingPolicy):
             "state_embedding": h["state"][:, 0],
         }
 
-    def decode(self, obs, enc, mode, action=None, generator=None) -> Decoded:
+    def decode_rows(self, obs, enc, mode, action=None, generator=None) -> Decoded:
         split = self.lstm_dim
         h_t = enc["task_embedding"][..., :split]
         h_a, c_a = enc["agent_embedding"].split(split, -1)

@@ -1,0 +1,117 @@
+"""Policy speed: HybridNet vs the step-based HetGAT scheduler, best-of-K decoding on CPU.
+
+For each scale (small/medium: the reference test sets; large: 200 generated problems) and each
+``K``, times ``rounds`` calls of ``policy(td, decode="best_of_k", num_samples=K)`` on the whole
+batch (sampling, and the evaluator ranking the ``K`` samples under the estimated durations), and
+reports schedules per second (``problems x rounds x K`` sampled schedules) and seconds per
+problem per round. HetGAT re-encodes after every pick, so it is timed on a subset of at most
+``--hetgat-rows`` sampled rows per call (its cost per problem does not depend on the batch size
+once the batch fills the cores); the ratio column is HetGAT's seconds per problem over
+HybridNet's, measured in the same run. Untrained policies with the paper's architecture (8
+heads) are timed: the weights do not change the cost.
+
+Finally the headline check: the whole small test set, 200 problems x 4 rounds x K = 16, through
+the evaluation path (environment included).
+
+    python benchmarks/policy_speed.py [--threads 2] [--ks 1,16,128] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hybridnet_rl.constants import DEFAULT_ROUNDS  # noqa: E402
+from hybridnet_rl.evaluation import run_method  # noqa: E402
+from hybridnet_rl.generator import get_generator  # noqa: E402
+from hybridnet_rl.io import load_folder  # noqa: E402
+from hybridnet_rl.methods import PolicyMethod  # noqa: E402
+from hybridnet_rl.policies import get_policy  # noqa: E402
+from hybridnet_rl.problem import problem_batch  # noqa: E402
+
+DATA = ROOT.parent / "shared" / "data" / "reference"
+
+
+def load_scale(scale: str, count: int):
+    folder = DATA / f"{scale}_test_set"
+    if folder.is_dir():
+        return problem_batch(load_folder(folder, limit=count))
+    return problem_batch(get_generator(scale, seed=0).sample(count))
+
+
+def seconds(policy, td, k: int, rounds: int, seed: int = 0) -> float:
+    gen = torch.Generator().manual_seed(seed)
+    start = time.perf_counter()
+    for _ in range(rounds):
+        policy(td, decode="best_of_k", num_samples=k, generator=gen)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=2, help="torch intra-op threads")
+    parser.add_argument("--ks", default="1,16,128")
+    parser.add_argument("--scales", default="small,medium,large")
+    parser.add_argument("--problems", type=int, default=200)
+    parser.add_argument("--rounds", type=int, default=DEFAULT_ROUNDS)
+    parser.add_argument("--hetgat-rows", type=int, default=128)
+    parser.add_argument("--heads", type=int, default=8)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    ks = [int(k) for k in args.ks.split(",")]
+    hybridnet = get_policy("hybridnet", num_heads=args.heads).eval()
+    hetgat = get_policy("hetgat", num_heads=args.heads).eval()
+    lines = [
+        f"Policy speed, best-of-K, {torch.get_num_threads()} torch threads, "
+        f"{args.heads} heads, untrained weights. s/problem = seconds per problem per round.",
+        "",
+        "| scale | K | HybridNet problems x rounds | HybridNet schedules/s | HybridNet s/problem "
+        "| HetGAT problems x rounds | HetGAT schedules/s | HetGAT s/problem "
+        "| HetGAT / HybridNet time |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    with torch.inference_mode():
+        for scale in args.scales.split(","):
+            td = load_scale(scale, args.problems)
+            p = td.batch_size[0]
+            seconds(hybridnet, td[:2], 2, 1)  # warm-up
+            seconds(hetgat, td[:2], 2, 1)
+            for k in ks:
+                t_h = seconds(hybridnet, td, k, args.rounds)
+                q = max(1, min(p, args.hetgat_rows // k))
+                rounds_g = 1
+                t_g = seconds(hetgat, td[:q], k, rounds_g)
+                per_h, per_g = t_h / (p * args.rounds), t_g / (q * rounds_g)
+                lines.append(
+                    f"| {scale} | {k} | {p} x {args.rounds} | {p * args.rounds * k / t_h:,.0f} "
+                    f"| {per_h:.4f} | {q} x {rounds_g} | {q * rounds_g * k / t_g:,.0f} "
+                    f"| {per_g:.4f} | {per_g / per_h:.1f}x |"
+                )
+                print(lines[-1], flush=True)
+        small = load_scale("small", args.problems)
+        method = PolicyMethod(hybridnet, decode="best_of_k", samples=16, seed=0)
+        start = time.perf_counter()
+        run_method(method, small, rounds=args.rounds, chunk_size=len(small), progress=False)
+        total = time.perf_counter() - start
+    lines += [
+        "",
+        f"Whole small test set through the environment: {small.batch_size[0]} problems x "
+        f"{args.rounds} rounds x K = 16 in {total:.1f} s (target < 20 s).",
+    ]
+    text = "\n".join(lines)
+    print("\n" + text)
+    if args.out:
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
