@@ -1,0 +1,44 @@
+"""Training: REINFORCE with the paper's baselines over the batched multi-round environment.
+
+``Trainer(policy, env, ...).fit()`` trains; :func:`build_trainer` does the same from a Hydra
+config (``hybridnet-rl train``).
+"""
+
+from __future__ import annotations
+
+from hybridnet_rl.trainers.baselines import (
+    BASELINES,
+    Baseline,
+    BatchMeanBaseline,
+    GreedyRolloutBaseline,
+    NoBaseline,
+    get_baseline,
+)
+from hybridnet_rl.trainers.checkpoint import load_training_checkpoint, save_training_checkpoint
+from hybridnet_rl.trainers.loggers import TrainingLogger
+from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage, reinforce_loss
+from hybridnet_rl.trainers.rollout import RepeatedGenerator, rollout, training_env
+from hybridnet_rl.trainers.trainer import Trainer, TrainResult, step_seed
+from hybridnet_rl.trainers.validation import Validator
+
+__all__ = [
+    "BASELINES",
+    "Baseline",
+    "BatchMeanBaseline",
+    "GreedyRolloutBaseline",
+    "NoBaseline",
+    "RepeatedGenerator",
+    "TrainResult",
+    "Trainer",
+    "TrainingLogger",
+    "Validator",
+    "discounted_returns",
+    "get_baseline",
+    "load_training_checkpoint",
+    "normalize_advantage",
+    "reinforce_loss",
+    "rollout",
+    "save_training_checkpoint",
+    "step_seed",
+    "training_env",
+]

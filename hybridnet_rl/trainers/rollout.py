@@ -1,0 +1,120 @@
+"""Episodes for training: ``K`` rollouts of each problem through the batched multi-round env.
+
+The trainer derives its environments from a user's :class:`MultiRoundSchedulingEnv` (its
+settings and its problem generator): a training env whose generator yields every fresh problem
+``K`` times in a row (rows problem-major, ``b * K + k``), and fixed-problem envs for the greedy
+baseline. Rollouts go through torchrl's ``env.rollout`` with the policy as the TensorDict
+callable, so the log-probabilities keep their graph.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+
+from hybridnet_rl.envs import RESULT_KEYS, MultiRoundSchedulingEnv
+
+#: Constructor settings of :class:`MultiRoundSchedulingEnv` that derived envs inherit.
+ENV_OPTIONS: tuple[str, ...] = (
+    "rounds",
+    "semantics",
+    "stochastic",
+    "estimator_noise",
+    "infeasible_coef",
+    "reference_reward",
+    "horizon_coef",
+    "duration_range",
+    "restrict_same_time",
+)
+
+
+class RepeatedGenerator:
+    """A problem generator that yields each problem of ``base`` ``repeats`` times in a row.
+
+    Follows the generator protocol :class:`MultiRoundSchedulingEnv` uses (``__call__``,
+    ``batch``, ``reseed``, ``duration_range``).
+    """
+
+    def __init__(self, base, repeats: int) -> None:
+        if repeats < 1:
+            raise ValueError(f"repeats must be >= 1, got {repeats}")
+        self.base = base
+        self.repeats = int(repeats)
+        self.duration_range = getattr(base, "duration_range", None)
+
+    def __call__(self, batch_size: int, device: torch.device | str = "cpu") -> TensorDict:
+        if batch_size % self.repeats:
+            raise ValueError(f"batch size {batch_size} is not a multiple of {self.repeats}")
+        problems = self.base(batch_size // self.repeats, device)
+        return problems.repeat_interleave(self.repeats, dim=0)
+
+    def batch(self, specs, device: torch.device | str = "cpu") -> TensorDict:
+        return self.base.batch(specs, device)
+
+    def reseed(self, seed: int | None) -> None:
+        self.base.reseed(seed)
+
+
+def env_options(env: MultiRoundSchedulingEnv) -> dict:
+    """The settings of ``env`` that a derived env must share."""
+    return {key: getattr(env, key) for key in ENV_OPTIONS}
+
+
+def training_env(
+    env: MultiRoundSchedulingEnv, num_problems: int, num_samples: int
+) -> MultiRoundSchedulingEnv:
+    """An env like ``env`` drawing ``num_problems`` fresh problems per reset, each ``K`` times."""
+    if env.generator is None:
+        raise ValueError(
+            "training needs an environment with a problem generator (fresh problems every "
+            "step), not a fixed problem batch"
+        )
+    return MultiRoundSchedulingEnv(
+        generator=RepeatedGenerator(env.generator, num_samples),
+        batch_size=num_problems * num_samples,
+        device=env.device,
+        **env_options(env),
+    )
+
+
+def fixed_env(
+    like: MultiRoundSchedulingEnv, problems: TensorDictBase, seed: int
+) -> MultiRoundSchedulingEnv:
+    """An env with the settings of ``like`` that always resets to ``problems``."""
+    return MultiRoundSchedulingEnv(
+        problems=problems, seed=seed, device=like.device, **env_options(like)
+    )
+
+
+def bare_problems(td: TensorDictBase) -> TensorDictBase:
+    """The problem keys of a reset observation (without evaluation results and done flags)."""
+    return td.exclude(*RESULT_KEYS, "done", "terminated")
+
+
+def rollout(
+    env: MultiRoundSchedulingEnv,
+    policy,
+    tensordict: TensorDictBase,
+    decode: str = "sample",
+    generator: torch.Generator | None = None,
+) -> TensorDictBase:
+    """Run ``policy`` from the reset observation ``tensordict`` for ``env.rounds`` rounds.
+
+    Returns torchrl's rollout TensorDict ``[rows, R]`` (``("next", "reward")`` etc.).
+    """
+
+    def act(td: TensorDictBase) -> TensorDictBase:
+        return policy(td, decode=decode, generator=generator)
+
+    return env.rollout(
+        env.rounds,
+        policy=act,
+        tensordict=tensordict,
+        auto_reset=False,
+        break_when_any_done=False,
+    )
+
+
+def round_rewards(episodes: TensorDictBase) -> torch.Tensor:
+    """``[rows, R]`` rewards of a rollout."""
+    return episodes["next", "reward"].squeeze(-1)

@@ -1,0 +1,212 @@
+"""Trainer: returns and baselines, a short real training, exact resume after a signal,
+checkpoint safety, validation, loggers."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+import torch
+
+from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.policies import CheckpointError, HybridNetPolicy, load_checkpoint, save_checkpoint
+from hybridnet_rl.trainers import (
+    Trainer,
+    TrainingLogger,
+    Validator,
+    discounted_returns,
+    get_baseline,
+    normalize_advantage,
+    reinforce_loss,
+)
+from hybridnet_rl.trainers.rollout import bare_problems, fixed_env, rollout
+
+TINY_NET = dict(hidden_dim=16, num_heads=2, lstm_dim=8, selector_hidden=16)
+TINY_TASKS = (4, 5)
+
+
+def tiny_env(rounds: int = 2, **options) -> MultiRoundSchedulingEnv:
+    return MultiRoundSchedulingEnv(
+        generator=get_generator("small", num_tasks=TINY_TASKS), rounds=rounds, **options
+    )
+
+
+def tiny_trainer(tmp_path, steps=4, baseline="batch_mean", validator=None, **options):
+    torch.manual_seed(0)
+    policy = HybridNetPolicy(**TINY_NET)
+    options.setdefault(
+        "baseline_options", {"update_every": 2} if baseline == "greedy_rollout" else {}
+    )
+    return Trainer(
+        policy,
+        tiny_env(),
+        num_problems=3,
+        num_samples=4,
+        steps=steps,
+        baseline=baseline,
+        heldout_size=8,
+        validator=validator,
+        val_every=2,
+        checkpoint_every=2,
+        out_dir=tmp_path,
+        progress=False,
+        **options,
+    )
+
+
+def params(policy) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in policy.state_dict().items()}
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.5, 0.99, 1.0])
+def test_discounted_returns_match_the_definition(gamma):
+    rewards = torch.randn(2, 3, 4, generator=torch.Generator().manual_seed(1))
+    out = discounted_returns(rewards, gamma)
+    for t in range(4):
+        expect = sum(gamma ** (u - t) * rewards[..., u] for u in range(t, 4))
+        torch.testing.assert_close(out[..., t], expect)
+    with pytest.raises(ValueError, match="gamma"):
+        discounted_returns(rewards, 1.5)
+
+
+def test_normalized_advantage_and_loss_gradient_sign():
+    adv = normalize_advantage(torch.tensor([[[1.0, 3.0]], [[5.0, 7.0]]]))
+    assert abs(adv.mean().item()) < 1e-6 and abs(adv.std().item() - 1) < 1e-5
+    log_prob = torch.zeros(2, 1, 2, requires_grad=True)
+    reinforce_loss(adv, log_prob).backward()
+    # gradient descent raises the log-probability of better-than-baseline episodes
+    assert torch.equal(-log_prob.grad > 0, adv > 0)
+
+
+def test_batch_mean_and_none_baselines():
+    returns = torch.arange(24.0).view(2, 3, 4)
+    mean = get_baseline("batch_mean")(returns, None, None, 0.99, 0)
+    torch.testing.assert_close(
+        mean.expand_as(returns), returns.mean(1, keepdim=True).expand(2, 3, 4)
+    )
+    assert not get_baseline("none")(returns, None, None, 0.99, 0).any()
+    with pytest.raises(ValueError, match="unknown baseline"):
+        get_baseline("value_net")
+    with pytest.raises(ValueError, match="num_samples >= 2"):
+        get_baseline("batch_mean").setup(None, None, 1)
+
+
+def test_greedy_rollout_baseline_is_the_greedy_return_on_the_same_problems():
+    torch.manual_seed(0)
+    policy = HybridNetPolicy(**TINY_NET)
+    env = tiny_env(rounds=3)
+    base = get_baseline("greedy_rollout", ttest=False, update_every=1)
+    base.setup(policy, env, num_samples=2)
+    reset = MultiRoundSchedulingEnv(
+        problems=get_generator("small", num_tasks=TINY_TASKS, seed=3)(2).repeat_interleave(2, 0),
+        rounds=3,
+    ).reset()
+    value = base(torch.zeros(2, 2, 3), reset, env, 0.9, seed=5)
+    assert value.shape == (2, 1, 3)
+    own = fixed_env(env, bare_problems(reset[::2]), seed=5)
+    with torch.no_grad():
+        episodes = rollout(own, policy, own.reset(), decode="greedy")
+    rewards = episodes["next", "reward"].squeeze(-1)
+    torch.testing.assert_close(value[:, 0], discounted_returns(rewards, 0.9))
+
+
+@pytest.mark.parametrize("baseline", ["batch_mean", "greedy_rollout", "none"])
+def test_short_training_is_finite_and_changes_parameters(tmp_path, baseline):
+    trainer = tiny_trainer(tmp_path, steps=3, baseline=baseline)
+    before = params(trainer.policy)
+    result = trainer.fit()
+    assert result.step == 3 and not result.interrupted
+    assert len(result.history) == 3
+    for row in result.history:
+        assert all(torch.isfinite(torch.tensor(v)) for v in row.values()), row
+    after = trainer.policy.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+    assert (tmp_path / "last.pt").is_file() and (tmp_path / "policy.pt").is_file()
+    reloaded = load_checkpoint(tmp_path / "policy.pt")
+    assert all(torch.equal(reloaded.state_dict()[k], after[k]) for k in after)
+
+
+def _stop_at(step: int, sig: int):
+    def callback(trainer, current, values):
+        if current == step:
+            os.kill(os.getpid(), sig)
+
+    return callback
+
+
+@pytest.mark.parametrize(
+    "baseline, sig",
+    [("batch_mean", signal.SIGTERM), ("greedy_rollout", signal.SIGINT)],
+)
+def test_interrupted_and_resumed_run_equals_uninterrupted_run(tmp_path, baseline, sig):
+    full = tiny_trainer(tmp_path / "full", steps=5, baseline=baseline)
+    reference = full.fit()
+
+    first = tiny_trainer(tmp_path / "cut", steps=5, baseline=baseline, callbacks=[_stop_at(3, sig)])
+    cut = first.fit()
+    assert cut.interrupted and cut.step == 3
+    assert signal.getsignal(sig) is not None  # handlers restored
+    second = tiny_trainer(tmp_path / "cut", steps=5, baseline=baseline)
+    second.restore(tmp_path / "cut")
+    resumed = second.fit()
+    assert resumed.step == 5 and not resumed.interrupted
+    combined = cut.history + resumed.history
+    assert [row["step"] for row in combined] == [1, 2, 3, 4, 5]
+    for a, b in zip(reference.history, combined, strict=True):
+        a = {k: v for k, v in a.items() if "samples_per_s" not in k}
+        b = {k: v for k, v in b.items() if "samples_per_s" not in k}
+        assert a == b
+    final, again = full.policy.state_dict(), second.policy.state_dict()
+    assert all(torch.equal(final[k], again[k]) for k in final)
+
+
+def test_training_checkpoint_loads_with_weights_only_and_rejects_mismatches(tmp_path):
+    trainer = tiny_trainer(tmp_path, steps=2)
+    trainer.fit()
+    state = torch.load(tmp_path / "last.pt", weights_only=True)
+    assert state["step"] == 2 and state["format"] == "hybridnet-rl-training"
+    # a training checkpoint is also a policy checkpoint
+    assert isinstance(load_checkpoint(tmp_path / "last.pt"), HybridNetPolicy)
+
+    other = Trainer(
+        HybridNetPolicy(**{**TINY_NET, "hidden_dim": 8}),
+        tiny_env(),
+        num_problems=2,
+        num_samples=2,
+        out_dir=tmp_path / "other",
+        progress=False,
+    )
+    with pytest.raises(CheckpointError, match="hidden_dim: checkpoint 16 vs run 8"):
+        other.restore(tmp_path / "last.pt")
+    with pytest.raises(CheckpointError, match="not a training checkpoint"):
+        other.restore(save_checkpoint(other.policy, tmp_path / "policy_only.pt"))
+    with pytest.raises(CheckpointError, match="baseline 'batch_mean'"):
+        tiny_trainer(tmp_path / "g", baseline="none").restore(tmp_path / "last.pt")
+
+
+def test_init_checkpoint_starts_from_saved_weights(tmp_path):
+    torch.manual_seed(1)
+    source = HybridNetPolicy(**TINY_NET, deadline_mask=True)
+    path = save_checkpoint(source, tmp_path / "init.pt")
+    trainer = tiny_trainer(tmp_path / "run", steps=0, init_checkpoint=path)
+    loaded = trainer.policy.state_dict()
+    assert all(torch.equal(loaded[k], v) for k, v in source.state_dict().items())
+
+
+def test_validation_metrics_gantt_and_csv_logs(tmp_path):
+    problems = get_generator("small", num_tasks=TINY_TASKS, seed=7)(4)
+    validator = Validator(problems, rounds=2, samples=3, gantt_dir=tmp_path / "gantt")
+    logger = TrainingLogger(["csv"], tmp_path, "test")
+    trainer = tiny_trainer(tmp_path, steps=2, validator=validator, logger=logger)
+    result = trainer.fit()
+    for decode in ("greedy", "best_of_k"):
+        for key in ("feasibility_pct", "adjusted_makespan", "gap_to_optimum_pct", "samples_per_s"):
+            assert torch.isfinite(torch.tensor(result.validation[f"{decode}/{key}"]))
+        assert result.validation[f"{decode}/gap_to_optimum_pct"] >= -1e-6
+    assert sorted(p.name for p in (tmp_path / "gantt").glob("*.png"))
+    scalars = tmp_path / "csv" / "scalars"
+    assert (scalars / "train" / "loss.csv").read_text().count("\n") == 2
+    assert (scalars / "val" / "best_of_k" / "adjusted_makespan.csv").is_file()
+    assert (tmp_path / "best.pt").is_file()
