@@ -210,3 +210,36 @@ def test_validation_metrics_gantt_and_csv_logs(tmp_path):
     assert (scalars / "train" / "loss.csv").read_text().count("\n") == 2
     assert (scalars / "val" / "best_of_k" / "adjusted_makespan.csv").is_file()
     assert (tmp_path / "best.pt").is_file()
+
+
+def test_cli_train_runs_resumes_and_rejects_bad_input(tmp_path, capsys):
+    from hybridnet_rl.cli import main
+
+    run = tmp_path / "run"
+    assert main(["train", "experiment=ci", f"out_dir={run}", "trainer.steps=2"]) == 0
+    assert torch.load(run / "last.pt", weights_only=True)["step"] == 2
+    assert (run / "config.yaml").is_file() and (run / "policy.pt").is_file()
+    assert main(["train", "experiment=ci", f"out_dir={run}"]) == 2  # would overwrite a run
+    with pytest.warns(UserWarning, match="trainer.steps: 2 -> 3"):
+        assert main(["train", "--resume", str(run), "trainer.steps=3"]) == 0
+    assert torch.load(run / "last.pt", weights_only=True)["step"] == 3
+    assert main(["train", "--resume", str(run), "env=medium"]) == 2
+    assert main(["train", "experiment=ci", "trainer.no_such_key=1"]) == 2
+    assert main(["train", "env=no_such_env"]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_configs_compose_with_overrides_and_instantiate():
+    from hydra.utils import instantiate
+
+    from hybridnet_rl.trainers.build import compose_config
+
+    cfg = compose_config(["env=medium", "trainer.baseline=greedy_rollout", "logger=wandb"])
+    assert cfg.env.generator.name == "medium" and cfg.logger.backends == ["csv", "wandb"]
+    assert cfg.trainer.baseline == "greedy_rollout"
+    stochastic = compose_config(["env=medium_stochastic", "policy=tiny"])
+    env = instantiate(stochastic.env)
+    assert isinstance(env, MultiRoundSchedulingEnv) and env.stochastic and env.estimator_noise
+    assert env.generator.num_tasks == (18, 22)
+    policy = instantiate(stochastic.policy)
+    assert isinstance(policy, HybridNetPolicy) and policy.config["hidden_dim"] == 16

@@ -1,0 +1,13 @@
+# hybridnet-rl train: one option of each group; override any key on the command line, e.g.
+#   hybridnet-rl train env=medium trainer.baseline=greedy_rollout logger=wandb
+defaults:
+  - env: small
+  - policy: hybridnet
+  - trainer: default
+  - logger: csv
+  - optional experiment: null
+  - _self_
+
+name: null     # run name (default: <generator>-<policy>-<timestamp>)
+out_dir: null  # run folder (default: runs/<name>)
+seed: 0        # seed of every training step's problems and samples

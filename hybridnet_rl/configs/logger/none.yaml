@@ -1,0 +1,3 @@
+backends: []
+project: hybridnet-rl
+offline: null

@@ -1,0 +1,10 @@
+# Step-based HetGAT scheduler (the paper's HetGAT baseline): re-encodes after every pick.
+_target_: hybridnet_rl.policies.HetGATScheduler
+hidden_dim: 64
+num_heads: 8
+num_layers: 3
+embed_dim: 32
+selector_hidden: 32
+deadline_mask: false
+semantics: ${env.semantics}
+num_samples: 16

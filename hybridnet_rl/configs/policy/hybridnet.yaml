@@ -1,0 +1,10 @@
+# HybridNet: HetGAT encoder + LSTM schedule propagator (paper: hidden 64, 8 heads, LSTM 32).
+_target_: hybridnet_rl.policies.HybridNetPolicy
+hidden_dim: 64
+num_heads: 8
+num_layers: 3
+lstm_dim: 32
+selector_hidden: 64
+deadline_mask: false            # mask pairs that would certainly miss a deadline (ablation)
+semantics: ${env.semantics}     # ranking of best-of-K samples
+num_samples: 16

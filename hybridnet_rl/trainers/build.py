@@ -1,0 +1,89 @@
+"""From a Hydra config (``hybridnet_rl/configs``) to a ready :class:`Trainer`."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from hybridnet_rl.configs import CONFIG_DIR, CONFIG_NAME
+from hybridnet_rl.io import load_folder
+from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.trainers.loggers import TrainingLogger
+from hybridnet_rl.trainers.trainer import Trainer
+from hybridnet_rl.trainers.validation import Validator
+
+#: Trainer config keys that are not :class:`Trainer` arguments.
+_NOT_TRAINER_ARGS = ("baselines", "validation")
+
+
+def compose_config(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
+    """The training config composed from the packaged configs and Hydra ``overrides``."""
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+        return compose(config_name=CONFIG_NAME, overrides=list(overrides))
+
+
+def run_name(cfg: DictConfig) -> str:
+    if cfg.name:
+        return str(cfg.name)
+    policy = str(cfg.policy._target_).rsplit(".", 1)[-1].lower().removesuffix("policy")
+    return f"{cfg.env.generator.name}-{policy}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def validation_problems(cfg: DictConfig):
+    """The fixed validation batch: a reference folder, or generated with its own seed."""
+    val = cfg.trainer.validation
+    if val.data:
+        return problem_batch(load_folder(Path(val.data), limit=val.num_problems))
+    generator = instantiate(cfg.env.generator, seed=val.seed)
+    return generator(val.num_problems)
+
+
+def build_trainer(
+    cfg: DictConfig, out_dir: str | Path, wandb_id: str | None = None, callbacks=None
+) -> Trainer:
+    """Instantiate the env, policy, validator, logger and trainer that ``cfg`` describes."""
+    out_dir = Path(out_dir)
+    env = instantiate(cfg.env)
+    policy = instantiate(cfg.policy)
+    tcfg = cfg.trainer
+    val = tcfg.validation
+    validator = Validator(
+        validation_problems(cfg),
+        rounds=val.rounds,
+        semantics=env.semantics,
+        stochastic=env.stochastic,
+        estimator_noise=env.estimator_noise,
+        decodes=list(val.decodes),
+        samples=val.samples,
+        seed=val.seed,
+        optimum=val.optimum,
+        gantt_dir=out_dir / "gantt" if val.gantt else None,
+    )
+    logger = TrainingLogger(
+        list(cfg.logger.backends),
+        out_dir,
+        out_dir.name,
+        project=cfg.logger.project,
+        offline=cfg.logger.offline,
+        wandb_id=wandb_id,
+    )
+    config = OmegaConf.to_container(cfg, resolve=True)
+    logger.log_hparams(config)
+    options = {k: v for k, v in OmegaConf.to_container(tcfg).items() if k not in _NOT_TRAINER_ARGS}
+    baseline_options = dict(tcfg.baselines.get(tcfg.baseline, None) or {})
+    return Trainer(
+        policy,
+        env,
+        **options,
+        baseline_options=baseline_options,
+        seed=cfg.seed,
+        validator=validator,
+        out_dir=out_dir,
+        logger=logger,
+        config=config,
+        callbacks=callbacks,
+    )
