@@ -64,6 +64,7 @@ def main() -> None:
     parser.add_argument("--oracle-count", type=int, default=64)
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    parser.add_argument("--scales", default=",".join(SCALES), help="comma-separated subset")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -74,7 +75,9 @@ def main() -> None:
         "| scale | semantics | schedules/s | oracle schedules/s | speed-up |",
         "|---|---|---|---|---|",
     ]
-    for scale, overrides in SCALES.items():
+    chosen = [s for s in SCALES if s.split()[0] in args.scales.split(",")]
+    for scale in chosen:
+        overrides = SCALES[scale]
         preset = "large" if overrides else scale
         td = get_generator(preset, seed=0, **overrides)(args.batch)
         action = random_actions(td, seed=1)
