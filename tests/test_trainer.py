@@ -21,7 +21,7 @@ from hybridnet_rl.trainers import (
     normalize_advantage,
     reinforce_loss,
 )
-from hybridnet_rl.trainers.rollout import bare_problems, fixed_env, rollout
+from hybridnet_rl.trainers.rollout import _repeated, bare_problems, fixed_env, rollout, training_env
 
 TINY_NET = dict(hidden_dim=16, num_heads=2, lstm_dim=8, selector_hidden=16)
 TINY_TASKS = (4, 5)
@@ -110,6 +110,28 @@ def test_greedy_rollout_baseline_is_the_greedy_return_on_the_same_problems():
         episodes = rollout(own, policy, own.reset(), decode="greedy")
     rewards = episodes["next", "reward"].squeeze(-1)
     torch.testing.assert_close(value[:, 0], discounted_returns(rewards, 0.9))
+
+
+@pytest.mark.parametrize(
+    "semantics, noise", [("exact", False), ("reference", False), ("exact", True)]
+)
+def test_rollout_with_shared_encodings_scores_like_the_plain_policy(semantics, noise):
+    torch.manual_seed(0)
+    policy = HybridNetPolicy(**TINY_NET)
+    k = 3
+    env = training_env(tiny_env(rounds=2, semantics=semantics, estimator_noise=noise), 2, k)
+    env.set_seed(4)
+    episodes = rollout(env, policy, env.reset(), generator=torch.Generator(), num_samples=k)
+    for r in range(2):
+        td = episodes[:, r]
+        assert _repeated(policy.observe(td), k) == (not noise and (r == 0 or semantics != "exact"))
+        obs = policy.observe(td)
+        with torch.no_grad():
+            teacher = policy.decode(obs, policy.encode(obs), "teacher", action=td["action"])
+        torch.testing.assert_close(
+            td["sample_log_prob"].detach(), teacher.log_prob, atol=1e-4, rtol=0
+        )
+    assert episodes["sample_log_prob"].requires_grad
 
 
 @pytest.mark.parametrize("baseline", ["batch_mean", "greedy_rollout", "none"])
@@ -208,7 +230,8 @@ def test_validation_metrics_gantt_and_csv_logs(tmp_path):
     assert sorted(p.name for p in (tmp_path / "gantt").glob("*.png"))
     scalars = tmp_path / "csv" / "scalars"
     assert (scalars / "train" / "loss.csv").read_text().count("\n") == 2
-    assert (scalars / "val" / "best_of_k" / "adjusted_makespan.csv").is_file()
+    val_rows = (scalars / "val" / "best_of_k" / "adjusted_makespan.csv").read_text().splitlines()
+    assert [row.split(",")[0] for row in val_rows] == ["0", "2"]  # at the start and at step 2
     assert (tmp_path / "best.pt").is_file()
 
 

@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     result = trainer.fit()
     if result.validation:
         shown = {k: round(v, 2) for k, v in result.validation.items() if "samples" not in k}
-        print(f"validation at step {result.step}: {shown}")
+        print(f"last validation: {shown}")
     if result.interrupted:
         print(f"interrupted at step {result.step}; continue: hybridnet-rl train --resume {out_dir}")
         return INTERRUPTED_EXIT

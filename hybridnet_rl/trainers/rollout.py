@@ -91,19 +91,42 @@ def bare_problems(td: TensorDictBase) -> TensorDictBase:
     return td.exclude(*RESULT_KEYS, "done", "terminated")
 
 
+def _repeated(obs: dict[str, torch.Tensor], k: int) -> bool:
+    """Whether every group of ``k`` consecutive rows holds the same observation."""
+    for value in obs.values():
+        groups = value.view(-1, k, *value.shape[1:])
+        if not torch.equal(groups, groups[:, :1].expand_as(groups)):
+            return False
+    return True
+
+
 def rollout(
     env: MultiRoundSchedulingEnv,
     policy,
     tensordict: TensorDictBase,
     decode: str = "sample",
     generator: torch.Generator | None = None,
+    num_samples: int = 1,
 ) -> TensorDictBase:
     """Run ``policy`` from the reset observation ``tensordict`` for ``env.rounds`` rounds.
+
+    With ``num_samples = K > 1`` (rows ``b * K + k`` are episodes of problem ``b``), a round
+    whose ``K`` observations of each problem are still identical (the first round without
+    estimator noise; every round under reference semantics, where nothing is learned) is
+    encoded once per problem and decoded ``K`` times: the encoder dominates the cost.
 
     Returns torchrl's rollout TensorDict ``[rows, R]`` (``("next", "reward")`` etc.).
     """
 
     def act(td: TensorDictBase) -> TensorDictBase:
+        if decode == "sample" and num_samples > 1 and _repeated(policy.observe(td), num_samples):
+            out = policy.rollout(td[::num_samples], "sample", num_samples, generator)
+            td["action"] = out.action
+            td["sample_log_prob"] = out.log_prob
+            td["log_prob_agent"] = out.log_prob_agent
+            td["log_prob_task"] = out.log_prob_task
+            td["entropy"] = out.entropy
+            return td
         return policy(td, decode=decode, generator=generator)
 
     return env.rollout(

@@ -183,7 +183,7 @@ class Trainer:
         self.sampler.manual_seed(seed)
         start = time.perf_counter()
         reset_td = self.env.reset()
-        episodes = rollout(self.env, self.policy, reset_td, "sample", self.sampler)
+        episodes = rollout(self.env, self.policy, reset_td, "sample", self.sampler, k)
         rewards = round_rewards(episodes).view(b, k, r)
         returns = discounted_returns(rewards, self.gamma)
         with torch.no_grad():
@@ -234,6 +234,8 @@ class Trainer:
         try:
             if self.step == 0 and self.validator is not None and self.val_every:
                 validation = self._validate(0)
+                if self.logger is not None:
+                    self.logger.log_scalars({f"val/{k}": v for k, v in validation.items()}, 0)
             while self.step < self.steps and self._stop is None:
                 step = self.step + 1
                 values = self.train_step(step)
@@ -278,7 +280,6 @@ class Trainer:
     def _validate(self, step: int) -> dict[str, float]:
         values = self.validator(self.policy, step)
         if self.logger is not None:
-            self.logger.log_scalars({f"val/{k}": v for k, v in values.items()}, step)
             gantt = getattr(self.validator, "last_gantt", None)
             if gantt is not None:
                 self.logger.log_image("val/gantt", gantt, step)
