@@ -14,6 +14,8 @@ Finally the headline check: the whole small test set, 200 problems x 4 rounds x 
 the evaluation path (environment included).
 
     python benchmarks/policy_speed.py [--threads 2] [--ks 1,16,128] [--out FILE]
+
+On a shared machine use ``--threads 1``: oversubscribed intra-op threads wait on each other.
 """
 
 from __future__ import annotations
@@ -46,12 +48,13 @@ def load_scale(scale: str, count: int):
     return problem_batch(get_generator(scale, seed=0).sample(count))
 
 
-def seconds(policy, td, k: int, rounds: int, seed: int = 0) -> float:
+def seconds(policy, td, k: int, rounds: int, seed: int = 0) -> tuple[float, float]:
+    """Wall-clock and process CPU seconds of ``rounds`` best-of-``k`` calls."""
     gen = torch.Generator().manual_seed(seed)
-    start = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     for _ in range(rounds):
         policy(td, decode="best_of_k", num_samples=k, generator=gen)
-    return time.perf_counter() - start
+    return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def main() -> None:
@@ -74,10 +77,12 @@ def main() -> None:
         f"Policy speed, best-of-K, {torch.get_num_threads()} torch threads, "
         f"{args.heads} heads, untrained weights. s/problem = seconds per problem per round.",
         "",
+        "CPU = process CPU seconds (all threads), robust to other jobs on a shared machine.",
+        "",
         "| scale | K | HybridNet problems x rounds | HybridNet schedules/s | HybridNet s/problem "
-        "| HetGAT problems x rounds | HetGAT schedules/s | HetGAT s/problem "
-        "| HetGAT / HybridNet time |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| HybridNet CPU s/problem | HetGAT problems x rounds | HetGAT schedules/s "
+        "| HetGAT s/problem | HetGAT CPU s/problem | HetGAT / HybridNet (wall, CPU) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     with torch.inference_mode():
         for scale in args.scales.split(","):
@@ -86,26 +91,32 @@ def main() -> None:
             seconds(hybridnet, td[:2], 2, 1)  # warm-up
             seconds(hetgat, td[:2], 2, 1)
             for k in ks:
-                t_h = seconds(hybridnet, td, k, args.rounds)
+                t_h, c_h = seconds(hybridnet, td, k, args.rounds)
                 q = max(1, min(p, args.hetgat_rows // k))
-                rounds_g = 1
-                t_g = seconds(hetgat, td[:q], k, rounds_g)
-                per_h, per_g = t_h / (p * args.rounds), t_g / (q * rounds_g)
+                t_g, c_g = seconds(hetgat, td[:q], k, 1)
+                runs_h, runs_g = p * args.rounds, q
+                wall_h, cpu_h, wall_g, cpu_g = (
+                    t_h / runs_h,
+                    c_h / runs_h,
+                    t_g / runs_g,
+                    c_g / runs_g,
+                )
                 lines.append(
-                    f"| {scale} | {k} | {p} x {args.rounds} | {p * args.rounds * k / t_h:,.0f} "
-                    f"| {per_h:.4f} | {q} x {rounds_g} | {q * rounds_g * k / t_g:,.0f} "
-                    f"| {per_g:.4f} | {per_g / per_h:.1f}x |"
+                    f"| {scale} | {k} | {p} x {args.rounds} | {runs_h * k / t_h:,.0f} "
+                    f"| {wall_h:.4f} | {cpu_h:.4f} | {q} x 1 | {runs_g * k / t_g:,.0f} "
+                    f"| {wall_g:.4f} | {cpu_g:.4f} "
+                    f"| {wall_g / wall_h:.1f}x, {cpu_g / cpu_h:.1f}x |"
                 )
                 print(lines[-1], flush=True)
         small = load_scale("small", args.problems)
         method = PolicyMethod(hybridnet, decode="best_of_k", samples=16, seed=0)
-        start = time.perf_counter()
+        wall, cpu = time.perf_counter(), time.process_time()
         run_method(method, small, rounds=args.rounds, chunk_size=len(small), progress=False)
-        total = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     lines += [
         "",
         f"Whole small test set through the environment: {small.batch_size[0]} problems x "
-        f"{args.rounds} rounds x K = 16 in {total:.1f} s (target < 20 s).",
+        f"{args.rounds} rounds x K = 16 in {wall:.1f} s wall, {cpu:.1f} s CPU (target < 20 s).",
     ]
     text = "\n".join(lines)
     print("\n" + text)
