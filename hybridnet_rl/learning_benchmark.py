@@ -1,0 +1,316 @@
+"""Learning benchmark (beyond the paper): does reasoning about human learning pay off?
+
+Multi-round episodes on problems whose humans really learn (generator ``learning="gradual"``,
+exact semantics, deterministic durations): every executed (task, human) pair makes that human
+faster at that task in later rounds. Compared per round and over the episode:
+
+* **myopic CP-SAT**: optimal in each round for the current durations, blind to the future;
+* **EDF**: the deadline-aware list scheduler, re-run each round;
+* **HybridNet**: a checkpoint trained on this setting when one exists, else the best available
+  one, labelled with what it was trained on;
+* **learning lower bound**: CP-SAT on the durations every human would have after practising
+  every task in every earlier round (``r`` repetitions in round ``r``). Durations never grow
+  with practice and the earliest-start makespan is monotone in the durations, so no method can
+  do better in round ``r``: the gap between the myopic optimum and this bound is the most any
+  learning-aware scheduler could gain.
+
+No method observes the episode length, so the ``R = 4`` episode is exactly the first 4 rounds
+of the ``R = 10`` one; both are reported from one 10-round run.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from hybridnet_rl import metrics
+from hybridnet_rl.evaluation import RunResult
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.humans import expected_durations, human_cells
+from hybridnet_rl.methods import CHECKPOINT_DIR
+from hybridnet_rl.paper.experiments import status_counts
+from hybridnet_rl.paper.runs import Runner, clairvoyant_optimum
+from hybridnet_rl.paper.settings import DEFAULT_CHECKPOINTS, RunSpec, find_checkpoint
+from hybridnet_rl.paper.tables import simple_table, stat_cell
+from hybridnet_rl.problem import problem_batch
+
+RESULTS_FILE = "learning_rounds.md"
+SEMANTICS = "exact"
+BOUND = "learning lower bound"
+
+
+@dataclass(frozen=True)
+class LearningSettings:
+    """Sizes of the learning benchmark.
+
+    Args:
+        preset: generator scale (with ``learning="gradual"``).
+        problems, seed: how many problems and the generator seed.
+        rounds: episode lengths reported (all read from one run of the longest).
+        samples: K of HybridNet's best-of-K.
+        cpsat_time_limit: seconds per problem and round of CP-SAT (myopic and bound).
+    """
+
+    preset: str = "medium"
+    problems: int = 100
+    seed: int = 0
+    rounds: tuple[int, ...] = (4, 10)
+    samples: int = 16
+    cpsat_time_limit: float = 20.0
+
+
+QUICK_LEARNING = LearningSettings(
+    preset="small", problems=4, rounds=(2, 3), samples=2, cpsat_time_limit=2.0
+)
+
+
+def _training_setting(path: Path) -> str:
+    """``gradual learning, exact semantics`` from a checkpoint's ``train_config``."""
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    env = (state.get("train_config") or {}).get("env") or {}
+    if not env:
+        return "training setting not recorded"
+    learning = (env.get("generator") or {}).get("learning", "reference")
+    stochastic = ", stochastic" if env.get("stochastic") else ""
+    return f"trained on {learning} learning, {env.get('semantics', '?')} semantics{stochastic}"
+
+
+def pick_policy(preset: str, mapping: dict[str, str]) -> tuple[Path | None, str, bool]:
+    """(checkpoint, label, learning-aware?) of the HybridNet row: the gradual-learning
+    checkpoint if it exists, else the first shipped HybridNet one of ``preset``'s scale."""
+    path, _ = find_checkpoint("hybridnet/gradual", mapping)
+    if path is not None:
+        return path, f"HybridNet `{path.stem}` ({_training_setting(path)})", True
+    order = [f"hybridnet-{preset}", "hybridnet-medium", "hybridnet-small"]
+    order += sorted(p.stem for p in CHECKPOINT_DIR.glob("hybridnet-*.pt"))
+    for name in order:
+        candidate = CHECKPOINT_DIR / f"{name}.pt"
+        if candidate.is_file():
+            return candidate, f"HybridNet `{name}` ({_training_setting(candidate)})", False
+    return None, "HybridNet (no checkpoint)", False
+
+
+def learning_bound(
+    problems: TensorDict, rounds: int, time_limit: float, runner: Runner
+) -> list[RunResult]:
+    """Per round ``r``: CP-SAT with every (task, human) pair practised ``r`` times."""
+    out = []
+    humans = human_cells(problems)
+    for r in range(rounds):
+        reps = torch.where(humans, r, 0).to(problems["repetitions"].dtype)
+        learned = expected_durations(problems, repetitions=reps)
+        out.append(clairvoyant_optimum(problems, learned, time_limit, SEMANTICS, runner))
+    return out
+
+
+def executed_human_duration(result: RunResult, problems: TensorDict) -> torch.Tensor:
+    """``[R]`` mean duration of the (task, human) pairs each round executed."""
+    action = result.action  # [P, R, N, 2]
+    task, agent = action[..., 0], action[..., 1]
+    rows = torch.arange(action.shape[2])
+    ran = (task >= 0) & (rows < result.num_executed.unsqueeze(-1))
+    is_human = problems["is_human"].unsqueeze(1).expand(-1, action.shape[1], -1)
+    human = ran & is_human.gather(2, agent.clamp(min=0))
+    m = result.realized_durations.shape[-1]
+    flat = result.realized_durations.flatten(2)  # [P, R, N*M]
+    dur = flat.gather(2, task.clamp(min=0) * m + agent.clamp(min=0))
+    total = (dur * human).sum((0, 2))
+    return total / human.sum((0, 2)).clamp(min=1)
+
+
+def _round_values(result: RunResult) -> torch.Tensor:
+    """``[P, R]`` execution values (makespan, or the horizon when infeasible)."""
+    return metrics.execution_value(result.makespan, result.feasible, result.horizon)
+
+
+def run_learning_benchmark(
+    quick: bool = False,
+    out: str | Path = "benchmarks/results",
+    settings: LearningSettings | None = None,
+    checkpoints: dict[str, str] | None = None,
+    runner: Runner | None = None,
+    log=print,
+) -> dict:
+    """Run the benchmark, write ``learning_rounds.md`` and ``learning_rounds_R<R>.png``.
+
+    Returns:
+        ``{"rounds": {R: {method: {"total": ..., "feasibility_pct": ..., ...}}}}``.
+    """
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    s = settings or (QUICK_LEARNING if quick else LearningSettings())
+    mapping = {**DEFAULT_CHECKPOINTS, **(checkpoints or {})}
+    runner = runner or Runner()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    gen = get_generator(s.preset, learning="gradual", seed=s.seed)
+    problems = problem_batch(gen.sample(s.problems))
+    horizon = max(s.rounds)
+    path, policy_label, aware = pick_policy(s.preset, mapping)
+    specs = {
+        "myopic CP-SAT": RunSpec(
+            "cpsat", rounds=horizon, options=(("time_limit", float(s.cpsat_time_limit)),)
+        ),
+        "EDF": RunSpec("edf", rounds=horizon),
+    }
+    if path is not None:
+        specs[policy_label] = RunSpec(
+            "hybridnet", rounds=horizon, samples=s.samples, checkpoint=str(path)
+        )
+    results = {}
+    for name, spec in specs.items():
+        log(f"learning benchmark: {name}, {horizon} rounds")
+        results[name] = runner.run(spec, problems, semantics=SEMANTICS)[0]
+    log("learning benchmark: learning lower bound")
+    bound = learning_bound(problems, horizon, s.cpsat_time_limit, runner)
+    summary = _summaries(results, bound, s.rounds)
+    durations = {n: executed_human_duration(r, problems) for n, r in results.items()}
+    for rounds in s.rounds:
+        _plot(results, bound, durations, rounds, out / f"learning_rounds_R{rounds}.png")
+    elapsed = time.perf_counter() - start
+    text = _markdown(s, quick, results, bound, summary, durations, policy_label, aware, elapsed)
+    (out / RESULTS_FILE).write_text(text)
+    log(f"wrote {out / RESULTS_FILE} ({elapsed / 60:.1f} min)")
+    return {"rounds": summary}
+
+
+def _summaries(results, bound, lengths) -> dict[int, dict[str, dict[str, float]]]:
+    bound_values = torch.cat([_round_values(b) for b in bound], dim=1)
+    out = {}
+    for rounds in lengths:
+        table = {}
+        for name, res in results.items():
+            values = _round_values(res)[:, :rounds]
+            table[name] = {
+                "total": values.sum(1).mean().item(),
+                "feasibility_pct": metrics.feasibility_pct(res.feasible[:, :rounds]),
+                "per_round_feasibility": (100 * res.feasible[:, :rounds].double().mean(0)).tolist(),
+                "per_round_value": values.mean(0).tolist(),
+            }
+        values = bound_values[:, :rounds]
+        feas = torch.cat([b.feasible for b in bound], 1)[:, :rounds]
+        table[BOUND] = {
+            "total": values.sum(1).mean().item(),
+            "feasibility_pct": metrics.feasibility_pct(feas),
+            "per_round_feasibility": (100 * feas.double().mean(0)).tolist(),
+            "per_round_value": values.mean(0).tolist(),
+        }
+        out[rounds] = table
+    return out
+
+
+def _plot(results, bound, durations, rounds, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
+    x = list(range(1, rounds + 1))
+    for name, res in results.items():
+        left.plot(x, durations[name][:rounds].tolist(), marker="o", label=name)
+        right.plot(x, _round_values(res)[:, :rounds].mean(0).tolist(), marker="o", label=name)
+    lb = torch.cat([_round_values(b) for b in bound], 1)[:, :rounds].mean(0)
+    right.plot(x, lb.tolist(), "k--", label=BOUND)
+    left.set(
+        xlabel="round",
+        ylabel="mean duration of executed human tasks",
+        title="human durations per round",
+    )
+    right.set(xlabel="round", ylabel="mean adjusted makespan", title="makespan per round")
+    right.legend(fontsize=7)
+    fig.suptitle(f"Gradual human learning, R = {rounds}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _markdown(s, quick, results, bound, summary, durations, label, aware, elapsed) -> str:
+    myopic = "myopic CP-SAT"
+    parts = [
+        "# Learning benchmark: multi-round episodes with gradual human learning",
+        "",
+        f"Generated by `python benchmarks/learning_rounds.py{' --quick' if quick else ''}` in "
+        f"{elapsed / 60:.1f} min{' (QUICK MODE: a few problems)' if quick else ''}. "
+        f'{s.problems} `{s.preset}` problems (generator `learning="gradual"`, seed {s.seed}), '
+        f"exact semantics, deterministic durations, C = 1; CP-SAT {s.cpsat_time_limit:g} s per "
+        f"problem and round; HybridNet best-of-{s.samples}. The R = {min(s.rounds)} episode is "
+        f"the first rounds of the R = {max(s.rounds)} one (no method observes the episode "
+        "length). Lower bound: CP-SAT with every human having practised every task in every "
+        "earlier round; no schedule can beat it in that round.",
+        "",
+    ]
+    if not aware:
+        parts += [
+            "**No learning-aware checkpoint was trained** (none at "
+            f"`{DEFAULT_CHECKPOINTS['hybridnet/gradual']}`); the HybridNet row is the best "
+            f"available one: {label}.",
+            "",
+        ]
+    for rounds, table in summary.items():
+        base = table[myopic]["total"]
+        head = ["method", "total adjusted makespan", "vs myopic CP-SAT %", "feasibility %"]
+        head += [f"round {r + 1}: feas % / makespan" for r in range(rounds)]
+        rows = []
+        for name, row in table.items():
+            cells = [
+                name,
+                stat_cell(row["total"]),
+                stat_cell(100 * (row["total"] - base) / base),
+                stat_cell(row["feasibility_pct"]),
+            ]
+            cells += [
+                f"{f:.0f} / {v:.1f}"
+                for f, v in zip(row["per_round_feasibility"], row["per_round_value"], strict=True)
+            ]
+            rows.append(cells)
+        parts += [
+            f"## R = {rounds}",
+            "",
+            simple_table(head, rows),
+            "",
+            f"![R = {rounds}](learning_rounds_R{rounds}.png)",
+            "",
+        ]
+    head = ["method"] + [f"round {r + 1}" for r in range(max(s.rounds))]
+    rows = [[n] + [f"{v:.1f}" for v in d.tolist()] for n, d in durations.items()]
+    parts += [
+        "## Mean duration of the human tasks executed, per round",
+        "",
+        simple_table(head, rows),
+        "",
+    ]
+    statuses = torch.cat([b.solver_status for b in bound]).flatten()
+    myopic_status = results[myopic].solver_status
+    parts += [
+        f"CP-SAT status, myopic: {status_counts(myopic_status)}; lower bound: "
+        f"{status_counts(statuses)} (problems x rounds).",
+        "",
+    ]
+    parts += _findings(summary, myopic, label)
+    return "\n".join(parts)
+
+
+def _findings(summary, myopic: str, label: str) -> list[str]:
+    lines = ["## Findings", ""]
+    for rounds, table in summary.items():
+        base = table[myopic]["total"]
+        bound = table[BOUND]["total"]
+        headroom = 100 * (base - bound) / base
+        pieces = [
+            f"R = {rounds}: myopic CP-SAT total {base:.1f}, lower bound {bound:.1f} "
+            f"(at most {headroom:.1f} % to gain by planning for learning)"
+        ]
+        for name, row in table.items():
+            if name in (myopic, BOUND):
+                continue
+            diff = 100 * (row["total"] - base) / base
+            verdict = "beats" if diff < 0 else "does not beat"
+            pieces.append(f"{name} {verdict} the myopic optimum ({diff:+.1f} %)")
+        lines.append("- " + "; ".join(pieces) + ".")
+    lines.append("")
+    return lines

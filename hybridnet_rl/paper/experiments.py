@@ -1,0 +1,155 @@
+"""Tables I and II: run every row on every scale, against the CP-SAT optimum.
+
+Both tables use the paper-compatible setting: ``semantics="reference"``, ``C = 1`` (each
+problem's ``horizon``), best-of-K for policies. Table I is deterministic; its optimum is CP-SAT
+on the executed durations. Table II draws human durations on every execution with the noisy
+Learning Curve Estimator on; its optimum is *clairvoyant*: CP-SAT per (seed, problem, round) on
+that execution's realized durations, which no method can beat.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDict
+
+from hybridnet_rl.evaluation import RunResult
+from hybridnet_rl.paper.published import TABLE_I, TABLE_II
+from hybridnet_rl.paper.runs import Runner, aggregate, clairvoyant_optimum, fingerprint
+from hybridnet_rl.paper.settings import (
+    NOT_TRAINED,
+    SCALES,
+    PaperSettings,
+    Row,
+    cpsat_spec,
+)
+from hybridnet_rl.paper.tables import Line
+from hybridnet_rl.solvers.base import SolverStatus
+
+SEMANTICS = "reference"
+Log = Callable[[str], None]
+
+
+@dataclass
+class TableResult:
+    """A built table: its lines, the optimum per scale, and per-scale notes."""
+
+    lines: list[Line]
+    optimum: dict[str, dict[str, tuple[float, float | None]]]
+    notes: dict[str, str] = field(default_factory=dict)
+    cpsat: dict[str, RunResult] = field(default_factory=dict)
+
+
+def status_counts(status: torch.Tensor) -> str:
+    """``optimal 180, infeasible 20``: the solver statuses of a run's executions."""
+    counts = torch.bincount(status.flatten(), minlength=len(SolverStatus))
+    return ", ".join(
+        f"{SolverStatus(i).name.lower()} {int(c)}" for i, c in enumerate(counts) if c > 0
+    )
+
+
+def optimum_stats(result: RunResult) -> dict[str, tuple[float, float | None]]:
+    """The CP-SAT run's feasibility (the ceiling) and adjusted makespan, as table cells."""
+    s = result.summary()
+    return {key: (s[key], None) for key in ("feasibility_pct", "adjusted_makespan")}
+
+
+def table_i(
+    sets: dict[str, TensorDict], rows: list[Row], settings: PaperSettings, runner: Runner, log: Log
+) -> TableResult:
+    """Deterministic human proficiency: every row on every scale it is defined for."""
+    cpsat: dict[str, RunResult] = {}
+    optimum: dict[str, torch.Tensor] = {}
+    for scale in SCALES:
+        log(f"Table I: CP-SAT optimum on {scale}")
+        cpsat[scale] = runner.run(cpsat_spec(settings.cpsat_time_limit), sets[scale])[0]
+        optimum[scale] = cpsat[scale].optimum()
+    lines = []
+    for row in rows:
+        line = Line(row.label, paper=TABLE_I.get(row.paper_key or "", {}))
+        for scale in row.scales:
+            spec = row.spec(scale)
+            if spec is None:
+                line.ours[scale] = NOT_TRAINED
+                continue
+            log(f"Table I: {row.label} on {scale} ({spec.describe()})")
+            results = runner.run(spec, sets[scale], semantics=SEMANTICS)
+            stats = aggregate([r.summary(optimum[scale]) for r in results])
+            if row.exclude_stalls and "adjusted_makespan_excluding_stalls" in stats:
+                stats["adjusted_makespan"] = stats["adjusted_makespan_excluding_stalls"]
+            line.ours[scale] = stats
+            line.runs[scale] = spec.describe()
+        lines.append(line)
+    notes = {scale: status_counts(cpsat[scale].solver_status) for scale in SCALES}
+    opt = {scale: optimum_stats(cpsat[scale]) for scale in SCALES}
+    return TableResult(lines, opt, notes, cpsat)
+
+
+class Clairvoyant:
+    """CP-SAT optima on realized durations, computed once per distinct draw.
+
+    Every method run with the same seed sees the same draws (the environment's generator is
+    seeded per chunk and draws the same shapes whatever the schedules), so the bound of a
+    (seed, round) is shared by all rows; it is looked up by the realized durations' content.
+    """
+
+    def __init__(self, problems: TensorDict, time_limit: float, runner: Runner) -> None:
+        self.problems = problems
+        self.time_limit = time_limit
+        self.runner = runner
+        self.by_draw: dict[str, RunResult] = {}
+
+    def bound(self, realized: torch.Tensor) -> RunResult:
+        key = fingerprint(realized)
+        if key not in self.by_draw:
+            self.by_draw[key] = clairvoyant_optimum(
+                self.problems, realized, self.time_limit, SEMANTICS, self.runner
+            )
+        return self.by_draw[key]
+
+    def optimum(self, result: RunResult) -> torch.Tensor:
+        """``[P, R]`` clairvoyant optimum of every execution of ``result``."""
+        rounds = range(result.makespan.shape[1])
+        bounds = [self.bound(result.realized_durations[:, r]) for r in rounds]
+        return torch.cat([b.optimum() for b in bounds], dim=1)
+
+
+def table_ii(
+    sets: dict[str, TensorDict], rows: list[Row], settings: PaperSettings, runner: Runner, log: Log
+) -> TableResult:
+    """Stochastic human proficiency with the noisy estimator; clairvoyant optimum per draw."""
+    lines = []
+    bounds = {
+        scale: Clairvoyant(sets[scale], settings.clairvoyant_time_limit, runner) for scale in SCALES
+    }
+    for row in rows:
+        line = Line(row.label, paper=TABLE_II.get(row.paper_key or "", {}))
+        for scale in row.scales:
+            spec = row.spec(scale)
+            if spec is None:
+                line.ours[scale] = NOT_TRAINED
+                continue
+            log(f"Table II: {row.label} on {scale} ({spec.describe()})")
+            results = runner.run(
+                spec, sets[scale], semantics=SEMANTICS, stochastic=True, estimator_noise=True
+            )
+            log(f"Table II: clairvoyant CP-SAT for {row.label} on {scale}")
+            summaries = [r.summary(bounds[scale].optimum(r)) for r in results]
+            line.ours[scale] = aggregate(summaries)
+            line.runs[scale] = spec.describe()
+        lines.append(line)
+    optimum, notes = {}, {}
+    for scale, clair in bounds.items():
+        draws = list(clair.by_draw.values())
+        if not draws:
+            continue
+        optimum[scale] = {
+            key: value
+            for key, value in aggregate([d.summary() for d in draws]).items()
+            if key in ("feasibility_pct", "adjusted_makespan")
+        }
+        status = torch.cat([d.solver_status for d in draws])
+        notes[scale] = f"{len(draws)} draws: {status_counts(status)}"
+    return TableResult(lines, optimum, notes)

@@ -1,0 +1,189 @@
+"""Executing the reproduction's runs: problem sets, repeats, optional cache, aggregation.
+
+Every run goes through :func:`hybridnet_rl.evaluation.run_method` (one evaluation path); this
+module only adds seeds (repeat ``i`` builds the method and the environment with seed ``i``),
+a results cache keyed by everything a run depends on, and the clairvoyant CP-SAT bound of
+stochastic runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import warnings
+from dataclasses import fields
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from hybridnet_rl.evaluation import RunResult, run_method
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.io import load_folder
+from hybridnet_rl.methods import build_method
+from hybridnet_rl.paper.settings import PaperSettings, RunSpec
+from hybridnet_rl.problem import problem_batch
+
+#: The shipped reference test sets, next to the repository (``../shared/data/reference``).
+DEFAULT_DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "reference"
+#: Metrics aggregated over repeats (keys of :meth:`RunResult.summary`).
+METRICS: tuple[str, ...] = (
+    "feasibility_pct",
+    "adjusted_makespan",
+    "adjusted_makespan_excluding_stalls",
+    "gap_to_optimum_pct",
+    "feasibility_vs_ceiling_pct",
+    "runtime_per_problem_s",
+)
+Stat = tuple[float, float | None]
+
+
+def load_sets(settings: PaperSettings, data_dir: str | Path | None = None) -> dict[str, TensorDict]:
+    """``small``/``medium``: the shipped sets; ``large``: generated (reference generator)."""
+    data = Path(data_dir) if data_dir is not None else DEFAULT_DATA
+    sets = {}
+    for scale in ("small", "medium"):
+        folder = data / f"{scale}_test_set"
+        if not folder.is_dir():
+            raise FileNotFoundError(f"reference test set not found: {folder}")
+        sets[scale] = problem_batch(load_folder(folder, limit=settings.problems))
+    specs = get_generator("large", seed=settings.large_seed).sample(settings.large_count)
+    sets["large"] = problem_batch(specs[: settings.problems])
+    return sets
+
+
+def fingerprint(*tensors: torch.Tensor) -> str:
+    """Short content hash of tensors (cache keys)."""
+    digest = hashlib.sha1()
+    for t in tensors:
+        digest.update(t.detach().contiguous().cpu().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def _file_fingerprint(path: str | None) -> str | None:
+    if path is None:
+        return None
+    return hashlib.sha1(Path(path).read_bytes()).hexdigest()[:16]
+
+
+class Runner:
+    """Runs :class:`RunSpec` s on problem batches, repeat by repeat, optionally cached on disk.
+
+    Args:
+        cache_dir: folder of cached results (``None``: no cache). A cached result is reused only
+            when the method, its options, the checkpoint's bytes, the problems, the semantics
+            and the stochastic settings are all the same.
+        progress: show progress bars.
+    """
+
+    def __init__(self, cache_dir: str | Path | None = None, progress: bool = False) -> None:
+        self.cache_dir = Path(cache_dir) if cache_dir is not None else None
+        self.progress = progress
+        self._memory: dict[str, list[RunResult]] = {}
+
+    def run(
+        self,
+        spec: RunSpec,
+        problems: TensorDict,
+        *,
+        semantics: str = "reference",
+        stochastic: bool = False,
+        estimator_noise: bool = False,
+    ) -> list[RunResult]:
+        """One :class:`RunResult` per repeat (seed ``i`` for repeat ``i``)."""
+        key = self._key(spec, problems, semantics, stochastic, estimator_noise)
+        if key in self._memory:
+            return self._memory[key]
+        results = self._load(key)
+        if results is None:
+            results = []
+            for seed in range(spec.repeats):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    method = build_method(
+                        spec.method,
+                        semantics=semantics,
+                        samples=spec.samples or 1,
+                        checkpoint=spec.checkpoint,
+                        seed=seed,
+                        warn_ignored=False,
+                        **dict(spec.options),
+                    )
+                results.append(
+                    run_method(
+                        method,
+                        problems,
+                        name=spec.key,
+                        rounds=spec.rounds,
+                        semantics=semantics,
+                        stochastic=stochastic,
+                        estimator_noise=estimator_noise,
+                        seed=seed,
+                        progress=self.progress,
+                    )
+                )
+            self._save(key, results)
+        self._memory[key] = results
+        return results
+
+    def _key(self, spec, problems, semantics, stochastic, estimator_noise) -> str:
+        payload = {
+            "spec": spec.key,
+            "options": spec.options,
+            "checkpoint": _file_fingerprint(spec.checkpoint),
+            "problems": fingerprint(
+                problems["durations"], problems["file_durations"], problems["deadline"]
+            ),
+            "semantics": semantics,
+            "stochastic": stochastic,
+            "estimator_noise": estimator_noise,
+        }
+        return hashlib.sha1(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:20]
+
+    def _load(self, key: str) -> list[RunResult] | None:
+        if self.cache_dir is None or not (self.cache_dir / f"{key}.pt").is_file():
+            return None
+        stored = torch.load(self.cache_dir / f"{key}.pt", weights_only=True)
+        return [RunResult(**item) for item in stored]
+
+    def _save(self, key: str, results: list[RunResult]) -> None:
+        if self.cache_dir is None:
+            return
+        self.cache_dir.mkdir(parents=True, exist_ok=True)
+        stored = [{f.name: getattr(r, f.name) for f in fields(r)} for r in results]
+        torch.save(stored, self.cache_dir / f"{key}.pt")
+
+
+def aggregate(summaries: list[dict[str, float]]) -> dict[str, Stat]:
+    """Mean and population std over repeats of every metric (std ``None`` for one repeat)."""
+    out: dict[str, Stat] = {}
+    for key in METRICS:
+        values = [s[key] for s in summaries if key in s and not math.isnan(s[key])]
+        if not values:
+            continue
+        t = torch.tensor(values, dtype=torch.float64)
+        std = float(t.std(unbiased=False)) if len(values) > 1 else None
+        out[key] = (float(t.mean()), std)
+    return out
+
+
+def clairvoyant_optimum(
+    problems: TensorDict,
+    realized: torch.Tensor,
+    time_limit: float,
+    semantics: str = "reference",
+    runner: Runner | None = None,
+) -> RunResult:
+    """CP-SAT on durations known after the fact: every problem with ``realized`` ``[P, N, M]``.
+
+    The batch's ``durations`` and ``estimated_durations`` are both set to the realized ones and
+    the run is deterministic, so CP-SAT plans with exactly what was executed and the evaluator
+    checks its schedule with it: the result's :meth:`RunResult.optimum` bounds every method that
+    executed under these draws.
+    """
+    known = problems.clone()
+    known["durations"] = realized.to(known["durations"].dtype).clone()
+    known["estimated_durations"] = known["durations"].clone()
+    spec = RunSpec("cpsat", options=(("time_limit", float(time_limit)),))
+    return (runner or Runner()).run(spec, known, semantics=semantics)[0]

@@ -1,0 +1,291 @@
+"""What the paper reproduction runs: run settings, table rows, and which checkpoint fills a row.
+
+A :class:`RunSpec` says how to execute one method (rounds, repeats, K, checkpoint); a
+:class:`Row` is one line of a table built from a run. Policy rows name a *checkpoint key*
+(``"hybridnet/small/batch_mean"``: policy, training scale, training baseline); the mapping
+key -> checkpoint name or path is configurable (:data:`DEFAULT_CHECKPOINTS`, overridden per
+call), and a row whose checkpoint does not exist is reported as not trained, never as a number.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import torch
+
+from hybridnet_rl.constants import DEFAULT_ROUNDS
+from hybridnet_rl.methods import CHECKPOINT_DIR, resolve_checkpoint
+
+SCALES: tuple[str, ...] = ("small", "medium", "large")
+BASELINE_NAMES: dict[str, str] = {"batch_mean": "batch mean", "greedy_rollout": "greedy rollout"}
+#: Spellings of a training baseline in a checkpoint's ``train_config`` -> the canonical name.
+_BASELINE_ALIASES: dict[str, str] = {
+    "batch_mean": "batch_mean",
+    "batch-mean": "batch_mean",
+    "pg": "batch_mean",
+    "step": "batch_mean",
+    "greedy_rollout": "greedy_rollout",
+    "greedy-rollout": "greedy_rollout",
+    "greedy": "greedy_rollout",
+    "gb": "greedy_rollout",
+}
+
+#: Checkpoint key -> checkpoint name (in ``hybridnet_rl/checkpoints``) or path. A key whose
+#: entry does not exist falls back to the generic ``<policy>-<scale>`` checkpoint when that
+#: one's ``train_config`` names the same baseline (see :func:`find_checkpoint`).
+DEFAULT_CHECKPOINTS: dict[str, str] = {
+    "hybridnet/small/batch_mean": "hybridnet-small-batch-mean",
+    "hybridnet/small/greedy_rollout": "hybridnet-small-greedy-rollout",
+    "hybridnet/medium/batch_mean": "hybridnet-medium-batch-mean",
+    "hybridnet/medium/greedy_rollout": "hybridnet-medium-greedy-rollout",
+    "hetgat/small/batch_mean": "hetgat-small-batch-mean",
+    "hybridnet/medium-stochastic": "hybridnet-medium-stochastic",
+    "hybridnet/gradual": "hybridnet-medium-gradual",
+}
+NOT_TRAINED = "not trained (no checkpoint)"
+
+
+@dataclass(frozen=True)
+class PaperSettings:
+    """Sizes of the reproduction (defaults: the paper's; :data:`QUICK` for CI).
+
+    Args:
+        problems: problems per set (``None``: all 200 of the shipped sets).
+        large_count, large_seed: the generated large set (reference generator).
+        repeats: seeds of sampled methods in Table I (policies' sampling, the GA) per scale
+            (small, medium, large; fewer on large, where one GA repeat takes ~1.5 min).
+        policy_rounds: rounds per problem of the policies (paper: 4).
+        ks: best-of-K sample counts (paper: 8 and 16).
+        cpsat_time_limit: CP-SAT seconds per problem for the optimum.
+        hetgat_repeats: Table I repeats of the step-based HetGAT per scale (it re-encodes the
+            graph after every pick: ~20x slower than HybridNet on CPU).
+        hetgat_rounds: its rounds per problem (rounds are identical under reference semantics).
+        stochastic_repeats: seeds of Table II per scale (stochastic draws, estimator noise,
+            sampling); each seed costs one clairvoyant CP-SAT pass (~10 min on large).
+        stochastic_k: K of the policies in Table II (paper: 8).
+        stochastic_rounds: rounds per problem of every Table II method.
+        clairvoyant_time_limit: CP-SAT seconds per problem and draw for the clairvoyant bound.
+        timing_problems: problems per scale timed one at a time in Table III.
+        timing_ks: K values timed in Table III (paper: 8 and 16).
+        train_steps: training steps timed per configuration in Table III.
+        train_warmup: untimed training steps before them (lazy initialisation).
+        train_scales: scales of the training-time rows (paper: small and medium).
+    """
+
+    problems: int | None = None
+    large_count: int = 200
+    large_seed: int = 0
+    repeats: tuple[int, int, int] = (10, 10, 3)
+    policy_rounds: int = DEFAULT_ROUNDS
+    ks: tuple[int, ...] = (8, 16)
+    cpsat_time_limit: float = 20.0
+    hetgat_repeats: tuple[int, int, int] = (3, 1, 1)
+    hetgat_rounds: int = 1
+    stochastic_repeats: tuple[int, int, int] = (5, 5, 2)
+    stochastic_k: int = 8
+    stochastic_rounds: int = 1
+    clairvoyant_time_limit: float = 20.0
+    timing_problems: int = 20
+    timing_ks: tuple[int, ...] = (8, 16)
+    train_steps: int = 3
+    train_warmup: int = 1
+    train_scales: tuple[str, ...] = ("small", "medium")
+
+
+QUICK = PaperSettings(
+    problems=5,
+    large_count=5,
+    repeats=(2, 2, 2),
+    ks=(2, 4),
+    cpsat_time_limit=2.0,
+    hetgat_repeats=(1, 1, 1),
+    stochastic_repeats=(2, 2, 2),
+    stochastic_k=2,
+    clairvoyant_time_limit=2.0,
+    timing_problems=2,
+    timing_ks=(8,),
+    train_steps=1,
+    train_warmup=0,
+    train_scales=("small",),
+)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """How to execute one method: ``rounds`` per problem, ``repeats`` seeds ``0..repeats-1``."""
+
+    method: str
+    rounds: int = 1
+    repeats: int = 1
+    samples: int | None = None
+    checkpoint: str | None = None
+    options: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def key(self) -> str:
+        parts = [self.method, f"r{self.rounds}", f"x{self.repeats}"]
+        if self.samples is not None:
+            parts.append(f"k{self.samples}")
+        if self.checkpoint is not None:
+            parts.append(Path(self.checkpoint).stem)
+        parts += [f"{k}={v}" for k, v in self.options]
+        return "|".join(parts)
+
+    def describe(self) -> str:
+        """``rounds x repeats`` as the tables print it."""
+        return f"{self.rounds} x {self.repeats}"
+
+
+@dataclass
+class Row:
+    """One table line: a label, the run it reads, and where its paper number comes from.
+
+    ``run is None`` means a policy row without a checkpoint (printed as :data:`NOT_TRAINED`).
+    """
+
+    label: str
+    run: RunSpec | None
+    paper_key: str | None = None
+    scales: tuple[str, ...] = SCALES
+    exclude_stalls: bool = False
+    note: str = ""
+    scale_repeats: dict[str, int] = field(default_factory=dict)
+
+    def spec(self, scale: str) -> RunSpec | None:
+        """The run of this row on ``scale`` (repeats may depend on the scale)."""
+        if self.run is None or scale not in self.scale_repeats:
+            return self.run
+        return replace(self.run, repeats=self.scale_repeats[scale])
+
+
+def per_scale(values: tuple[int, ...]) -> dict[str, int]:
+    """``(small, medium, large)`` -> ``{scale: value}``."""
+    return dict(zip(SCALES, values, strict=True))
+
+
+# -- checkpoints --------------------------------------------------------------------------------
+
+
+def checkpoint_baseline(path: str | Path) -> str | None:
+    """The training baseline recorded in a checkpoint's ``train_config`` (``None``: unknown)."""
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    found = _find_key(state.get("train_config", {}) if isinstance(state, dict) else {}, "baseline")
+    if isinstance(found, dict):
+        found = found.get("name")
+    return _BASELINE_ALIASES.get(str(found).lower()) if found is not None else None
+
+
+def _find_key(tree, key: str):
+    if isinstance(tree, dict):
+        if key in tree:
+            return tree[key]
+        for value in tree.values():
+            hit = _find_key(value, key)
+            if hit is not None:
+                return hit
+    return None
+
+
+def find_checkpoint(key: str, mapping: dict[str, str] | None = None) -> tuple[Path | None, str]:
+    """The checkpoint of ``key`` (``policy/scale[/baseline]``) and how it was found.
+
+    Looks up ``mapping`` (default :data:`DEFAULT_CHECKPOINTS`); if that entry is missing or
+    does not exist, a generic ``<policy>-<scale>`` shipped checkpoint whose ``train_config``
+    names the key's baseline. Returns ``(None, reason)`` when there is none.
+    """
+    mapping = DEFAULT_CHECKPOINTS if mapping is None else mapping
+    name = mapping.get(key)
+    if name is not None:
+        try:
+            return resolve_checkpoint(name), f"{name}"
+        except FileNotFoundError:
+            pass
+    parts = key.split("/")
+    if len(parts) == 3:
+        policy, scale, baseline = parts
+        generic = CHECKPOINT_DIR / f"{policy}-{scale}.pt"
+        if generic.is_file():
+            recorded = checkpoint_baseline(generic)
+            if recorded == baseline:
+                return generic, f"{generic.stem} (train_config: {baseline})"
+            return None, f"{generic.stem} has baseline {recorded or 'unknown'}, not {baseline}"
+    return None, f"no checkpoint {name or key!r}"
+
+
+# -- rows ---------------------------------------------------------------------------------------
+
+
+def _policy_row(
+    policy: str, scale: str, baseline: str, k: int, s: PaperSettings, mapping, scales
+) -> Row:
+    key = f"{policy}/{scale}/{baseline}"
+    path, how = find_checkpoint(key, mapping)
+    name = "HetGAT" if policy == "hetgat" else "HybridNet"
+    label = f"{name} {scale.capitalize()} ({BASELINE_NAMES[baseline]}), K={k}"
+    hetgat = policy == "hetgat"
+    run = None
+    if path is not None:
+        rounds = s.hetgat_rounds if hetgat else s.policy_rounds
+        run = RunSpec(policy, rounds=rounds, samples=k, checkpoint=str(path))
+    repeats = per_scale(s.hetgat_repeats if hetgat else s.repeats)
+    return Row(label, run, f"{key}/{k}", scales, note=how, scale_repeats=repeats)
+
+
+def table_i_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> list[Row]:
+    """Table I: baselines, step-based HetGAT, HybridNet small/medium x baseline x K, CP-SAT."""
+    edf_ref = RunSpec("edf-reference")
+    rows = [
+        Row(
+            "EDF-reference, stalls excluded (as published)",
+            edf_ref,
+            "edf-reference-excluded",
+            exclude_stalls=True,
+        ),
+        Row("EDF-reference, stalls counted", edf_ref, None),
+        Row("EDF (ours)", RunSpec("edf"), None),
+        Row("GA (ours)", RunSpec("genetic"), "genetic", scale_repeats=per_scale(s.repeats)),
+    ]
+    rows += [_policy_row("hetgat", "small", "batch_mean", k, s, mapping, SCALES) for k in s.ks]
+    for scale in ("small", "medium"):
+        scales = SCALES if scale == "small" else SCALES[1:]
+        for baseline in BASELINE_NAMES:
+            rows += [_policy_row("hybridnet", scale, baseline, k, s, mapping, scales) for k in s.ks]
+    rows.append(Row("CP-SAT (optimum)", cpsat_spec(s.cpsat_time_limit), None))
+    return rows
+
+
+def cpsat_spec(time_limit: float) -> RunSpec:
+    return RunSpec("cpsat", options=(("time_limit", float(time_limit)),))
+
+
+def table_ii_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> list[Row]:
+    """Table II: EDF, GA and the HybridNet checkpoints under stochastic humans."""
+    r, n = s.stochastic_rounds, per_scale(s.stochastic_repeats)
+    rows = [
+        Row("EDF (ours)", RunSpec("edf", rounds=r), "edf", scale_repeats=n),
+        Row("GA (ours)", RunSpec("genetic", rounds=r), "genetic", scale_repeats=n),
+    ]
+    k = s.stochastic_k
+    for scale in ("small", "medium"):
+        # The paper used deterministically trained greedy-rollout checkpoints (§9.12).
+        for baseline in ("greedy_rollout", "batch_mean"):
+            path, how = find_checkpoint(f"hybridnet/{scale}/{baseline}", mapping)
+            if path is not None:
+                break
+        label = f"HybridNet {scale.capitalize()}, deterministic training"
+        run = None
+        if path is not None:
+            label += f" ({BASELINE_NAMES[baseline]})"
+            run = RunSpec("hybridnet", rounds=r, samples=k, checkpoint=str(path))
+        scales = SCALES if scale == "small" else SCALES[1:]
+        rows.append(
+            Row(f"{label}, K={k}", run, f"hybridnet/{scale}", scales, note=how, scale_repeats=n)
+        )
+    path, how = find_checkpoint("hybridnet/medium-stochastic", mapping)
+    run = None
+    if path is not None:
+        run = RunSpec("hybridnet", rounds=r, samples=k, checkpoint=str(path))
+    label = f"HybridNet Medium, stochastic training, K={k}"
+    rows.append(Row(label, run, None, SCALES[1:], note=how, scale_repeats=n))
+    return rows
