@@ -31,7 +31,9 @@ class UserError(Exception):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hybridnet-rl", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="hybridnet-rl", description="Learn and benchmark schedules for human-robot teams."
+    )
     parser.add_argument(
         "--threads",
         type=int,
@@ -40,12 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     for name, help_text in COMMANDS.items():
-        try:
-            module = importlib.import_module(f"hybridnet_rl.commands.{name}")
-        except ModuleNotFoundError as err:
-            if err.name != f"hybridnet_rl.commands.{name}":
-                raise
-            continue  # TEMP while commands land
+        module = importlib.import_module(f"hybridnet_rl.commands.{name}")
         cmd = sub.add_parser(name, help=help_text, description=help_text)
         module.add_arguments(cmd)
         cmd.set_defaults(_run=module.run)
