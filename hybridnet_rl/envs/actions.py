@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDictBase
 
 
 def priority_schedule(
@@ -24,3 +25,17 @@ def priority_schedule(
     listed = torch.arange(order.shape[-1], device=order.device) < task_mask.sum(-1, keepdim=True)
     pairs = torch.stack([order, agent.long().gather(-1, order)], dim=-1)
     return torch.where(listed.unsqueeze(-1), pairs, -1)
+
+
+def random_schedule(td: TensorDictBase, generator: torch.Generator | None = None) -> torch.Tensor:
+    """One uniformly random complete schedule per problem ``[B, N, 2]``.
+
+    The list order is a uniform permutation of the real tasks and each task gets a uniform real
+    agent, independently; padding tasks and agents are never used. Draws happen on the CPU (where
+    ``generator`` lives) and land on ``td``'s device.
+    """
+    task_mask, agent_mask = td["task_mask"], td["agent_mask"]
+    b, n = task_mask.shape
+    priority = torch.rand(b, n, generator=generator)
+    agent = torch.multinomial(agent_mask.float().cpu(), n, replacement=True, generator=generator)
+    return priority_schedule(priority.to(task_mask.device), agent.to(task_mask.device), task_mask)

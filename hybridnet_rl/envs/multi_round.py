@@ -16,11 +16,11 @@ from hybridnet_rl.constants import (
     SEMANTICS,
     TRAIN_INFEASIBLE_COEF,
 )
+from hybridnet_rl.envs.actions import random_schedule
 from hybridnet_rl.envs.reward import schedule_reward
 from hybridnet_rl.generator import ProblemGenerator, get_generator
 from hybridnet_rl.humans import estimate_durations, expected_durations, sample_durations
 from hybridnet_rl.schedule import evaluate_schedule
-from hybridnet_rl.solvers.random import random_schedule
 
 #: Evaluation results written by every step (and their initial values at reset).
 RESULT_KEYS: tuple[str, ...] = (
