@@ -241,14 +241,20 @@ def _markdown(s, quick, results, bound, summary, durations, label, aware, elapse
         f"problem and round; HybridNet best-of-{s.samples}. The R = {min(s.rounds)} episode is "
         f"the first rounds of the R = {max(s.rounds)} one (no method observes the episode "
         "length). Lower bound: CP-SAT with every human having practised every task in every "
-        "earlier round; no schedule can beat it in that round.",
+        "earlier round; no schedule can beat it in that round. The bound is loose: it lets "
+        "both humans practise every task in every round, which no schedule can do (a task runs "
+        "on one agent per round).",
         "",
     ]
     if not aware:
+        fallback = (
+            f"the HybridNet row is the best available one: {label}"
+            if label in results
+            else "no HybridNet checkpoint exists at all, so there is no HybridNet row"
+        )
         parts += [
             "**No learning-aware checkpoint was trained** (none at "
-            f"`{DEFAULT_CHECKPOINTS['hybridnet/gradual']}`); the HybridNet row is the best "
-            f"available one: {label}.",
+            f"`{DEFAULT_CHECKPOINTS['hybridnet/gradual']}`); {fallback}.",
             "",
         ]
     for rounds, table in summary.items():

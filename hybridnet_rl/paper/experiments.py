@@ -50,6 +50,22 @@ def status_counts(status: torch.Tensor) -> str:
     )
 
 
+def _cpsat_note(result: RunResult) -> str:
+    """Status counts, plus the CP-SAT schedules the reference prefix rule rejects."""
+    found = (result.solver_status == SolverStatus.OPTIMAL) | (
+        result.solver_status == SolverStatus.FEASIBLE
+    )
+    rejected = int((found & ~result.feasible).sum())
+    note = status_counts(result.solver_status)
+    if rejected:
+        note += (
+            f" ({rejected} exactly feasible CP-SAT schedules fail the reference prefix rule, "
+            "which times unscheduled tasks with their shortest file duration; they count as "
+            "infeasible and have no optimum)"
+        )
+    return note
+
+
 def optimum_stats(result: RunResult) -> dict[str, tuple[float, float | None]]:
     """The CP-SAT run's feasibility (the ceiling) and adjusted makespan, as table cells."""
     s = result.summary()
@@ -82,7 +98,7 @@ def table_i(
             line.ours[scale] = stats
             line.runs[scale] = spec.describe()
         lines.append(line)
-    notes = {scale: status_counts(cpsat[scale].solver_status) for scale in SCALES}
+    notes = {scale: _cpsat_note(cpsat[scale]) for scale in SCALES}
     opt = {scale: optimum_stats(cpsat[scale]) for scale in SCALES}
     return TableResult(lines, opt, notes, cpsat)
 
