@@ -170,7 +170,9 @@ def per_scale(values: tuple[int, ...]) -> dict[str, int]:
 def checkpoint_baseline(path: str | Path) -> str | None:
     """The training baseline recorded in a checkpoint's ``train_config`` (``None``: unknown)."""
     state = torch.load(path, map_location="cpu", weights_only=True)
-    found = _find_key(state.get("train_config", {}) if isinstance(state, dict) else {}, "baseline")
+    config = (state.get("train_config") if isinstance(state, dict) else None) or {}
+    # ``hybridnet-rl train`` stores the Hydra config: the baseline is ``trainer.baseline``.
+    found = (config.get("trainer") or {}).get("baseline") or _find_key(config, "baseline")
     if isinstance(found, dict):
         found = found.get("name")
     return _BASELINE_ALIASES.get(str(found).lower()) if found is not None else None
