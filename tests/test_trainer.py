@@ -93,6 +93,16 @@ def test_batch_mean_and_none_baselines():
         get_baseline("batch_mean").setup(None, None, 1)
 
 
+def test_best_of_k_baseline_rewards_the_kept_episode_by_its_margin():
+    returns = torch.tensor([[1.0, 5.0, 3.0, 5.0], [2.0, 0.0, 9.0, 4.0]]).view(2, 4, 1)
+    advantage = returns - get_baseline("best_of_k", weight=2.0)(returns, None, None, 0.9, 0)
+    centred = returns - returns.mean(1, keepdim=True)
+    bonus = torch.tensor([[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 2.0 * 5.0, 0.0]]).view(2, 4, 1)
+    torch.testing.assert_close(advantage, centred + bonus)  # a tie for the best earns nothing
+    with pytest.raises(ValueError, match="weight"):
+        get_baseline("best_of_k", weight=-1.0)
+
+
 def test_greedy_rollout_baseline_is_the_greedy_return_on_the_same_problems():
     torch.manual_seed(0)
     policy = HybridNetPolicy(**TINY_NET)
@@ -266,3 +276,15 @@ def test_configs_compose_with_overrides_and_instantiate():
     assert env.generator.num_tasks == (18, 22)
     policy = instantiate(stochastic.policy)
     assert isinstance(policy, HybridNetPolicy) and policy.config["hidden_dim"] == 16
+
+
+def test_built_trainer_is_seeded_by_the_config(tmp_path):
+    from hybridnet_rl.trainers.build import build_trainer, compose_config
+
+    cfg = compose_config(["experiment=ci", "logger=none"])
+    a = build_trainer(cfg, tmp_path / "a").policy.state_dict()
+    b = build_trainer(cfg, tmp_path / "b").policy.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    cfg.seed = 1
+    c = build_trainer(cfg, tmp_path / "c").policy.state_dict()
+    assert any(not torch.equal(a[k], c[k]) for k in a)

@@ -93,6 +93,33 @@ class BatchMeanBaseline(Baseline):
         return returns.mean(1, keepdim=True)
 
 
+class BestOfKBaseline(BatchMeanBaseline):
+    """Batch mean, plus a bonus for the episode that best-of-K decoding would keep.
+
+    The bonus is the leave-one-out gain ``max_k G - max_{k' != k} G`` (nonzero only for the best
+    episode: its margin over the runner-up), the policy-gradient weight of ``E[max of K]``.
+    Expected-return training alone sharpens the policy until its K samples stop differing; the
+    bonus keeps rewarding the best sample, which is what best-of-K evaluation uses.
+
+    Args:
+        weight: weight of the bonus relative to the batch-mean advantage.
+    """
+
+    name = "best_of_k"
+
+    def __init__(self, weight: float = 1.0) -> None:
+        if weight < 0:
+            raise ValueError(f"weight must be >= 0, got {weight}")
+        self.weight = float(weight)
+
+    def __call__(self, returns, reset_td, env, gamma, seed):
+        top = returns.topk(2, dim=1).values  # [B, 2, R]
+        is_best = returns == top[:, :1]
+        first = is_best.long().cumsum(1) == 1  # the first of tied maxima gets the bonus
+        gain = torch.where(is_best & first, top[:, :1] - top[:, 1:], 0.0)
+        return returns.mean(1, keepdim=True) - self.weight * gain
+
+
 class GreedyRolloutBaseline(Baseline):
     """Return of a frozen greedy copy of the policy on the same problems.
 
@@ -191,7 +218,7 @@ class GreedyRolloutBaseline(Baseline):
 
 
 BASELINES: dict[str, type[Baseline]] = {
-    cls.name: cls for cls in (NoBaseline, BatchMeanBaseline, GreedyRolloutBaseline)
+    cls.name: cls for cls in (NoBaseline, BatchMeanBaseline, BestOfKBaseline, GreedyRolloutBaseline)
 }
 
 

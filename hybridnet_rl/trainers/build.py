@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
@@ -47,6 +48,7 @@ def build_trainer(
 ) -> Trainer:
     """Instantiate the env, policy, validator, logger and trainer that ``cfg`` describes."""
     out_dir = Path(out_dir)
+    torch.manual_seed(cfg.seed)  # the policy's initial weights
     env = instantiate(cfg.env)
     policy = instantiate(cfg.policy)
     tcfg = cfg.trainer

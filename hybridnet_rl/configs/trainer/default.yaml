@@ -2,8 +2,10 @@
 num_problems: 64          # fresh problems per step
 num_samples: 8            # K sampled episodes per problem (paper batch size 8)
 steps: 2000
-baseline: batch_mean      # batch_mean (paper step-based) | greedy_rollout | none
+baseline: batch_mean      # batch_mean (paper step-based) | best_of_k | greedy_rollout | none
 baselines:                # options of each baseline
+  best_of_k:
+    weight: 1.0           # bonus of the best of the K episodes: its margin over the runner-up
   greedy_rollout:
     update_every: 100     # steps between refreshes (or t-tests) of the frozen greedy copy
     ttest: true           # refresh only if a paired t-test on held-out problems favours the learner
