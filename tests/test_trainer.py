@@ -288,3 +288,21 @@ def test_built_trainer_is_seeded_by_the_config(tmp_path):
     cfg.seed = 1
     c = build_trainer(cfg, tmp_path / "c").policy.state_dict()
     assert any(not torch.equal(a[k], c[k]) for k in a)
+
+
+def test_exported_checkpoint_is_half_size_and_schedules_the_same(tmp_path):
+    from hybridnet_rl.trainers.export import export_checkpoint
+
+    torch.manual_seed(2)
+    policy = HybridNetPolicy(**TINY_NET)
+    full = save_checkpoint(policy, tmp_path / "full.pt")
+    small = export_checkpoint(full, tmp_path / "small.pt")
+    assert small.stat().st_size < 0.7 * full.stat().st_size
+    state = torch.load(small, weights_only=True)
+    assert all(v.dtype == torch.float16 for v in state["state_dict"].values())
+    loaded = load_checkpoint(small)
+    assert all(p.dtype == torch.float32 for p in loaded.parameters())
+    td = get_generator("small", num_tasks=TINY_TASKS, seed=3)(6)
+    a = policy(td.clone(), decode="greedy")["action"]
+    b = loaded(td.clone(), decode="greedy")["action"]
+    assert torch.equal(a, b)

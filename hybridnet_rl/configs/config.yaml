@@ -5,8 +5,8 @@ defaults:
   - policy: hybridnet
   - trainer: default
   - logger: csv
-  - optional experiment: null
   - _self_
+  - optional experiment: null   # recipes (experiment/*.yaml) override the keys below
 
 name: null     # run name (default: <generator>-<policy>-<timestamp>)
 out_dir: null  # run folder (default: runs/<name>)

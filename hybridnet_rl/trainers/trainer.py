@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.methods import resolve_checkpoint
 from hybridnet_rl.policies import CheckpointError, SchedulingPolicy, save_checkpoint
 from hybridnet_rl.trainers.baselines import Baseline, get_baseline
 from hybridnet_rl.trainers.checkpoint import (
@@ -96,7 +97,8 @@ class Trainer:
         logger: a :class:`TrainingLogger` (``None``: no logging).
         progress: show a progress bar.
         config: the run's full config (stored in checkpoints; compared on resume).
-        init_checkpoint: start from the weights of this policy or training checkpoint.
+        init_checkpoint: start from the weights of this policy or training checkpoint (a path
+            or the name of a shipped checkpoint, e.g. ``hybridnet-small``).
         callbacks: ``fn(trainer, step, metrics)`` called after every step.
     """
 
@@ -152,8 +154,9 @@ class Trainer:
         self.config = copy.deepcopy(config) if config is not None else {}
         self.callbacks = list(callbacks or [])
         if init_checkpoint is not None:
-            state = torch.load(init_checkpoint, map_location="cpu", weights_only=True)
-            check_policy_matches(state, policy, str(init_checkpoint), ignore=DECODING_KEYS)
+            path = resolve_checkpoint(init_checkpoint)
+            state = torch.load(path, map_location="cpu", weights_only=True)
+            check_policy_matches(state, policy, str(path), ignore=DECODING_KEYS)
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=lr, weight_decay=weight_decay)
         self.scheduler = torch.optim.lr_scheduler.StepLR(
             self.optimizer, step_size=lr_decay_every, gamma=lr_decay

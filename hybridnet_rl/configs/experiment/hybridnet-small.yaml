@@ -1,0 +1,28 @@
+# @package _global_
+# Recipe of the shipped hybridnet-small checkpoint:  hybridnet-rl train experiment=hybridnet-small
+# Trained under the reference semantics, which the paper's tables use. There the rounds of an
+# episode are identical re-solves (the reference never records human learning), so one round
+# per episode and more problems per step carry the same signal at a quarter of the cost.
+defaults:
+  - override /env: small
+  - override /policy: hybridnet
+
+name: hybridnet-small
+env:
+  semantics: reference
+  rounds: 1
+policy:
+  num_heads: 4
+  lstm_dim: 64
+  selector_hidden: 128
+  deadline_mask: true
+trainer:
+  num_problems: 32
+  num_samples: 16
+  steps: 2800
+  entropy_coef: 0.01
+  lr_decay_every: 1000
+  val_every: 250
+  checkpoint_every: 250
+  validation:
+    num_problems: 200
