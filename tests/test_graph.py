@@ -25,8 +25,9 @@ from hybridnet_rl.policies.stn import (
     stn_weights,
 )
 from hybridnet_rl.problem import ProblemSpec, problem_batch
+from tests.conftest import REFERENCE_DATA
 
-SMALL = "/work/shared/data/reference/small_test_set"
+SMALL = REFERENCE_DATA / "small_test_set"
 
 
 def random_specs(sizes, seed=0, agents=4, humans=2):

@@ -14,8 +14,9 @@ from hybridnet_rl.policies.graph import build_graph
 from hybridnet_rl.policies.stn import finish_node, floyd_warshall, start_node, stn_weights
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import validate_action
+from tests.conftest import REFERENCE_DATA
 
-DATA = "/work/shared/data/reference"
+DATA = REFERENCE_DATA
 SMALL_NET = dict(hidden_dim=16, num_heads=2, embed_dim=8, selector_hidden=8)
 
 

@@ -18,8 +18,9 @@ from hybridnet_rl.policies import (
 )
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule, validate_action
+from tests.conftest import REFERENCE_DATA
 
-DATA = "/work/shared/data/reference"
+DATA = REFERENCE_DATA
 SMALL_NET = dict(hidden_dim=16, num_heads=2, lstm_dim=8, selector_hidden=16)
 
 
