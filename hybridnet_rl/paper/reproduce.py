@@ -349,7 +349,8 @@ def _markdown(s, quick, sizes, rows_i, t1, rows_ii, t2, evals, trains, timed, ti
         f"Evaluation: {s.timing_problems} problems per scale, one at a time, one best-of-K round "
         "(reference semantics), 1 torch thread on this CPU. Policies timed: "
         + ", ".join(
-            f"{k}: {v or 'untrained (weights do not change the cost)'}" for k, v in timed.items()
+            f"{k}: {Path(v).name if v else 'untrained (weights do not change the cost)'}"
+            for k, v in timed.items()
         )
         + ". The paper's numbers are on a Quadro RTX 8000 GPU with the reference code.",
         "",
