@@ -2,16 +2,18 @@
 # Recipe of the shipped hybridnet-medium-stochastic checkpoint:
 #   hybridnet-rl train experiment=hybridnet-medium-stochastic
 # Stochastic human proficiency (durations drawn every round) and a noisy Learning Curve
-# Estimator, fine-tuned from the shipped hybridnet-medium weights. Every episode sees its own
-# estimates, so no encoding is shared between the K episodes: fewer episodes per step.
+# Estimator, from the shipped hybridnet-small weights. The shipped file is the best validation
+# (step 500) of this run, stopped with SIGTERM at step 522 after 33 min on the shared CPU.
 defaults:
   - hybridnet-small
   - override /env: medium_stochastic
 
 name: hybridnet-medium-stochastic
 trainer:
-  init_checkpoint: hybridnet-medium
-  num_samples: 8
-  lr: 5.0e-4
+  init_checkpoint: hybridnet-small
   steps: 1000
   lr_decay_every: 500
+  val_every: 250
+  checkpoint_every: 250
+  validation:
+    num_problems: 64
