@@ -124,3 +124,11 @@ def test_user_errors_are_one_line(tmp_path, capsys, argv, message):
     assert main([*argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
+
+
+def test_demo_runs_every_method(tmp_path):
+    assert main(["demo", "--count", "2", "--out", str(tmp_path), "--no-progress"]) == 0
+    table = (tmp_path / "table.md").read_text()
+    for method in ("hybridnet", "edf", "genetic", "cpsat"):  # hybridnet: the shipped checkpoint
+        assert f"| {method} |" in table
+    assert (tmp_path / "gantt.png").stat().st_size > 1000

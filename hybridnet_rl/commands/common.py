@@ -15,6 +15,7 @@ from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, get_generator
 from hybridnet_rl.io import load_folder
 from hybridnet_rl.methods import build_method
+from hybridnet_rl.policies import POLICIES
 from hybridnet_rl.problem import problem_batch
 
 
@@ -85,7 +86,8 @@ def make_method(name: str, args: argparse.Namespace, warn_ignored: bool = True):
                 name,
                 semantics=args.semantics,
                 samples=args.samples,
-                checkpoint=args.checkpoint,
+                # In a multi-method run the checkpoint is meant for the policies among them.
+                checkpoint=args.checkpoint if warn_ignored or name in POLICIES else None,
                 seed=args.seed,
                 warn_ignored=warn_ignored,
                 time_limit=args.time_limit,
