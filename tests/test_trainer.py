@@ -144,9 +144,18 @@ def test_rollout_with_shared_encodings_scores_like_the_plain_policy(semantics, n
     assert episodes["sample_log_prob"].requires_grad
 
 
-@pytest.mark.parametrize("baseline", ["batch_mean", "greedy_rollout", "none"])
-def test_short_training_is_finite_and_changes_parameters(tmp_path, baseline):
-    trainer = tiny_trainer(tmp_path, steps=3, baseline=baseline)
+@pytest.mark.parametrize(
+    "baseline, objective",
+    [
+        ("batch_mean", "reinforce"),
+        ("greedy_rollout", "reinforce"),
+        ("none", "reinforce"),
+        ("best_of_k", "reinforce"),
+        ("none", "self_imitation"),
+    ],
+)
+def test_short_training_is_finite_and_changes_parameters(tmp_path, baseline, objective):
+    trainer = tiny_trainer(tmp_path, steps=3, baseline=baseline, objective=objective)
     before = params(trainer.policy)
     result = trainer.fit()
     assert result.step == 3 and not result.interrupted

@@ -10,21 +10,30 @@ from hybridnet_rl.trainers.baselines import (
     BASELINES,
     Baseline,
     BatchMeanBaseline,
+    BestOfKBaseline,
     GreedyRolloutBaseline,
     NoBaseline,
     get_baseline,
 )
 from hybridnet_rl.trainers.checkpoint import load_training_checkpoint, save_training_checkpoint
+from hybridnet_rl.trainers.export import export_checkpoint
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage, reinforce_loss
+from hybridnet_rl.trainers.objectives import (
+    OBJECTIVES,
+    reinforce_objective,
+    self_imitation_objective,
+)
 from hybridnet_rl.trainers.rollout import RepeatedGenerator, rollout, training_env
 from hybridnet_rl.trainers.trainer import Trainer, TrainResult, step_seed
 from hybridnet_rl.trainers.validation import Validator
 
 __all__ = [
     "BASELINES",
+    "OBJECTIVES",
     "Baseline",
     "BatchMeanBaseline",
+    "BestOfKBaseline",
     "GreedyRolloutBaseline",
     "NoBaseline",
     "RepeatedGenerator",
@@ -33,12 +42,15 @@ __all__ = [
     "TrainingLogger",
     "Validator",
     "discounted_returns",
+    "export_checkpoint",
     "get_baseline",
     "load_training_checkpoint",
     "normalize_advantage",
     "reinforce_loss",
+    "reinforce_objective",
     "rollout",
     "save_training_checkpoint",
+    "self_imitation_objective",
     "step_seed",
     "training_env",
 ]

@@ -37,11 +37,11 @@ from hybridnet_rl.trainers.checkpoint import (
     save_training_checkpoint,
 )
 from hybridnet_rl.trainers.loggers import TrainingLogger
-from hybridnet_rl.trainers.losses import (
-    DEFAULT_GAMMA,
-    discounted_returns,
-    normalize_advantage,
-    reinforce_loss,
+from hybridnet_rl.trainers.losses import DEFAULT_GAMMA
+from hybridnet_rl.trainers.objectives import (
+    OBJECTIVES,
+    reinforce_objective,
+    self_imitation_objective,
 )
 from hybridnet_rl.trainers.rollout import rollout, round_rewards, training_env
 from hybridnet_rl.trainers.validation import Validator
@@ -79,6 +79,9 @@ class Trainer:
             settings and generator (its batch size does not matter).
         num_problems: fresh problems per step.
         num_samples: sampled episodes per problem (``K``; paper 8).
+        objective: ``reinforce`` (the paper's policy gradient) or ``self_imitation``
+            (maximize the log-likelihood of the best of the ``K`` samples of each problem and
+            round, sampled without gradients; the baseline and advantage options are unused).
         steps: optimizer steps in total.
         baseline: baseline name (:data:`~hybridnet_rl.trainers.baselines.BASELINES`) or instance.
         baseline_options: keyword arguments of a named baseline.
@@ -109,6 +112,7 @@ class Trainer:
         *,
         num_problems: int = 64,
         num_samples: int = 8,
+        objective: str = "reinforce",
         steps: int = 1000,
         baseline: str | Baseline = "batch_mean",
         baseline_options: dict | None = None,
@@ -136,7 +140,10 @@ class Trainer:
             raise ValueError("num_problems and num_samples must be >= 1 and steps >= 0")
         if checkpoint_every < 1 or val_every < 0 or lr_decay_every < 1:
             raise ValueError("checkpoint_every and lr_decay_every must be >= 1, val_every >= 0")
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         self.policy = policy
+        self.objective = objective
         self.env = training_env(env, num_problems, num_samples)
         self.num_problems, self.num_samples = int(num_problems), int(num_samples)
         self.steps = int(steps)
@@ -186,17 +193,22 @@ class Trainer:
         self.sampler.manual_seed(seed)
         start = time.perf_counter()
         reset_td = self.env.reset()
-        episodes = rollout(self.env, self.policy, reset_td, "sample", self.sampler, k)
+        with torch.set_grad_enabled(self.objective == "reinforce"):
+            episodes = rollout(self.env, self.policy, reset_td, "sample", self.sampler, k)
         rewards = round_rewards(episodes).view(b, k, r)
-        returns = discounted_returns(rewards, self.gamma)
-        with torch.no_grad():
-            value = self.baseline(returns, reset_td, self.env, self.gamma, seed)
-        advantage = returns - value
-        if self.normalize:
-            advantage = normalize_advantage(advantage)
-        log_prob = (episodes["log_prob_agent"] + episodes["log_prob_task"]).view(b, k, r)
-        entropy = episodes["entropy"].view(b, k, r)
-        loss = reinforce_loss(advantage, log_prob, entropy, self.entropy_coef)
+        if self.objective == "reinforce":
+            loss, values = reinforce_objective(
+                episodes,
+                rewards,
+                lambda returns: self.baseline(returns, reset_td, self.env, self.gamma, seed),
+                self.gamma,
+                self.normalize,
+                self.entropy_coef,
+            )
+        else:
+            loss, values = self_imitation_objective(
+                self.policy, episodes, rewards, self.entropy_coef
+            )
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.grad_clip)
@@ -212,8 +224,7 @@ class Trainer:
             "train/adjusted_makespan": metrics.adjusted_makespan(
                 nxt["makespan"], nxt["feasible"], horizon
             ),
-            "train/advantage_std": (returns - value).std().item(),
-            "train/entropy": entropy.mean().item(),
+            **values,
             "train/grad_norm": float(grad_norm),
             "train/lr": self.optimizer.param_groups[0]["lr"],
             "train/samples_per_s": b * k * r / seconds,
@@ -224,6 +235,9 @@ class Trainer:
     def fit(self) -> TrainResult:
         """Train until ``steps`` (or a signal); returns the last step and the checkpoint."""
         self.policy.train()
+        # a sharpening policy produces tiny probabilities and gate activations; as denormals
+        # they make CPU arithmetic several times slower (a step slowed 4x in 2000 steps)
+        torch.set_flush_denormal(True)
         previous = self._install_signals()
         validation: dict[str, float] = {}
         bar = tqdm(
