@@ -103,6 +103,10 @@ class Trainer:
         init_checkpoint: start from the weights of this policy or training checkpoint (a path
             or the name of a shipped checkpoint, e.g. ``hybridnet-small``).
         callbacks: ``fn(trainer, step, metrics)`` called after every step.
+        flush_denormal: flush denormal floats to zero while training. A sharpening policy
+            produces tiny probabilities and gate activations whose denormal arithmetic is
+            several times slower on CPUs (steps slowed 4x over 2000 steps); flushing changes
+            results only at the 1e-38 level, but runs with and without it are not bit-equal.
     """
 
     def __init__(
@@ -135,6 +139,7 @@ class Trainer:
         config: dict | None = None,
         init_checkpoint: str | Path | None = None,
         callbacks: list[Callable] | None = None,
+        flush_denormal: bool = True,
     ) -> None:
         if num_problems < 1 or num_samples < 1 or steps < 0:
             raise ValueError("num_problems and num_samples must be >= 1 and steps >= 0")
@@ -160,6 +165,7 @@ class Trainer:
         self.progress = progress
         self.config = copy.deepcopy(config) if config is not None else {}
         self.callbacks = list(callbacks or [])
+        self.flush_denormal = bool(flush_denormal)
         if init_checkpoint is not None:
             path = resolve_checkpoint(init_checkpoint)
             state = torch.load(path, map_location="cpu", weights_only=True)
@@ -235,9 +241,8 @@ class Trainer:
     def fit(self) -> TrainResult:
         """Train until ``steps`` (or a signal); returns the last step and the checkpoint."""
         self.policy.train()
-        # a sharpening policy produces tiny probabilities and gate activations; as denormals
-        # they make CPU arithmetic several times slower (a step slowed 4x in 2000 steps)
-        torch.set_flush_denormal(True)
+        if self.flush_denormal:
+            torch.set_flush_denormal(True)
         previous = self._install_signals()
         validation: dict[str, float] = {}
         bar = tqdm(

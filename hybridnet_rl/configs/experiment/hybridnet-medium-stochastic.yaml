@@ -10,6 +10,7 @@ defaults:
 
 name: hybridnet-medium-stochastic
 trainer:
+  flush_denormal: false   # the shipped run predates the flush: keep its arithmetic
   init_checkpoint: hybridnet-small
   steps: 1000
   lr_decay_every: 500

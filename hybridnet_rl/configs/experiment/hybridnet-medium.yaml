@@ -9,6 +9,7 @@ defaults:
 
 name: hybridnet-medium
 trainer:
+  flush_denormal: false   # the shipped run predates the flush: keep its arithmetic
   init_checkpoint: hybridnet-small
   lr: 5.0e-4
   steps: 1000

@@ -24,6 +24,7 @@ val_every: 100            # 0: validate only at the end
 checkpoint_every: 200
 init_checkpoint: null     # start from these weights (policy or training checkpoint)
 progress: true
+flush_denormal: true      # denormal floats -> 0 (several times faster late in training)
 validation:
   num_problems: 128
   seed: 1234
