@@ -16,7 +16,6 @@ from hybridnet_rl.trainers.baselines import (
     get_baseline,
 )
 from hybridnet_rl.trainers.checkpoint import load_training_checkpoint, save_training_checkpoint
-from hybridnet_rl.trainers.export import export_checkpoint
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage, reinforce_loss
 from hybridnet_rl.trainers.objectives import (
@@ -42,7 +41,6 @@ __all__ = [
     "TrainingLogger",
     "Validator",
     "discounted_returns",
-    "export_checkpoint",
     "get_baseline",
     "load_training_checkpoint",
     "normalize_advantage",

@@ -1,29 +1,20 @@
 # @package _global_
-# Recipe of the shipped hybridnet-small checkpoint (its best.pt):
-#   hybridnet-rl train experiment=hybridnet-small            (25.6 min on the shared 2-core CPU)
-# The shipped run predates the seeding of the initial weights (trainer seed now seeds them) and
-# the denormal flush: a rerun trains an equivalent model, not a bit-identical one.
-# Trained under the reference semantics, which the paper's tables use. There the rounds of an
-# episode are identical re-solves (the reference never records human learning), so one round
-# per episode and more problems per step carry the same signal at a quarter of the cost.
+# Recipe of the shipped hybridnet-small checkpoint (its best.pt), phase 2 after
+# experiment=hybridnet-small-reinforce, run from the same folder:
+#   hybridnet-rl train experiment=hybridnet-small               (10.3 min on the shared 2-core CPU)
+# Self-imitation: fit the best of 128 samples per problem, starting from phase 1's best.pt.
+# Best-of-K decoding keeps the best sample; REINFORCE alone sharpens the policy until its
+# samples stop differing and its best-of-16 stalls (validation gap ~19 % from step 1000 on).
 defaults:
-  - override /env: small
-  - override /policy: hybridnet
+  - hybridnet-small-reinforce
 
 name: hybridnet-small
-env:
-  semantics: reference
-  rounds: 1
-policy:
-  num_heads: 4
-  deadline_mask: true
 trainer:
-  num_problems: 32
-  num_samples: 16
-  steps: 3000
-  lr_decay_every: 1000
-  val_every: 250
-  checkpoint_every: 500
-  validation:
-    num_problems: 100
-    gantt: false
+  objective: self_imitation
+  init_checkpoint: runs/hybridnet-small-reinforce/best.pt
+  num_samples: 128
+  lr: 5.0e-4
+  steps: 500
+  lr_decay_every: 250
+  val_every: 100
+  entropy_coef: 0.0
