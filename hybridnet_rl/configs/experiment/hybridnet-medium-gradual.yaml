@@ -6,7 +6,7 @@
 # whose returns are discounted over rounds, so a schedule that gives a human practice is paid
 # by the faster rounds after it. Starts from the shipped hybridnet-medium weights.
 defaults:
-  - hybridnet-medium
+  - hybridnet-medium-reinforce
 
 name: hybridnet-medium-gradual
 env:

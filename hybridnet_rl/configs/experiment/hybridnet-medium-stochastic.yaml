@@ -4,7 +4,7 @@
 # hybridnet-medium's curriculum with stochastic human proficiency (durations drawn every
 # round) and a noisy Learning Curve Estimator: the policy ranks its samples on estimates only.
 defaults:
-  - hybridnet-medium
+  - hybridnet-medium-reinforce
   - override /env: medium_stochastic
 
 name: hybridnet-medium-stochastic

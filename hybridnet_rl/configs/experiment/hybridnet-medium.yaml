@@ -1,19 +1,18 @@
 # @package _global_
-# Recipe of the shipped hybridnet-medium checkpoint (its best.pt):
-#   hybridnet-rl train experiment=hybridnet-medium           (MINUTES min on the shared 2-core CPU)
-# Curriculum: starts from the shipped hybridnet-small weights and trains on medium problems with
-# REINFORCE at a lower learning rate (2e-3 collapsed on medium at step ~700 in a trial).
+# Recipe of the shipped hybridnet-medium checkpoint (its best.pt), phase 2 after
+# experiment=hybridnet-medium-reinforce, run from the same folder:
+#   hybridnet-rl train experiment=hybridnet-medium              (MINUTES min on the shared 2-core CPU)
+# hybridnet-small's self-imitation phase on medium problems: fit the best of 128 samples.
 defaults:
-  - hybridnet-small-reinforce
-  - override /env: medium
+  - hybridnet-medium-reinforce
 
 name: hybridnet-medium
 trainer:
-  init_checkpoint: hybridnet-small
-  lr: 5.0e-4
-  steps: 1200
-  lr_decay_every: 500
-  val_every: 200
-  checkpoint_every: 200
-  validation:
-    num_problems: 128
+  objective: self_imitation
+  init_checkpoint: runs/hybridnet-medium-reinforce/best.pt
+  num_samples: 128
+  steps: 300
+  lr_decay_every: 150
+  val_every: 100
+  checkpoint_every: 100
+  entropy_coef: 0.0

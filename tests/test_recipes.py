@@ -1,0 +1,38 @@
+"""Every shipped checkpoint records the training config of its recipe
+(``hybridnet_rl/configs/experiment/<name>.yaml``), so ``hybridnet-rl train experiment=<name>``
+reruns what was shipped."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from hybridnet_rl.methods import CHECKPOINT_DIR
+from hybridnet_rl.trainers.build import compose_config
+
+SHIPPED = sorted(p.stem for p in CHECKPOINT_DIR.glob("*.pt"))
+#: Where a run wrote and whether it drew a progress bar do not change what it trains.
+RUN_ONLY = ("out_dir", "name")
+TRAINER_RUN_ONLY = ("progress",)
+
+
+def _training_keys(config: dict) -> dict:
+    config = {k: v for k, v in config.items() if k not in RUN_ONLY}
+    config["trainer"] = {k: v for k, v in config["trainer"].items() if k not in TRAINER_RUN_ONLY}
+    return config
+
+
+def test_every_checkpoint_is_shipped_with_a_recipe():
+    assert SHIPPED, f"no checkpoints in {CHECKPOINT_DIR}"
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_checkpoint_matches_its_recipe(name: str):
+    state = torch.load(CHECKPOINT_DIR / f"{name}.pt", map_location="cpu", weights_only=True)
+    assert "train_config" in state, f"{name}.pt does not record how it was trained"
+    recipe = OmegaConf.to_container(compose_config([f"experiment={name}"]), resolve=True)
+    assert _training_keys(state["train_config"]) == _training_keys(recipe)
+    assert state["config"] == {
+        k: v for k, v in recipe["policy"].items() if k != "_target_"
+    }, "the policy config differs from the recipe's"
