@@ -6,8 +6,8 @@ faster at that task in later rounds. Compared per round and over the episode:
 
 * **myopic CP-SAT**: optimal in each round for the current durations, blind to the future;
 * **EDF**: the deadline-aware list scheduler, re-run each round;
-* **HybridNet**: a checkpoint trained on this setting when one exists, else the best available
-  one, labelled with what it was trained on;
+* **HybridNet**: the checkpoint trained on this setting when one exists, and beside it a shipped
+  one trained without learning, each labelled with what it was trained on;
 * **learning lower bound**: CP-SAT on the durations every human would have after practising
   every task in every earlier round (``r`` repetitions in round ``r``). Durations never grow
   with practice and the earliest-start makespan is monotone in the durations, so no method can
@@ -79,19 +79,22 @@ def _training_setting(path: Path) -> str:
     return f"trained on {learning} learning, {env.get('semantics', '?')} semantics{stochastic}"
 
 
-def pick_policy(preset: str, mapping: dict[str, str]) -> tuple[Path | None, str, bool]:
-    """(checkpoint, label, learning-aware?) of the HybridNet row: the gradual-learning
-    checkpoint if it exists, else the first shipped HybridNet one of ``preset``'s scale."""
+def pick_policies(preset: str, mapping: dict[str, str]) -> list[tuple[Path, str, bool]]:
+    """(checkpoint, label, learning-aware?) of the HybridNet rows: the gradual-learning
+    checkpoint if it exists, then, for comparison, the first shipped HybridNet one of
+    ``preset``'s scale (trained without learning)."""
+    out = []
     path, _ = find_checkpoint("hybridnet/gradual", mapping)
     if path is not None:
-        return path, f"HybridNet `{path.stem}` ({_training_setting(path)})", True
+        out.append((path, f"HybridNet `{path.stem}` ({_training_setting(path)})", True))
     order = [f"hybridnet-{preset}", "hybridnet-medium", "hybridnet-small"]
     order += sorted(p.stem for p in CHECKPOINT_DIR.glob("hybridnet-*.pt"))
     for name in order:
         candidate = CHECKPOINT_DIR / f"{name}.pt"
-        if candidate.is_file():
-            return candidate, f"HybridNet `{name}` ({_training_setting(candidate)})", False
-    return None, "HybridNet (no checkpoint)", False
+        if candidate.is_file() and candidate != path:
+            label = f"HybridNet `{name}` ({_training_setting(candidate)})"
+            return [*out, (candidate, label, False)]
+    return out
 
 
 def learning_bound(
@@ -150,17 +153,16 @@ def run_learning_benchmark(
     gen = get_generator(s.preset, learning="gradual", seed=s.seed)
     problems = problem_batch(gen.sample(s.problems))
     horizon = max(s.rounds)
-    path, policy_label, aware = pick_policy(s.preset, mapping)
+    policies = pick_policies(s.preset, mapping)
+    aware = any(is_aware for _, _, is_aware in policies)
     specs = {
         "myopic CP-SAT": RunSpec(
             "cpsat", rounds=horizon, options=(("time_limit", float(s.cpsat_time_limit)),)
         ),
         "EDF": RunSpec("edf", rounds=horizon),
     }
-    if path is not None:
-        specs[policy_label] = RunSpec(
-            "hybridnet", rounds=horizon, samples=s.samples, checkpoint=str(path)
-        )
+    for path, label, _ in policies:
+        specs[label] = RunSpec("hybridnet", rounds=horizon, samples=s.samples, checkpoint=str(path))
     results = {}
     for name, spec in specs.items():
         log(f"learning benchmark: {name}, {horizon} rounds")
@@ -175,7 +177,8 @@ def run_learning_benchmark(
     timing = f"{elapsed / 60:.1f} min"
     if runner.cache_dir is not None:
         timing += f" (reusing any cached runs in `{runner.cache_dir}`)"
-    text = _markdown(s, quick, results, bound, summary, durations, policy_label, aware, timing)
+    fallback = policies[-1][1] if policies and not aware else None
+    text = _markdown(s, quick, results, bound, summary, durations, fallback, aware, timing)
     (out / RESULTS_FILE).write_text(text)
     log(f"wrote {out / RESULTS_FILE} ({elapsed / 60:.1f} min)")
     return {"rounds": summary}
@@ -252,7 +255,7 @@ def _markdown(s, quick, results, bound, summary, durations, label, aware, timing
     if not aware:
         fallback = (
             f"the HybridNet row is the best available one: {label}"
-            if label in results
+            if label is not None
             else "no HybridNet checkpoint exists at all, so there is no HybridNet row"
         )
         parts += [
@@ -300,11 +303,11 @@ def _markdown(s, quick, results, bound, summary, durations, label, aware, timing
         f"{status_counts(statuses)} (problems x rounds).",
         "",
     ]
-    parts += _findings(summary, myopic, label)
+    parts += _findings(summary, myopic)
     return "\n".join(parts)
 
 
-def _findings(summary, myopic: str, label: str) -> list[str]:
+def _findings(summary, myopic: str) -> list[str]:
     lines = ["## Findings", ""]
     for rounds, table in summary.items():
         base = table[myopic]["total"]

@@ -262,3 +262,19 @@ def test_quick_reproduction_end_to_end(tmp_path, untrained_checkpoint):
         "learning_rounds_R3.png",
     ):
         assert (tmp_path / png).is_file()
+
+
+def test_learning_rows_put_the_aware_policy_beside_a_reference_trained_one(
+    no_shipped, untrained_checkpoint
+):
+    shipped = no_shipped / "hybridnet-medium.pt"
+    shipped.write_bytes(untrained_checkpoint.read_bytes())
+    rows = learning_benchmark.pick_policies("medium", {"hybridnet/gradual": str(shipped)})
+    assert [aware for _, _, aware in rows] == [True]  # the same file is not listed twice
+    rows = learning_benchmark.pick_policies(
+        "medium", {"hybridnet/gradual": str(untrained_checkpoint)}
+    )
+    assert [(p, aware) for p, _, aware in rows] == [(untrained_checkpoint, True), (shipped, False)]
+    assert learning_benchmark.pick_policies("medium", {"hybridnet/gradual": "absent"}) == [
+        (shipped, rows[1][1], False)
+    ]
