@@ -17,10 +17,10 @@ policy:
 trainer:
   num_problems: 16
   num_samples: 8
-  steps: 400
-  lr_decay_every: 200
-  val_every: 100
-  checkpoint_every: 100
+  steps: 250
+  lr_decay_every: 125
+  val_every: 50
+  checkpoint_every: 50
   validation:
     num_problems: 100
     gantt: false
