@@ -1,12 +1,13 @@
 # @package _global_
-# Recipe of the shipped hybridnet-medium-greedy-rollout checkpoint (its best.pt), phase 2 after
-# experiment=hybridnet-medium-greedy-rollout-reinforce, run from the same folder:
-#   hybridnet-rl train experiment=hybridnet-medium-greedy-rollout             (MINUTES min)
-# hybridnet-medium's self-imitation phase (which uses no baseline).
+# Recipe of the shipped hybridnet-medium-greedy-rollout checkpoint (its best.pt):
+#   hybridnet-rl train experiment=hybridnet-medium-greedy-rollout   (MINUTES min)
+# hybridnet-medium-reinforce with the greedy-rollout baseline, from the greedy-rollout small
+# checkpoint. Unlike hybridnet-medium it has no self-imitation phase (it did not fit this
+# session's CPU budget), so the two medium rows of Table I differ in more than the baseline.
 defaults:
-  - hybridnet-medium
+  - hybridnet-medium-reinforce
 
 name: hybridnet-medium-greedy-rollout
 trainer:
   baseline: greedy_rollout
-  init_checkpoint: runs/hybridnet-medium-greedy-rollout-reinforce/best.pt
+  init_checkpoint: hybridnet-small-greedy-rollout

@@ -1,7 +1,7 @@
 # @package _global_
 # Recipe of the shipped hybridnet-medium checkpoint (its best.pt), phase 2 after
 # experiment=hybridnet-medium-reinforce, run from the same folder:
-#   hybridnet-rl train experiment=hybridnet-medium              (MINUTES min on the shared 2-core CPU)
+#   hybridnet-rl train experiment=hybridnet-medium              (20.0 min on the shared 2-core CPU)
 # hybridnet-small's self-imitation phase on medium problems: fit the best of 128 samples.
 defaults:
   - hybridnet-medium-reinforce
