@@ -1,7 +1,7 @@
 # @package _global_
 # Recipe of the shipped hybridnet-small-greedy-rollout checkpoint (its best.pt), phase 2 after
 # experiment=hybridnet-small-greedy-rollout-reinforce, run from the same folder:
-#   hybridnet-rl train experiment=hybridnet-small-greedy-rollout             (MINUTES min)
+#   hybridnet-rl train experiment=hybridnet-small-greedy-rollout             (11.3 min)
 # The same self-imitation phase as hybridnet-small (which uses no baseline), so the two
 # checkpoints differ only in phase 1's baseline.
 defaults:
