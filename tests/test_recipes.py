@@ -33,6 +33,6 @@ def test_shipped_checkpoint_matches_its_recipe(name: str):
     assert "train_config" in state, f"{name}.pt does not record how it was trained"
     recipe = OmegaConf.to_container(compose_config([f"experiment={name}"]), resolve=True)
     assert _training_keys(state["train_config"]) == _training_keys(recipe)
-    assert state["config"] == {
-        k: v for k, v in recipe["policy"].items() if k != "_target_"
-    }, "the policy config differs from the recipe's"
+    assert state["config"] == {k: v for k, v in recipe["policy"].items() if k != "_target_"}, (
+        "the policy config differs from the recipe's"
+    )
