@@ -240,7 +240,8 @@ def test_learning_benchmark_writes_tables(tmp_path, no_shipped):
 
 
 @pytest.mark.slow
-def test_quick_reproduction_end_to_end(tmp_path, untrained_checkpoint):
+def test_quick_reproduction_end_to_end(tmp_path, untrained_checkpoint, no_shipped):
+    # no shipped checkpoints: one row from the untrained policy, the others must say so
     mapping = {"hybridnet/small/batch_mean": str(untrained_checkpoint)}
     assert reproduce(quick=True, out=tmp_path, checkpoints=mapping) == 0
     text = (tmp_path / "paper_tables.md").read_text()
