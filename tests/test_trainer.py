@@ -261,6 +261,8 @@ def test_cli_train_runs_resumes_and_rejects_bad_input(tmp_path, capsys):
     assert main(["train", "experiment=ci", f"out_dir={run}", "trainer.steps=2"]) == 0
     assert torch.load(run / "last.pt", weights_only=True)["step"] == 2
     assert (run / "config.yaml").is_file() and (run / "policy.pt").is_file()
+    recorded = torch.load(run / "policy.pt", weights_only=True)["train_config"]
+    assert recorded["trainer"]["steps"] == 2 and recorded["out_dir"] == str(run)
     assert main(["train", "experiment=ci", f"out_dir={run}"]) == 2  # would overwrite a run
     with pytest.warns(UserWarning, match="trainer.steps: 2 -> 3"):
         assert main(["train", "--resume", str(run), "trainer.steps=3"]) == 0

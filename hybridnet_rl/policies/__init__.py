@@ -33,8 +33,11 @@ def get_policy(name: str, **config) -> SchedulingPolicy:
     return POLICIES[name](**config)
 
 
-def save_checkpoint(policy: SchedulingPolicy, path: str | Path) -> Path:
-    """Write ``policy`` (name, constructor config, weights) to ``path``."""
+def save_checkpoint(
+    policy: SchedulingPolicy, path: str | Path, train_config: dict | None = None
+) -> Path:
+    """Write ``policy`` (name, constructor config, weights) to ``path``, plus the training
+    config that produced it (key ``train_config``) when given."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {
@@ -42,6 +45,8 @@ def save_checkpoint(policy: SchedulingPolicy, path: str | Path) -> Path:
         "config": dict(policy.config),
         "state_dict": policy.state_dict(),
     }
+    if train_config is not None:
+        state["train_config"] = train_config
     torch.save(state, path)
     return path
 

@@ -15,12 +15,7 @@ from pathlib import Path
 
 import torch
 
-from hybridnet_rl.policies import (
-    CHECKPOINT_KEYS,
-    CheckpointError,
-    SchedulingPolicy,
-    save_checkpoint,
-)
+from hybridnet_rl.policies import CHECKPOINT_KEYS, CheckpointError, SchedulingPolicy
 
 TRAINING_FORMAT = "hybridnet-rl-training"
 FORMAT_VERSION = 1
@@ -48,17 +43,6 @@ def save_training_checkpoint(path: str | Path, state: dict) -> Path:
     tmp = path.with_name(path.name + ".tmp")
     torch.save(state, tmp)
     os.replace(tmp, path)
-    return path
-
-
-def save_policy_checkpoint(policy: SchedulingPolicy, path: str | Path, train_config: dict) -> Path:
-    """A policy checkpoint (:func:`hybridnet_rl.policies.save_checkpoint`) plus the training
-    config that produced it (key ``train_config``)."""
-    path = Path(path)
-    save_checkpoint(policy, path)
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    state["train_config"] = train_config
-    torch.save(state, path)
     return path
 
 

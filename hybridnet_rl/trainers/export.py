@@ -18,16 +18,8 @@ import torch
 from hybridnet_rl.policies import CHECKPOINT_KEYS, load_checkpoint
 
 
-def export_checkpoint(
-    source: str | Path,
-    target: str | Path,
-    half: bool = True,
-    config_from: str | Path | None = None,
-) -> Path:
-    """Write the policy of ``source`` to ``target`` (float16 weights if ``half``).
-
-    ``config_from``: a checkpoint whose ``train_config`` to attach when ``source`` has none.
-    """
+def export_checkpoint(source: str | Path, target: str | Path, half: bool = True) -> Path:
+    """Write the policy of ``source`` to ``target`` (float16 weights if ``half``)."""
     load_checkpoint(source)  # validates: the policy must rebuild from it
     state = torch.load(source, map_location="cpu", weights_only=True)
     weights = state["state_dict"]
@@ -35,10 +27,6 @@ def export_checkpoint(
         weights = {k: v.half() if v.is_floating_point() else v for k, v in weights.items()}
     out = {key: state[key] for key in CHECKPOINT_KEYS}
     out["state_dict"] = weights
-    if "train_config" not in state and config_from is not None:
-        state["train_config"] = torch.load(config_from, map_location="cpu", weights_only=True)[
-            "train_config"
-        ]
     if "train_config" in state:  # how it was trained (read by the benchmarks)
         out["train_config"] = state["train_config"]
     target = Path(target)
@@ -52,13 +40,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("source", type=Path, help="policy or training checkpoint")
     parser.add_argument("target", type=Path, help="output .pt file")
     parser.add_argument("--full-precision", action="store_true", help="keep float32 weights")
-    parser.add_argument(
-        "--config-from", type=Path, default=None, help="take train_config from this checkpoint"
-    )
     args = parser.parse_args(argv)
-    path = export_checkpoint(
-        args.source, args.target, half=not args.full_precision, config_from=args.config_from
-    )
+    path = export_checkpoint(args.source, args.target, half=not args.full_precision)
     print(f"{path}: {path.stat().st_size / 1e6:.2f} MB")
 
 

@@ -29,12 +29,11 @@ from tqdm.auto import tqdm
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.methods import resolve_checkpoint
-from hybridnet_rl.policies import CheckpointError, SchedulingPolicy
+from hybridnet_rl.policies import CheckpointError, SchedulingPolicy, save_checkpoint
 from hybridnet_rl.trainers.baselines import Baseline, get_baseline
 from hybridnet_rl.trainers.checkpoint import (
     check_policy_matches,
     load_training_checkpoint,
-    save_policy_checkpoint,
     save_training_checkpoint,
 )
 from hybridnet_rl.trainers.loggers import TrainingLogger
@@ -288,7 +287,7 @@ class Trainer:
                 self._log({f"val/{k}": v for k, v in validation.items()}, self.step)
         path = self.save()
         if not interrupted:
-            save_policy_checkpoint(self.policy, self.out_dir / "policy.pt", self.config)
+            save_checkpoint(self.policy, self.out_dir / "policy.pt", train_config=self.config)
         if interrupted:
             tqdm.write(f"stopped by {self._stop} at step {self.step}; resume from {path}")
         if self.logger is not None:
@@ -310,7 +309,7 @@ class Trainer:
         score = values.get(f"{decode}/{SELECTION_METRIC}", math.nan)
         if step > 0 and score < self.best_value:
             self.best_value = score
-            save_policy_checkpoint(self.policy, self.out_dir / "best.pt", self.config)
+            save_checkpoint(self.policy, self.out_dir / "best.pt", train_config=self.config)
         return values
 
     # -- signals ----------------------------------------------------------------------------
