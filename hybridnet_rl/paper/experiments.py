@@ -26,7 +26,7 @@ from hybridnet_rl.paper.settings import (
     cpsat_spec,
 )
 from hybridnet_rl.paper.tables import Line
-from hybridnet_rl.solvers.base import SolverStatus
+from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 
 SEMANTICS = "reference"
 Log = Callable[[str], None]
@@ -52,10 +52,7 @@ def status_counts(status: torch.Tensor) -> str:
 
 def _cpsat_note(result: RunResult) -> str:
     """Status counts, plus the CP-SAT schedules the reference prefix rule rejects."""
-    found = (result.solver_status == SolverStatus.OPTIMAL) | (
-        result.solver_status == SolverStatus.FEASIBLE
-    )
-    rejected = int((found & ~result.feasible).sum())
+    rejected = int((found_schedule(result.solver_status) & ~result.feasible).sum())
     note = status_counts(result.solver_status)
     if rejected:
         note += (

@@ -28,6 +28,11 @@ class SolverStatus(IntEnum):
     STALLED = 5  # a dispatcher that could not place every task
 
 
+def found_schedule(status: torch.Tensor) -> torch.Tensor:
+    """Where a solver's ``solver_status`` says it returned a schedule (optimal or feasible)."""
+    return (status == SolverStatus.OPTIMAL) | (status == SolverStatus.FEASIBLE)
+
+
 class Solver(abc.ABC):
     """Base class: ``solver(td)`` writes the solver keys into ``td`` and returns it.
 

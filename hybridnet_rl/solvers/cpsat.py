@@ -13,7 +13,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl.schedule import evaluate_schedule
 from hybridnet_rl.solvers._common import planning_inputs
-from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
+from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
 from hybridnet_rl.solvers.edf import edf_schedule
 
 _STATUS = {
@@ -202,7 +202,7 @@ class CPSATSolver(Solver):
                 rows = torch.tensor([[int(tasks[i]), int(agents[a])] for i, a in res.pairs])
                 action[idx] = -1
                 action[idx, : len(rows)] = rows
-        found = (status == SolverStatus.OPTIMAL) | (status == SolverStatus.FEASIBLE)
+        found = found_schedule(status)
         if found.any():
             action[found] = _by_earliest_start(td[found], action[found], dur[found])
         return TensorDict(
