@@ -33,7 +33,7 @@ from hybridnet_rl.generator import get_generator
 from hybridnet_rl.humans import expected_durations, human_cells
 from hybridnet_rl.methods import CHECKPOINT_DIR
 from hybridnet_rl.paper.experiments import status_counts
-from hybridnet_rl.paper.runs import Runner, clairvoyant_optimum
+from hybridnet_rl.paper.runs import Runner, clairvoyant_optimum, elapsed_note
 from hybridnet_rl.paper.settings import DEFAULT_CHECKPOINTS, RunSpec, find_checkpoint
 from hybridnet_rl.paper.tables import simple_table, stat_cell
 from hybridnet_rl.problem import problem_batch
@@ -174,11 +174,9 @@ def run_learning_benchmark(
     for rounds in s.rounds:
         _plot(results, bound, durations, rounds, out / f"learning_rounds_R{rounds}.png")
     elapsed = time.perf_counter() - start
-    timing = f"{elapsed / 60:.1f} min"
-    if runner.cache_dir is not None:
-        timing += f" (reusing any cached runs in `{runner.cache_dir}`)"
-    fallback = policies[-1][1] if policies and not aware else None
-    text = _markdown(s, quick, results, bound, summary, durations, fallback, aware, timing)
+    timing = elapsed_note(elapsed, runner.cache_dir)
+    fallback_label = policies[-1][1] if policies and not aware else None
+    text = _markdown(s, quick, results, bound, summary, durations, fallback_label, aware, timing)
     (out / RESULTS_FILE).write_text(text)
     log(f"wrote {out / RESULTS_FILE} ({elapsed / 60:.1f} min)")
     return {"rounds": summary}
@@ -235,7 +233,7 @@ def _plot(results, bound, durations, rounds, path: Path) -> None:
     plt.close(fig)
 
 
-def _markdown(s, quick, results, bound, summary, durations, label, aware, timing) -> str:
+def _markdown(s, quick, results, bound, summary, durations, fallback_label, aware, timing) -> str:
     myopic = "myopic CP-SAT"
     parts = [
         "# Learning benchmark: multi-round episodes with gradual human learning",
@@ -254,8 +252,8 @@ def _markdown(s, quick, results, bound, summary, durations, label, aware, timing
     ]
     if not aware:
         fallback = (
-            f"the HybridNet row is the best available one: {label}"
-            if label is not None
+            f"the HybridNet row is the best available one: {fallback_label}"
+            if fallback_label is not None
             else "no HybridNet checkpoint exists at all, so there is no HybridNet row"
         )
         parts += [

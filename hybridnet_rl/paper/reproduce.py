@@ -15,7 +15,7 @@ from hybridnet_rl.paper.published import (
     TABLE_III_EVAL,
     TABLE_III_TRAIN,
 )
-from hybridnet_rl.paper.runs import Runner, load_sets
+from hybridnet_rl.paper.runs import Runner, elapsed_note, load_sets
 from hybridnet_rl.paper.settings import (
     DEFAULT_CHECKPOINTS,
     QUICK,
@@ -263,9 +263,7 @@ def reproduce(
     )
 
     elapsed = time.perf_counter() - start
-    timing = f"{elapsed / 60:.1f} min"
-    if cache_dir is not None:
-        timing += f" (reusing any cached runs in `{cache_dir}`; from scratch it takes longer)"
+    timing = elapsed_note(elapsed, cache_dir)
     text = _markdown(settings, quick, sizes, rows_i, t1, rows_ii, t2, evals, trains, timed, timing)
     (out / TABLES_FILE).write_text(text)
     _log(f"wrote {out / TABLES_FILE} ({elapsed / 60:.1f} min)")

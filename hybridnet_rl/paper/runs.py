@@ -155,6 +155,14 @@ class Runner:
         torch.save(stored, self.cache_dir / f"{key}.pt")
 
 
+def elapsed_note(seconds: float, cache_dir: str | Path | None) -> str:
+    """``"12.3 min"``, saying when cached runs were reused (a results file's timing line)."""
+    note = f"{seconds / 60:.1f} min"
+    if cache_dir is not None:
+        note += f" (reusing any cached runs in `{cache_dir}`; from scratch it takes longer)"
+    return note
+
+
 def aggregate(summaries: list[dict[str, float]]) -> dict[str, Stat]:
     """Mean and population std over repeats of every metric (std ``None`` for one repeat)."""
     out: dict[str, Stat] = {}
