@@ -117,7 +117,7 @@ class BestOfKBaseline(BatchMeanBaseline):
         is_best = returns == top[:, :1]
         first = is_best.long().cumsum(1) == 1  # the first of tied maxima gets the bonus
         gain = torch.where(is_best & first, top[:, :1] - top[:, 1:], 0.0)
-        return returns.mean(1, keepdim=True) - self.weight * gain
+        return super().__call__(returns, reset_td, env, gamma, seed) - self.weight * gain
 
 
 class GreedyRolloutBaseline(Baseline):
