@@ -11,7 +11,7 @@ DEFAULT_ROUNDS: int = 4
 #: Learning Curve Estimator: std = ESTIMATOR_STD0 * exp(-ESTIMATOR_DECAY * repetitions).
 ESTIMATOR_STD0: float = 15.0
 ESTIMATOR_DECAY: float = 0.5
-#: Reference duration range (``problem_XXXX.txt`` header: min_dur max_dur).
+#: Reference duration range (``problem_NNNN.txt`` header: min_dur max_dur).
 MIN_DURATION: int = 15
 MAX_DURATION: int = 100
 #: Semantics accepted by the evaluator and the environment.

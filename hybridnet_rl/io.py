@@ -1,4 +1,4 @@
-"""Read and write the reference file format (``problem_XXXX{.txt,_dur,_ddl,_wait,_human}.txt``).
+"""Read and write the reference file format (``problem_NNNN{.txt,_dur,_ddl,_wait,_human}.txt``).
 
 Tasks are 1-based in the files and 0-based in memory; agents are 0-based columns, robots first.
 Two duration sets are kept: the ``_dur.txt`` matrix (``file_durations``: STN bounds and horizon)
@@ -50,7 +50,7 @@ def _task_id(path: Path, lineno: int, value: float, n: int) -> int:
 
 
 def read_problem(path: str | Path) -> ProblemSpec:
-    """Read one problem given the path of its ``problem_XXXX.txt`` header file."""
+    """Read one problem given the path of its ``problem_NNNN.txt`` header file."""
     header_path = Path(path)
     stem = header_path.with_suffix("")
     header = _read_rows(header_path, 8)
@@ -158,7 +158,7 @@ def problem_files(folder: str | Path) -> list[Path]:
         )
         if found:
             return found
-    raise FileNotFoundError(f"{folder}: no problem_XXXX.txt files found")
+    raise FileNotFoundError(f"{folder}: no problem_NNNN.txt files found")
 
 
 def load_folder(folder: str | Path, limit: int | None = None) -> list[ProblemSpec]:

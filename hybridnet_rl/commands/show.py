@@ -13,7 +13,7 @@ from hybridnet_rl.problem import problem_batch
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("problem", type=Path, help="a problem's header file, problem_XXXX.txt")
+    parser.add_argument("problem", type=Path, help="a problem's header file, problem_NNNN.txt")
     parser.add_argument("--method", default="cpsat", help="solver or policy name")
     add_run_arguments(parser)
     parser.set_defaults(rounds=1)
