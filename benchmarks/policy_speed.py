@@ -31,20 +31,18 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hybridnet_rl.constants import DEFAULT_ROUNDS  # noqa: E402
+from hybridnet_rl.data import PAPER_SETS  # noqa: E402
 from hybridnet_rl.evaluation import run_method  # noqa: E402
 from hybridnet_rl.generator import get_generator  # noqa: E402
-from hybridnet_rl.io import load_folder  # noqa: E402
+from hybridnet_rl.io import load_data  # noqa: E402
 from hybridnet_rl.methods import PolicyMethod  # noqa: E402
 from hybridnet_rl.policies import get_policy  # noqa: E402
 from hybridnet_rl.problem import problem_batch  # noqa: E402
 
-DATA = ROOT.parent / "shared" / "data" / "reference"
-
 
 def load_scale(scale: str, count: int):
-    folder = DATA / f"{scale}_test_set"
-    if folder.is_dir():
-        return problem_batch(load_folder(folder, limit=count))
+    if scale in PAPER_SETS:
+        return problem_batch(load_data(f"paper:{scale}", limit=count))
     return problem_batch(get_generator(scale, seed=0).sample(count))
 
 

@@ -27,7 +27,9 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=None, help="default benchmarks/results[/quick]")
     parser.add_argument("--cache", type=Path, default=None, help="reuse results stored here")
     parser.add_argument("--no-learning", action="store_true", help="skip the learning benchmark")
-    parser.add_argument("--data", type=Path, default=None, help="folder of the reference sets")
+    parser.add_argument(
+        "--data", type=Path, default=None, help="folder of the sets (default: bundled)"
+    )
     parser.add_argument(
         "--checkpoint",
         action="append",

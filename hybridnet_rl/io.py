@@ -3,32 +3,41 @@
 Tasks are 1-based in the files and 0-based in memory; agents are 0-based columns, robots first.
 Two duration sets are kept: the ``_dur.txt`` matrix (``file_durations``: STN bounds and horizon)
 and the executed durations (robots from the file, humans ``int(c + k)`` from ``_human.txt``).
+
+:func:`load_data` resolves a data spec, the one way every command, config and script names
+problems: ``paper:small`` / ``paper:medium`` (the sets bundled in :mod:`hybridnet_rl.data`),
+``paper:small/problem_0001`` (one bundled problem), a set folder or a ``problem_NNNN.txt`` file.
 """
 
 from __future__ import annotations
 
 import re
-from pathlib import Path
+from collections.abc import Callable
+from pathlib import Path, PurePath
 
 import numpy as np
 import torch
 
+from hybridnet_rl.data import paper_set_files
 from hybridnet_rl.humans import learning_curve
 from hybridnet_rl.problem import ProblemError, ProblemSpec
 
 HEADER_DEFAULTS = (5, 15, 100, 0.25, 0.25)  # map_width min_dur max_dur prob_deadline prob_wait
 _STEM = re.compile(r"^problem_(\d+)\.txt$")
+PAPER_PREFIX = "paper:"
+#: Reads the file at a path (a label for bundled files): its text, or ``None`` when missing.
+TextReader = Callable[[str], str | None]
 
 
 class ReferenceFormatError(ValueError):
     """A reference file is malformed; the message names the file and line."""
 
 
-def _read_rows(path: Path, width: int | None) -> np.ndarray:
-    if not path.is_file():
+def _read_rows(path: str, text: str | None, width: int | None) -> np.ndarray:
+    if text is None:
         raise ReferenceFormatError(f"{path}: file is missing")
     rows = []
-    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+    for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
         try:
@@ -43,42 +52,54 @@ def _read_rows(path: Path, width: int | None) -> np.ndarray:
     return np.array(rows, dtype=np.float64).reshape(-1, width if width is not None else 0)
 
 
-def _task_id(path: Path, lineno: int, value: float, n: int) -> int:
+def _task_id(path: str, lineno: int, value: float, n: int) -> int:
     if not value.is_integer() or not 1 <= value <= n:
         raise ReferenceFormatError(f"{path}:{lineno}: task id {value:g} is not in 1..{n}")
     return int(value) - 1
 
 
+def _read_file(path: str) -> str | None:
+    return Path(path).read_text() if Path(path).is_file() else None
+
+
 def read_problem(path: str | Path) -> ProblemSpec:
     """Read one problem given the path of its ``problem_NNNN.txt`` header file."""
-    header_path = Path(path)
-    stem = header_path.with_suffix("")
-    header = _read_rows(header_path, 8)
+    return parse_problem(str(Path(path).with_suffix("")), _read_file)
+
+
+def parse_problem(stem: str, read: TextReader) -> ProblemSpec:
+    """One problem from its files' texts: ``read(path)`` of ``{stem}.txt``, ``{stem}_dur.txt``, …"""
+
+    def rows(path: str, width: int | None) -> np.ndarray:
+        return _read_rows(path, read(path), width)
+
+    header_path = f"{stem}.txt"
+    header = rows(header_path, 8)
     if len(header) != 1:
         raise ReferenceFormatError(f"{header_path}:1: expected one header line")
     n, r, h = (int(v) for v in header[0, :3])
     if n < 1 or r < 0 or h < 0 or r + h < 1:
         raise ReferenceFormatError(f"{header_path}:1: bad counts N={n} R={r} H={h}")
-    dur_path = Path(f"{stem}_dur.txt")
-    file_dur = _read_rows(dur_path, r + h)
+    dur_path = f"{stem}_dur.txt"
+    file_dur = rows(dur_path, r + h)
     if len(file_dur) != n:
         raise ReferenceFormatError(f"{dur_path}: expected {n} rows, got {len(file_dur)}")
 
     deadline = np.full(n, np.inf)
-    ddl_path = Path(f"{stem}_ddl.txt")
-    for lineno, (task, dd) in enumerate(_read_rows(ddl_path, 2), start=1):
+    ddl_path = f"{stem}_ddl.txt"
+    for lineno, (task, dd) in enumerate(rows(ddl_path, 2), start=1):
         deadline[_task_id(ddl_path, lineno, task, n)] = dd
-    wait_path = Path(f"{stem}_wait.txt")
+    wait_path = f"{stem}_wait.txt"
     waits = [
         (_task_id(wait_path, ln, i, n), _task_id(wait_path, ln, j, n), w)
-        for ln, (i, j, w) in enumerate(_read_rows(wait_path, 3), start=1)
+        for ln, (i, j, w) in enumerate(rows(wait_path, 3), start=1)
     ]
 
-    human_path = Path(f"{stem}_human.txt")
+    human_path = f"{stem}_human.txt"
     lc = {key: np.zeros((n, r + h)) for key in ("lc_c", "lc_c_std", "lc_k", "lc_k_std")}
     lc |= {key: np.zeros((n, r + h)) for key in ("lc_beta", "lc_beta_std")}
     if h:
-        params = _read_rows(human_path, 6 * h)
+        params = rows(human_path, 6 * h)
         if len(params) != n:
             raise ReferenceFormatError(f"{human_path}: expected {n} rows, got {len(params)}")
         params = params.reshape(n, h, 6)
@@ -99,7 +120,7 @@ def read_problem(path: str | Path) -> ProblemSpec:
             is_human=np.array([False] * r + [True] * h),
             file_durations=file_dur,
             lc=lc,
-            name=stem.name,
+            name=PurePath(stem).name,
         )
     except ProblemError as err:
         raise ReferenceFormatError(f"{header_path}: {err}") from None
@@ -169,3 +190,53 @@ def load_folder(folder: str | Path, limit: int | None = None) -> list[ProblemSpe
 def save_folder(specs: list[ProblemSpec], folder: str | Path) -> list[Path]:
     """Write problems as ``problem_0001…`` into ``folder``."""
     return [write_problem(spec, folder, idx) for idx, spec in enumerate(specs, start=1)]
+
+
+def _header_number(name: str) -> int | None:
+    match = _STEM.match(name)
+    return int(match.group(1)) if match else None
+
+
+def _load_paper(name: str, limit: int | None) -> list[ProblemSpec]:
+    set_name, _, problem = name.partition("/")
+    files = paper_set_files(set_name)  # FileNotFoundError for an unknown set
+    headers = sorted((n for n in files if _header_number(n) is not None), key=_header_number)
+
+    def read(path: str) -> str | None:
+        data = files.get(path.rpartition("/")[2])
+        return None if data is None else data.decode("ascii")
+
+    if problem:
+        header = problem if problem.endswith(".txt") else f"{problem}.txt"
+        if header not in files or _header_number(header) is None:
+            raise FileNotFoundError(
+                f"{PAPER_PREFIX}{name}: no such problem in {PAPER_PREFIX}{set_name} "
+                f"({headers[0][:-4]} to {headers[-1][:-4]})"
+            )
+        headers = [header]
+    stem = f"{PAPER_PREFIX}{set_name}/"
+    return [parse_problem(stem + header[:-4], read) for header in headers[:limit]]
+
+
+def load_data(spec: str | Path, limit: int | None = None) -> list[ProblemSpec]:
+    """The problems a data spec names, in id order (the first ``limit`` if given).
+
+    Args:
+        spec: ``paper:small`` or ``paper:medium`` (see :data:`hybridnet_rl.data.PAPER_SETS`),
+            ``paper:SET/problem_NNNN`` (one bundled problem), a set folder, or the
+            ``problem_NNNN.txt`` header file of one problem.
+        limit: keep only the first ``limit`` problems.
+
+    Raises:
+        FileNotFoundError: unknown bundled set or problem, missing folder or file; one line.
+        ReferenceFormatError: a malformed file (``file:line: cause``).
+    """
+    text = str(spec)
+    if text.startswith(PAPER_PREFIX):
+        return _load_paper(text.removeprefix(PAPER_PREFIX), limit)
+    path = Path(spec)
+    if path.is_file():
+        return [read_problem(path)][:limit]
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such folder or problem file")
+    return load_folder(path, limit)

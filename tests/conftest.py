@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper's reference test sets (in ../shared next to the repository)."""
+"""Shared fixtures: the paper's test sets, bundled in the package as ``paper:small``/``medium``."""
 
 from __future__ import annotations
 
@@ -8,31 +8,32 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.data import extract_paper_set
+from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import ProblemSpec
 
 # The suite works on small tensors, where intra-op threads only add overhead; on a busy 2-core
 # machine that overhead grows by two orders of magnitude.
 torch.set_num_threads(1)
 
-REFERENCE_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "reference"
 
-
-def reference_set(name: str) -> Path:
-    path = REFERENCE_DATA / f"{name}_test_set"
-    if not path.is_dir():
-        pytest.skip(f"reference data not found at {path}")
-    return path
+@pytest.fixture(scope="session")
+def reference_folders(tmp_path_factory) -> dict[str, Path]:
+    """The bundled sets as plain folders, for tests of folder paths and of edited files."""
+    root = tmp_path_factory.mktemp("paper")
+    return {
+        name: extract_paper_set(name, root / f"{name}_test_set") for name in ("small", "medium")
+    }
 
 
 @pytest.fixture(scope="session")
 def small_specs() -> list[ProblemSpec]:
-    return load_folder(reference_set("small"))
+    return load_data("paper:small")
 
 
 @pytest.fixture(scope="session")
 def medium_specs() -> list[ProblemSpec]:
-    return load_folder(reference_set("medium"))
+    return load_data("paper:medium")
 
 
 def random_spec(rng: np.random.Generator, n: int, m: int, name: str = "random") -> ProblemSpec:

@@ -7,7 +7,6 @@ import json
 import pytest
 
 from hybridnet_rl.cli import main
-from tests.conftest import reference_set
 
 
 def test_solve_writes_checkable_json(tmp_path):
@@ -49,7 +48,6 @@ def test_solve_writes_checkable_json(tmp_path):
 
 def test_solve_reference_data_reports_stalls(tmp_path):
     out = tmp_path / "r.json"
-    data = reference_set("small")
     assert (
         main(
             [
@@ -57,7 +55,7 @@ def test_solve_reference_data_reports_stalls(tmp_path):
                 "--method",
                 "edf-reference",
                 "--data",
-                str(data),
+                "paper:small",
                 "--limit",
                 "5",
                 "--semantics",
@@ -103,10 +101,12 @@ def test_benchmark_table_and_plot(tmp_path):
     assert (tmp_path / "plot.png").stat().st_size > 1000
 
 
-def test_show_draws_png(tmp_path):
-    header = reference_set("small") / "problem_0001.txt"
+@pytest.mark.parametrize("source", ["paper", "file"])
+def test_show_draws_png(tmp_path, reference_folders, source):
+    header = reference_folders["small"] / "problem_0001.txt"
+    problem = "paper:small/problem_0001" if source == "paper" else str(header)
     out = tmp_path / "g.png"
-    assert main(["show", str(header), "--method", "edf", "--out", str(out)]) == 0
+    assert main(["show", problem, "--method", "edf", "--out", str(out)]) == 0
     assert out.stat().st_size > 1000
 
 
@@ -118,6 +118,10 @@ def test_show_draws_png(tmp_path):
         (["solve", "--method", "edf", "--generate", "tiny:2"], "SCALE:COUNT"),
         (["solve", "--method", "edf", "--generate", "small:x"], "must be integers"),
         (["benchmark", "--generate", "small:2"], "--methods is required"),
+        (["solve", "--method", "edf", "--data", "paper:large"], "no bundled set"),
+        (["solve", "--method", "edf", "--data", "paper:small/problem_0201"], "no such problem"),
+        (["show", "paper:small", "--method", "edf"], "names 200 problems"),
+        (["show", "/no/such/problem_0001.txt", "--method", "edf"], "no such folder or problem"),
     ],
 )
 def test_user_errors_are_one_line(tmp_path, capsys, argv, message):

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import adjusted_makespan
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule, validate_action
 from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
-from tests.conftest import random_spec, reference_set
+from tests.conftest import random_spec
 
 
 def brute_force_optimum(spec: ProblemSpec) -> float:
@@ -97,9 +97,7 @@ def test_options_are_checked():
 
 
 def test_shared_problems_optimal_or_proven_infeasible():
-    specs = load_folder(reference_set("small"), limit=12) + load_folder(
-        reference_set("medium"), limit=2
-    )
+    specs = load_data("paper:small", limit=12) + load_data("paper:medium", limit=2)
     td = problem_batch(specs)
     out = get_solver("cpsat", time_limit=10.0)(td.clone())
     status = out["solver_status"]
@@ -119,7 +117,7 @@ def test_shared_problems_optimal_or_proven_infeasible():
     [("small", 175, 25, 206.05), ("medium", 154, 46, 489.73)],
 )
 def test_reproduces_shared_set_ceilings(name, optimal, infeasible, adjusted):
-    td = problem_batch(load_folder(reference_set(name)))
+    td = problem_batch(load_data(f"paper:{name}"))
     out = get_solver("cpsat", time_limit=20.0)(td.clone())
     status = out["solver_status"]
     assert (status == SolverStatus.OPTIMAL).sum() == optimal

@@ -2,26 +2,20 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl.io import load_folder, problem_files, read_problem
+from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import adjusted_makespan
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule, validate_action
 from hybridnet_rl.solvers.base import SolverStatus, get_solver
 from hybridnet_rl.solvers.edf_reference import Outcome, dispatch, static_problems
 
-DATA = Path(__file__).resolve().parents[2] / "shared/data/reference"
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"reference data not found at {DATA}")
-
 
 def _load(name: str, ids: list[int]) -> list[ProblemSpec]:
-    files = problem_files(DATA / f"{name}_test_set")
-    return [read_problem(files[i - 1]) for i in ids]
+    return [load_data(f"paper:{name}/problem_{i:04d}")[0] for i in ids]
 
 
 def _evaluate(td):
@@ -66,7 +60,6 @@ def test_stall_on_impossible_deadline_is_completed_on_worst_agent():
     assert result.schedule == [(0, 1), (1, 1)]  # agent 1 has the larger total (26 vs 15)
 
 
-@needs_data
 @pytest.mark.parametrize("problem_id", [4, 40])
 def test_known_edf_specific_stalls(problem_id):
     # §7.1: small problems 4 and 40 stall although they are not provably infeasible.
@@ -79,7 +72,6 @@ def test_known_edf_specific_stalls(problem_id):
     assert not bool(res["feasible"][0])
 
 
-@needs_data
 def test_batch_output_is_valid_and_agrees_with_evaluator():
     # Mixed sizes (small and medium) exercise padding; problem 1 is feasible (§1.3).
     specs = _load("small", [1, 2, 3, 4, 5, 6, 7, 8]) + _load("medium", [1, 3, 5])
@@ -106,7 +98,6 @@ def test_batch_output_is_valid_and_agrees_with_evaluator():
         assert (starts[1:] >= starts[:-1]).all()
 
 
-@needs_data
 def test_skipping_idle_ticks_equals_ticking():
     specs = _load("small", list(range(11, 31)))
     for problem in static_problems(problem_batch(specs), "durations"):
@@ -126,11 +117,10 @@ PUBLISHED = {
 }
 
 
-@needs_data
 # Medium takes ~6 s, nearly all of it in the shared evaluator's 200 x 22 prefixes.
 @pytest.mark.parametrize("name", ["small", pytest.param("medium", marks=pytest.mark.slow)])
 def test_reproduces_published_counts_and_makespans(name):
-    td = get_solver("edf-reference")(problem_batch(load_folder(DATA / f"{name}_test_set")))
+    td = get_solver("edf-reference")(problem_batch(load_data(f"paper:{name}")))
     res = _evaluate(td)
     stalled = td["solver_status"] == SolverStatus.STALLED
     feasible = res["feasible"]

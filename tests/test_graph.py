@@ -8,7 +8,7 @@ import torch
 from scipy.sparse.csgraph import NegativeCycleError, csgraph_from_dense
 from scipy.sparse.csgraph import floyd_warshall as scipy_fw
 
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.io import load_data
 from hybridnet_rl.policies.graph import (
     NODE_DIMS,
     OBS_KEYS,
@@ -25,9 +25,6 @@ from hybridnet_rl.policies.stn import (
     stn_weights,
 )
 from hybridnet_rl.problem import ProblemSpec, problem_batch
-from tests.conftest import REFERENCE_DATA
-
-SMALL = REFERENCE_DATA / "small_test_set"
 
 
 def random_specs(sizes, seed=0, agents=4, humans=2):
@@ -69,7 +66,9 @@ def scipy_distances(w: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("source", ["reference", "random"])
 def test_floyd_warshall_matches_scipy(source):
-    specs = load_folder(SMALL, limit=6) if source == "reference" else random_specs([5, 12, 8], 1)
+    specs = (
+        load_data("paper:small", limit=6) if source == "reference" else random_specs([5, 12, 8], 1)
+    )
     td = problem_batch(specs)
     w = weights_of(td)
     dist = floyd_warshall(w)
@@ -87,7 +86,7 @@ def test_floyd_warshall_matches_scipy(source):
 
 def test_reference_half_graph_values():
     # Values quoted from the reference implementation (reference-semantics §4.1), file durations.
-    td = problem_batch(load_folder(SMALL, limit=1))
+    td = problem_batch(load_data("paper:small", limit=1))
     dist = floyd_warshall(weights_of(td, "file_durations"))[0]
     assert dist[0, 1] == 524  # d(s000, f000) = horizon
     assert dist[1, 0] == -66  # d(f000, s000)

@@ -8,15 +8,13 @@ import torch
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import ClipPPOLoss
 
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.io import load_data
 from hybridnet_rl.policies import HetGATScheduler, get_policy, load_checkpoint, save_checkpoint
 from hybridnet_rl.policies.graph import build_graph
 from hybridnet_rl.policies.stn import finish_node, floyd_warshall, start_node, stn_weights
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import validate_action
-from tests.conftest import REFERENCE_DATA
 
-DATA = REFERENCE_DATA
 SMALL_NET = dict(hidden_dim=16, num_heads=2, embed_dim=8, selector_hidden=8)
 
 
@@ -43,7 +41,7 @@ def test_untrained_scheduler_gives_valid_schedules(policy, scale):
     if scale == "large":
         td = problem_batch(random_specs([40, 37], seed=1))
     else:
-        td = problem_batch(load_folder(f"{DATA}/{scale}_test_set", limit=2))
+        td = problem_batch(load_data(f"paper:{scale}", limit=2))
     with torch.no_grad():
         for decode in ("sample", "greedy", "best_of_k"):
             out = policy(td.clone(), decode=decode, num_samples=3)

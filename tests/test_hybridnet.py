@@ -8,7 +8,7 @@ import torch
 from tensordict.nn import TensorDictModule, set_interaction_type
 from torchrl.objectives import ClipPPOLoss
 
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.io import load_data
 from hybridnet_rl.policies import (
     CheckpointError,
     HybridNetPolicy,
@@ -18,9 +18,7 @@ from hybridnet_rl.policies import (
 )
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule, validate_action
-from tests.conftest import REFERENCE_DATA
 
-DATA = REFERENCE_DATA
 SMALL_NET = dict(hidden_dim=16, num_heads=2, lstm_dim=8, selector_hidden=16)
 
 
@@ -39,7 +37,7 @@ def random_specs(sizes, seed=0, agents=4):
 def scale_batch(scale):
     if scale == "large":
         return problem_batch(random_specs([40, 36], seed=4))
-    return problem_batch(load_folder(f"{DATA}/{scale}_test_set", limit=3))
+    return problem_batch(load_data(f"paper:{scale}", limit=3))
 
 
 def assert_waits_respected(td, action):
@@ -165,7 +163,7 @@ def test_agent_lstm_state_carries_over(policy):
 
 
 def test_best_of_k_keeps_best_estimated_sample_without_true_durations(policy):
-    td = problem_batch(load_folder(f"{DATA}/small_test_set", limit=4))
+    td = problem_batch(load_data("paper:small", limit=4))
     td["estimated_durations"] = td["durations"] + 3.0
     td["durations"] = torch.full_like(td["durations"], float("nan"))  # must never be read
     k = 8

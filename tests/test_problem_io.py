@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl.io import ReferenceFormatError, load_folder, read_problem, save_folder
+from hybridnet_rl.io import ReferenceFormatError, load_data, load_folder, read_problem, save_folder
 from hybridnet_rl.problem import ProblemError, ProblemSpec, problem_batch, problem_spec
-from tests.conftest import random_spec, reference_set
+from tests.conftest import random_spec
 
 
 def test_example_a_loads_both_duration_sets(small_specs):
@@ -24,7 +24,7 @@ def test_example_a_loads_both_duration_sets(small_specs):
 
 @pytest.mark.parametrize(("name", "sizes"), [("small", (9, 11)), ("medium", (18, 22))])
 def test_whole_sets_load(name, sizes):
-    specs = load_folder(reference_set(name))
+    specs = load_data(f"paper:{name}")
     assert len(specs) == 200
     assert {s.num_tasks for s in specs} == set(range(sizes[0], sizes[1] + 1))
 
@@ -39,16 +39,16 @@ def test_round_trip(tmp_path, small_specs):
             np.testing.assert_array_equal(a.lc[key], b.lc[key])
 
 
-def _copy(tmp_path, src_name="problem_0001"):
-    src = reference_set("small")
-    for path in src.glob(f"{src_name}*"):
+@pytest.fixture
+def header(tmp_path, reference_folders):
+    """A copy of small problem_0001's files in ``tmp_path``, to edit; its header path."""
+    for path in reference_folders["small"].glob("problem_0001*"):
         shutil.copy(path, tmp_path / path.name)
-    return tmp_path / f"{src_name}.txt"
+    return tmp_path / "problem_0001.txt"
 
 
 @pytest.mark.parametrize(("suffix", "content"), [("_ddl", ""), ("_ddl", "3 40\n"), ("_wait", "")])
-def test_empty_and_one_row_files(tmp_path, suffix, content):
-    header = _copy(tmp_path)
+def test_empty_and_one_row_files(tmp_path, header, suffix, content):
     (tmp_path / f"problem_0001{suffix}.txt").write_text(content)
     spec = read_problem(header)
     if content and suffix == "_ddl":
@@ -65,17 +65,15 @@ def test_empty_and_one_row_files(tmp_path, suffix, content):
         ("_human", "", r"_human.txt: expected 10 rows"),
     ],
 )
-def test_malformed_files_name_file_and_line(tmp_path, suffix, content, match):
-    header = _copy(tmp_path)
+def test_malformed_files_name_file_and_line(tmp_path, header, suffix, content, match):
     (tmp_path / f"problem_0001{suffix}.txt").write_text(content)
     with pytest.raises(ReferenceFormatError, match=match):
         read_problem(header)
 
 
-def test_missing_folder_and_file(tmp_path):
+def test_missing_folder_and_file(tmp_path, header):
     with pytest.raises(FileNotFoundError):
         load_folder(tmp_path / "nope")
-    header = _copy(tmp_path)
     (tmp_path / "problem_0001_wait.txt").unlink()
     with pytest.raises(ReferenceFormatError, match="missing"):
         read_problem(header)

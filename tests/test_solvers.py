@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from hybridnet_rl.generator import ProblemGenerator
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import execution_value
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule, validate_action
@@ -23,7 +23,7 @@ from hybridnet_rl.solvers import (
     random_schedule,
 )
 from hybridnet_rl.solvers.genetic import mutate_allocation, mutate_order
-from tests.conftest import random_spec, reference_set
+from tests.conftest import random_spec
 
 FAST = {"edf": {}, "random": {}, "genetic": {"generations": 2}, "cpsat": {"time_limit": 5.0}}
 
@@ -31,9 +31,7 @@ FAST = {"edf": {}, "random": {}, "genetic": {"generations": 2}, "cpsat": {"time_
 def mixed_batch():
     """Shared problems of two sizes plus random ones with 3 agents, padded together."""
     rng = np.random.default_rng(0)
-    specs = load_folder(reference_set("small"), limit=4) + load_folder(
-        reference_set("medium"), limit=2
-    )
+    specs = load_data("paper:small", limit=4) + load_data("paper:medium", limit=2)
     specs += [random_spec(rng, n, 3, name=f"r{n}") for n in (1, 5, 7)]
     return problem_batch(specs)
 
@@ -115,7 +113,7 @@ def test_edf_plan_matches_evaluator_and_never_stalls():
 
 
 def test_edf_beats_random():
-    td = problem_batch(load_folder(reference_set("small"), limit=40))
+    td = problem_batch(load_data("paper:small", limit=40))
     edf = value(td, get_solver("edf")(td.clone())["action"]).mean()
     gen = torch.Generator().manual_seed(0)
     rand = torch.stack([value(td, random_schedule(td, gen)) for _ in range(5)]).mean()
@@ -153,7 +151,7 @@ def test_mutations_keep_every_task():
 
 @pytest.mark.parametrize("semantics", ["exact", "reference"])
 def test_genetic_reproducible_and_no_worse_than_edf(semantics):
-    td = problem_batch(load_folder(reference_set("small"), limit=24))
+    td = problem_batch(load_data("paper:small", limit=24))
     ga = get_solver("genetic", semantics=semantics, seed=7, generations=4)
     out = ga(td.clone())
     again = get_solver("genetic", semantics=semantics, seed=7, generations=4)(td.clone())

@@ -13,7 +13,7 @@ from hybridnet_rl.cli import UserError
 from hybridnet_rl.constants import DEFAULT_ROUNDS, SEMANTICS
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, get_generator
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.policies import POLICIES
 from hybridnet_rl.problem import problem_batch
@@ -21,7 +21,12 @@ from hybridnet_rl.problem import problem_batch
 
 def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
     source = parser.add_mutually_exclusive_group(required=required)
-    source.add_argument("--data", type=Path, help="folder of reference-format problems")
+    source.add_argument(
+        "--data",
+        metavar="SPEC",
+        help="paper:small, paper:medium (bundled sets), paper:SET/problem_NNNN, or a folder or "
+        "problem_NNNN.txt file of the reference format",
+    )
     source.add_argument(
         "--generate",
         metavar="SCALE:COUNT[:SEED]",
@@ -63,9 +68,10 @@ def load_problems(args: argparse.Namespace) -> tuple[TensorDict, list[str]]:
     if args.data is None and args.generate is None:
         raise UserError("one of --data or --generate is required")
     if args.data is not None:
-        if not args.data.is_dir():
-            raise UserError(f"--data {args.data}: no such folder")
-        specs = load_folder(args.data, limit=args.limit)
+        try:
+            specs = load_data(args.data, limit=args.limit)
+        except FileNotFoundError as err:
+            raise UserError(f"--data {err}") from None
     else:
         scale, count, seed = parse_generate(args.generate)
         specs = get_generator(scale, seed=seed).sample(count)[: args.limit]

@@ -8,12 +8,15 @@ from pathlib import Path
 from hybridnet_rl.cli import UserError
 from hybridnet_rl.commands.common import add_run_arguments, make_method, run_from_args
 from hybridnet_rl.gantt import draw_gantt
-from hybridnet_rl.io import read_problem
+from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("problem", type=Path, help="a problem's header file, problem_NNNN.txt")
+    parser.add_argument(
+        "problem",
+        help="one problem: paper:small/problem_0001 (bundled) or a problem_NNNN.txt header file",
+    )
     parser.add_argument("--method", default="cpsat", help="solver or policy name")
     add_run_arguments(parser)
     parser.set_defaults(rounds=1)
@@ -22,9 +25,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.problem.is_file():
-        raise UserError(f"{args.problem}: no such problem file")
-    spec = read_problem(args.problem)
+    specs = load_data(args.problem)
+    if len(specs) != 1:
+        raise UserError(
+            f"{args.problem}: names {len(specs)} problems; show draws one "
+            "(e.g. paper:small/problem_0001)"
+        )
+    spec = specs[0]
     r = args.rounds - 1 if args.round is None else args.round
     if not 0 <= r < args.rounds:
         raise UserError(f"--round must be in 0..{args.rounds - 1}")

@@ -208,7 +208,8 @@ def reproduce(
         out: output folder.
         settings: sizes of the runs (default: the paper's, or :data:`QUICK`).
         checkpoints: checkpoint key -> name or path, merged over :data:`DEFAULT_CHECKPOINTS`.
-        data_dir: folder holding ``small_test_set`` and ``medium_test_set``.
+        data_dir: folder holding ``small_test_set`` and ``medium_test_set`` (default: the
+            bundled ``paper:small`` and ``paper:medium``).
         cache_dir: reuse results of identical runs stored there (``None``: compute everything).
         learning: also run :mod:`hybridnet_rl.learning_benchmark`.
         progress: progress bars of the individual runs.

@@ -20,13 +20,11 @@ from tensordict import TensorDict
 
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.paper.settings import PaperSettings, RunSpec
 from hybridnet_rl.problem import problem_batch
 
-#: The shipped reference test sets, next to the repository (``../shared/data/reference``).
-DEFAULT_DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "reference"
 #: Metrics aggregated over repeats (keys of :meth:`RunResult.summary`).
 METRICS: tuple[str, ...] = (
     "feasibility_pct",
@@ -40,14 +38,12 @@ Stat = tuple[float, float | None]
 
 
 def load_sets(settings: PaperSettings, data_dir: str | Path | None = None) -> dict[str, TensorDict]:
-    """``small``/``medium``: the shipped sets; ``large``: generated (reference generator)."""
-    data = Path(data_dir) if data_dir is not None else DEFAULT_DATA
+    """``small``/``medium``: the bundled sets (``data_dir/<scale>_test_set`` if given);
+    ``large``: generated (reference generator)."""
     sets = {}
     for scale in ("small", "medium"):
-        folder = data / f"{scale}_test_set"
-        if not folder.is_dir():
-            raise FileNotFoundError(f"reference test set not found: {folder}")
-        sets[scale] = problem_batch(load_folder(folder, limit=settings.problems))
+        spec = f"paper:{scale}" if data_dir is None else Path(data_dir) / f"{scale}_test_set"
+        sets[scale] = problem_batch(load_data(spec, limit=settings.problems))
     specs = get_generator("large", seed=settings.large_seed).sample(settings.large_count)
     sets["large"] = problem_batch(specs[: settings.problems])
     return sets

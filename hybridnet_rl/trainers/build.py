@@ -11,7 +11,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from hybridnet_rl.configs import CONFIG_DIR, CONFIG_NAME
-from hybridnet_rl.io import load_folder
+from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.trainer import Trainer
@@ -35,10 +35,10 @@ def run_name(cfg: DictConfig) -> str:
 
 
 def validation_problems(cfg: DictConfig):
-    """The fixed validation batch: a reference folder, or generated with its own seed."""
+    """The fixed validation batch: a data spec (``paper:medium``, a folder), or generated."""
     val = cfg.trainer.validation
     if val.data:
-        return problem_batch(load_folder(Path(val.data), limit=val.num_problems))
+        return problem_batch(load_data(str(val.data), limit=val.num_problems))
     generator = instantiate(cfg.env.generator, seed=val.seed)
     return generator(val.num_problems)
 

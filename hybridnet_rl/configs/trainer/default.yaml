@@ -28,7 +28,7 @@ flush_denormal: true      # denormal floats -> 0 (several times faster late in t
 validation:
   num_problems: 128
   seed: 1234
-  data: null              # a reference-format folder instead of generated problems
+  data: null              # paper:small, paper:medium or a folder instead of generated problems
   rounds: ${env.rounds}
   decodes: [greedy, best_of_k]
   samples: 16             # K of best_of_k
