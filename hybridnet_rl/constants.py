@@ -4,7 +4,7 @@
 TRAIN_INFEASIBLE_COEF: float = 2.0
 #: Coefficient of the maximum makespan used at evaluation (adjusted makespan, C = 1).
 EVAL_INFEASIBLE_COEF: float = 1.0
-#: The reference environment divides the infeasible reward by this factor (reference §3.5).
+#: The reference env divides the infeasible reward by this (docs/reference-semantics.md §3.5).
 REFERENCE_REWARD_DIVISOR: float = 3.0
 #: Number of rounds of a multi-round episode (paper).
 DEFAULT_ROUNDS: int = 4
@@ -16,7 +16,7 @@ MIN_DURATION: int = 15
 MAX_DURATION: int = 100
 #: Semantics accepted by the evaluator and the environment.
 SEMANTICS: tuple[str, ...] = ("exact", "reference")
-#: Generator (reference §2.1): per-task deadline probability, expected waits per task, max wait.
+#: Generator (docs/reference-semantics.md §2.1): deadline probability, waits per task, max wait.
 DEADLINE_PROB: float = 0.25
 WAIT_PROB: float = 0.25
 MAX_WAIT: int = 10

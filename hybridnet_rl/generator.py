@@ -1,4 +1,4 @@
-"""Random problem instances with the reference distributions (reference-semantics §2.1).
+"""Random problem instances with the reference distributions (docs/reference-semantics.md §2.1).
 
 :class:`ProblemGenerator` draws problems (vectorized, in chunks) with a seeded ``numpy`` generator
 and returns either :class:`~hybridnet_rl.problem.ProblemSpec` lists or a padded problem batch
@@ -71,7 +71,7 @@ class _HumanParams:
 
 
 class ProblemGenerator:
-    """Seeded generator of random problems (reference §2.1 distributions).
+    """Seeded generator of random problems (docs/reference-semantics.md §2.1 distributions).
 
     Args:
         num_tasks: inclusive ``(low, high)`` range of the task count (or one int).
@@ -316,8 +316,9 @@ def _consistent(
     """Batched consistency check of ``P`` relaxed STNs -> ``[P]`` bool.
 
     ``lo``, ``deadline``: ``[P, N]``; ``gap``: ``[P, N, N]`` (``nan``: no wait); ``horizon``:
-    ``[P]`` or a scalar. The relaxed STN (reference §3.2 without agent sequencing) only bounds
-    starts from below (``s_i >= 0``, ``s_i >= f_j + w_ij``) and finishes from above (deadline,
+    ``[P]`` or a scalar. The relaxed STN (docs/reference-semantics.md §3.2, no agent sequencing)
+    only bounds starts from below (``s_i >= 0``, ``s_i >= f_j + w_ij``) and finishes from
+    above (deadline,
     horizon), so it is consistent iff its earliest solution ``f_i = lo_i + max(0, max_j f_j +
     w_ij)`` exists (no wait cycle: every cycle is positive since ``lo > 0``) and meets every
     deadline and the horizon. The earliest solution is found by Bellman–Ford longest-path

@@ -13,7 +13,7 @@ Two semantics:
   ``num_executed`` is the number of list rows before the first row whose task violates a
   constraint (is on or behind a cycle, late, or past the horizon) and ``makespan`` the largest
   finish among those rows. Times are reported for every task not on or behind a cycle.
-* ``reference``: the reference implementation's rule (reference-semantics §3.4). Every prefix is
+* ``reference``: the reference code's rule (docs/reference-semantics.md §3.4). Every prefix is
   checked with unscheduled tasks taking their smallest file duration; all deadlines and the
   horizon apply to every task, scheduled or not. The first inconsistent prefix stops execution:
   ``num_executed`` pairs ran, ``makespan`` is that feasible prefix's makespan and times are

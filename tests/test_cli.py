@@ -71,7 +71,7 @@ def test_solve_reference_data_reports_stalls(tmp_path):
     )
     payload = json.loads(out.read_text())
     statuses = {p["id"]: p["status"] for p in payload["problems"]}
-    assert statuses["problem_0004"] == "stalled"  # a known EDF stall (reference-semantics §7.1)
+    assert statuses["problem_0004"] == "stalled"  # an EDF stall (docs/reference-semantics.md §7.1)
     assert "adjusted_makespan_excluding_stalls" in payload["summary"]
 
 

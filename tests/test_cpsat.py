@@ -102,7 +102,7 @@ def test_shared_problems_optimal_or_proven_infeasible():
     out = get_solver("cpsat", time_limit=10.0)(td.clone())
     status = out["solver_status"]
     assert ((status == SolverStatus.OPTIMAL) | (status == SolverStatus.INFEASIBLE)).all()
-    assert status[1] == SolverStatus.INFEASIBLE  # small problem 2 (reference §1.5)
+    assert status[1] == SolverStatus.INFEASIBLE  # small problem 2, docs/reference-semantics.md §1.6
     opt = status == SolverStatus.OPTIMAL
     for semantics in ("exact", "reference"):
         res = evaluate_schedule(td, out["action"], semantics)

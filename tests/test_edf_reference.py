@@ -1,4 +1,4 @@
-"""The reference EDF dispatcher (reference-semantics §7.1): behaviour and published numbers."""
+"""The reference EDF dispatcher (docs/reference-semantics.md §7.1): behaviour, published numbers."""
 
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ def test_stall_on_impossible_deadline_is_completed_on_worst_agent():
 
 @pytest.mark.parametrize("problem_id", [4, 40])
 def test_known_edf_specific_stalls(problem_id):
-    # §7.1: small problems 4 and 40 stall although they are not provably infeasible.
+    # docs/reference-semantics.md §7.1: small problems 4 and 40 stall, not provably infeasible.
     (spec,) = _load("small", [problem_id])
     (problem,) = static_problems(problem_batch([spec]), "durations")
     result = dispatch(problem)
@@ -73,7 +73,7 @@ def test_known_edf_specific_stalls(problem_id):
 
 
 def test_batch_output_is_valid_and_agrees_with_evaluator():
-    # Mixed sizes (small and medium) exercise padding; problem 1 is feasible (§1.3).
+    # Mixed sizes (small and medium) exercise padding; problem 1 is feasible (§1.4).
     specs = _load("small", [1, 2, 3, 4, 5, 6, 7, 8]) + _load("medium", [1, 3, 5])
     td, res = _solve(specs)
     validate_action(td, td["action"])
@@ -109,7 +109,7 @@ def test_skipping_idle_ticks_equals_ticking():
         )
 
 
-# Published EDF results (reference-semantics §0 item 7, §7.1, §8.2):
+# Published EDF results (docs/reference-semantics.md §7.1, §8):
 # (feasible, infeasible, stalled, adjusted makespan without stalls, with stalls as horizon).
 PUBLISHED = {
     "small": (146, 21, 33, 239.31, 312.57),

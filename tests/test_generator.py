@@ -80,7 +80,8 @@ def test_reference_distributions():
         assert ((s.waits[:, 2] >= 1) & (s.waits[:, 2] <= 10)).all()
         dl = s.deadline[np.isfinite(s.deadline)]
         assert ((dl >= 1) & (dl <= 5 * s.num_tasks)).all()
-    # Reference statistics (§1.1): 0.58 deadlines, 2.37 waits per small problem; c+k mean 64.4.
+    # Reference statistics (docs/reference-semantics.md §1.1): 0.58 deadlines, 2.37 waits per small
+    # problem; c+k mean 64.4.
     assert 0.3 < np.mean([np.isfinite(s.deadline).sum() for s in specs]) < 0.9
     assert 1.9 < np.mean([len(s.waits) for s in specs]) < 2.9
     assert 60 < total.mean() < 69

@@ -85,7 +85,7 @@ def test_floyd_warshall_matches_scipy(source):
 
 
 def test_reference_half_graph_values():
-    # Values quoted from the reference implementation (reference-semantics §4.1), file durations.
+    # Values quoted from the reference (docs/reference-semantics.md §4.1), file durations.
     td = problem_batch(load_data("paper:small", limit=1))
     dist = floyd_warshall(weights_of(td, "file_durations"))[0]
     assert dist[0, 1] == 524  # d(s000, f000) = horizon

@@ -25,7 +25,7 @@ def random_pairs(spec, rng):
 
 
 def example_b() -> ProblemSpec:
-    """Reference-semantics §1.4: test_training_set problem_0005 (executed durations given)."""
+    """docs/reference-semantics.md §1.5: test_training_set problem_0005 (executed durations)."""
     file_dur = np.array(
         [
             [44, 64, 91, 76],

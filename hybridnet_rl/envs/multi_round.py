@@ -53,7 +53,7 @@ class MultiRoundSchedulingEnv(EnvBase):
     ``round``. The episode is done after ``rounds`` steps.
 
     Under ``semantics="reference"`` the environment behaves as the reference code actually ran
-    (reference-semantics §3.6): repetitions are never recorded, so human durations and the
+    (docs/reference-semantics.md §3.6): repetitions are never recorded, so human durations and the
     estimator noise never change between rounds; schedules are checked with the reference
     prefix rule. (The reference estimator ignored its noise flag and was always noisy: pass
     ``estimator_noise=True`` to match it; ``reference_reward`` and ``horizon_coef=2.0`` reproduce

@@ -1,4 +1,4 @@
-"""Reward of one round (paper eq. 1; reference-semantics §3.5)."""
+"""Reward of one round (paper eq. 1; docs/reference-semantics.md §3.5)."""
 
 from __future__ import annotations
 

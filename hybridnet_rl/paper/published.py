@@ -1,7 +1,7 @@
 """The numbers the paper prints (IROS 2022, Tables I-III), keyed by this package's row names.
 
-Values are the paper's, not the reference logs'; where the two differ, reference-semantics
-§8.2 and §9 explain why (typos, HetGAT rows that do not match the shipped logs). The paper's
+Values are the paper's, not the reference logs'; where the two differ, docs/reference-semantics.md
+§8 and §9 explain why (typos, HetGAT rows that do not match the shipped logs). The paper's
 "large" set was never shipped: our large column is a generated set, so its paper values only
 indicate the scale. Every entry is ``(mean, std)``; ``std`` is ``None`` where none was printed.
 """
@@ -25,7 +25,7 @@ def _row(*cells: tuple[Stat, Stat] | None) -> dict[str, dict[str, Stat]]:
 
 
 #: Table I (deterministic human proficiency). The EDF row excludes stalled problems from the
-#: makespan average (reference §7.1); "step-based" training is the batch-mean baseline.
+#: makespan average (docs/reference-semantics.md §7.1); "step-based" is the batch-mean baseline.
 TABLE_I: Table = {
     "edf-reference-excluded": _row(
         ((239.31, None), (73.00, None)),
@@ -100,7 +100,7 @@ TABLE_I: Table = {
 }
 
 #: EDF with the stalled problems counted at the horizon, computed from the reference logs
-#: (reference §0 item 7); the paper prints no such row.
+#: (docs/reference-semantics.md §7.1); the paper prints no such row.
 EDF_STALLS_COUNTED_FROM_LOGS: dict[str, float] = {
     "small": 312.57,
     "medium": 1186.76,
@@ -108,7 +108,7 @@ EDF_STALLS_COUNTED_FROM_LOGS: dict[str, float] = {
 }
 
 #: Table II (stochastic human proficiency). The paper's HybridNet rows are deterministically
-#: trained greedy-rollout checkpoints sampled with K = 8 (reference §8.2, §9.12).
+#: trained greedy-rollout checkpoints sampled with K = 8 (docs/reference-semantics.md §8, §9.12).
 TABLE_II: Table = {
     "edf": _row(
         ((227.81, 6.17), (75.65, 1.21)),
@@ -138,15 +138,15 @@ TABLE_III_TRAIN: dict[str, dict[str, Stat]] = {
     "hetgat/8": {"small": (184.52, 18.00), "medium": (354.77, 38.31)},
     "hybridnet/8": {"small": (19.97, 0.91), "medium": (22.40, 6.52)},
 }
-#: Table III, evaluation time (s) per problem and round (the reference logs agree, §8.2).
+#: Table III, evaluation seconds per problem and round (logs agree: docs/reference-semantics.md §8).
 TABLE_III_EVAL: dict[str, dict[str, Stat]] = {
     "hetgat/8": {"small": (22.91, 5.85), "medium": (70.12, 8.67), "large": (123.76, 32.32)},
     "hybridnet/8": {"small": (10.94, 0.99), "medium": (14.77, 1.42), "large": (18.84, 7.38)},
     "hybridnet/16": {"small": (18.95, 3.53), "medium": (22.30, 7.55), "large": (27.78, 16.52)},
 }
 
-#: The CP-SAT optimum of the shipped sets (reference §0 item 8): feasibility ceiling and
-#: adjusted makespan. Used by the tests as a cross-check; the tables recompute it.
+#: The CP-SAT optimum of the shipped sets (docs/reference-semantics.md §1.6): feasibility ceiling
+#: and adjusted makespan. Used by the tests as a cross-check; the tables recompute it.
 KNOWN_OPTIMUM: dict[str, tuple[float, float]] = {
     "small": (87.5, 206.05),
     "medium": (77.0, 489.73),

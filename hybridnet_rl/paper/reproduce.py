@@ -314,7 +314,8 @@ def _markdown(s, quick, sizes, rows_i, t1, rows_ii, t2, evals, trains, timed, ti
         "## Table I: deterministic human proficiency",
         "",
         *_table_section("Table I", t1, "optimum"),
-        "- *EDF-reference* is the reference dispatcher (reference-semantics §7.1). The paper's "
+        "- *EDF-reference* is the reference dispatcher (docs/reference-semantics.md §7.1). "
+        "The paper's "
         "EDF number drops the problems on which it stalls from the makespan average; counting "
         "them at the horizon (second row) is the honest number. From the reference logs that "
         "gives " + ", ".join(f"{k} {v}" for k, v in EDF_STALLS_COUNTED_FROM_LOGS.items()) + ".",

@@ -270,7 +270,8 @@ def table_ii_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> li
     ]
     k = s.stochastic_k
     for scale in ("small", "medium"):
-        # The paper used deterministically trained greedy-rollout checkpoints (§9.12).
+        # The paper used deterministically trained greedy-rollout checkpoints
+        # (docs/reference-semantics.md §9.12).
         for baseline in ("greedy_rollout", "batch_mean"):
             path, how = find_checkpoint(f"hybridnet/{scale}/{baseline}", mapping)
             if path is not None:

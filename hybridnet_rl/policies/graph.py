@@ -1,4 +1,4 @@
-"""The heterogeneous scheduling graph (reference-semantics §4), dense and batched.
+"""The heterogeneous scheduling graph (docs/reference-semantics.md §4), dense and batched.
 
 Node types (padding rows are masked out):
 

@@ -5,7 +5,7 @@ For every relation ``r = (A -> B)`` and head: project the sources with ``W_r``, 
 of ``B``'s own relation (``temporal`` for tasks, ``com`` for agents, ``sin`` for the state) and
 ``z = W_e,r edge_attr + b_e,r`` the edge embedding (relations with features only), softmax over
 each destination's incoming ``r``-edges, and aggregate ``W_r x_src + z``. Relations are summed per
-destination type; heads are concatenated or averaged (reference-semantics §5.1).
+destination type; heads are concatenated or averaged (docs/reference-semantics.md §5.1).
 
 All relations here are complete or bipartite, so each one is a dense ``[B, n_dst, n_src]``
 attention with a mask; the edge embedding is linear, so it is never materialized per edge: its

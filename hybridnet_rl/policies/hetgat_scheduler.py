@@ -1,4 +1,4 @@
-"""The step-based HetGAT scheduler (the paper's HetGAT baseline, reference-semantics §5.6).
+"""The step-based HetGAT scheduler (the paper's HetGAT baseline, docs/reference-semantics.md §5.5).
 
 After every (task, agent) pick the graph is rebuilt from the partial schedule (the STN gains the
 pick's exact estimated duration and its agent-sequence edge, the task becomes scheduled, its

@@ -2,7 +2,7 @@
 
 Event nodes, ``V = 2N + 2`` per problem: index 0 is the origin ``s0`` (time 0), 1 the global end
 ``f0``, ``2 + i`` the start ``s_i`` and ``2 + N + i`` the finish ``f_i`` of task ``i``. An edge
-``u -> v`` of weight ``w`` means ``t_v - t_u <= w`` (reference-semantics §3.2):
+``u -> v`` of weight ``w`` means ``t_v - t_u <= w`` (docs/reference-semantics.md §3.2):
 
 * horizon ``s0 -> f0 : H``; per task ``s_i -> s0 : 0`` and ``f0 -> f_i : 0``;
 * duration ``s_i -> f_i : hi_i`` and ``f_i -> s_i : -lo_i`` (``lo``/``hi`` = min/max over the real

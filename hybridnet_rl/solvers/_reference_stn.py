@@ -1,6 +1,6 @@
-"""The two simple temporal networks the reference EDF dispatcher consults (reference §3, §7.1).
+"""The two simple temporal networks of the reference EDF (docs/reference-semantics.md §3, §7.1).
 
-Both are solved in the closed form of reference-semantics §3.4: earliest start times are longest
+Both are solved in the closed form of docs/reference-semantics.md §3.4: earliest starts are longest
 paths over "start >= start + gap" precedences, and the network is consistent iff those paths are
 bounded (no positive cycle) and every task meets its deadline and the horizon. Upper bounds from
 durations and waits never bind in the earliest-start solution, so this equals the reference's
@@ -86,7 +86,9 @@ def static_check(problem: StaticProblem, fixed: np.ndarray, agent: int):
 
 
 class PartialSTN:
-    """The environment STN as pairs are stepped in, with restrict-same-time (reference §3.3).
+    """The environment STN as pairs are stepped in (docs/reference-semantics.md §3.3).
+
+    Restrict-same-time applies, as in the reference EDF.
 
     Args:
         problem: the problem.

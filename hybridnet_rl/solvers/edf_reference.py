@@ -1,4 +1,4 @@
-"""``edf-reference``: the reference implementation's EDF dispatcher, reproduced (reference §7.1).
+"""``edf-reference``: the reference EDF dispatcher, reproduced (docs/reference-semantics.md §7.1).
 
 An integer clock ``t = 0 .. int(horizon) - 1`` drives a list scheduler. At each ``t``, with an
 empty exclusion set, it repeats:
@@ -170,7 +170,7 @@ def static_problems(td: TensorDict, duration_key: str) -> list[StaticProblem]:
 
 @register_solver("edf-reference")
 class EDFReferenceSolver(Solver):
-    """The reference EDF dispatcher (reference §7.1), for reproducing its published numbers.
+    """The reference EDF dispatcher (docs/reference-semantics.md §7.1), for the published numbers.
 
     Evaluate its schedules with ``semantics="reference", restrict_same_time=True`` (the
     ``restrict_same_time`` attribute tells :func:`hybridnet_rl.evaluation.run_method` so); stalled

@@ -1,7 +1,7 @@
 """Policy-gradient pieces: discounted returns over rounds, advantages, the REINFORCE loss.
 
 Tensors are ``[B, K, R]``: ``B`` problems, ``K`` sampled episodes of each, ``R`` rounds (one
-schedule per round, reference-semantics §6).
+schedule per round, docs/reference-semantics.md §6).
 """
 
 from __future__ import annotations
