@@ -49,15 +49,7 @@ def obs_of(td):
 
 
 def weights_of(td, key="estimated_durations"):
-    return stn_weights(
-        td[key],
-        td["task_mask"],
-        td["agent_mask"],
-        td["deadline"],
-        td["wait"],
-        td["wait_mask"],
-        td["horizon"],
-    )
+    return stn_weights(td, td[key])
 
 
 def scipy_distances(w: np.ndarray) -> np.ndarray:

@@ -62,15 +62,7 @@ def test_graph_rebuilt_from_partial_schedule(policy):
         handle.remove()
     obs = policy.observe(td)
     est, n, m = obs["estimated_durations"], 6, 4
-    weights = stn_weights(
-        est,
-        obs["task_mask"],
-        obs["agent_mask"],
-        obs["deadline"],
-        obs["wait"],
-        obs["wait_mask"],
-        obs["horizon"],
-    )
+    weights = stn_weights(obs)
     assigned = torch.full((2, n), -1)
     last = torch.full((2, m), -1)
     assert len(graphs) == n

@@ -23,10 +23,8 @@ from tensordict.nn import InteractionType, TensorDictModule
 from torch import nn
 from torchrl.modules import ProbabilisticActor
 
-from hybridnet_rl.policies.decoding import Decoded
+from hybridnet_rl.policies.decoding import LOG_PROB_KEY, Decoded
 from hybridnet_rl.policies.graph import OBS_KEYS
-
-LOG_PROB_KEY = "sample_log_prob"
 
 
 def _flatten(tensors: dict[str, torch.Tensor], batch_dims: int) -> dict[str, torch.Tensor]:

@@ -11,6 +11,9 @@ schedules from them (sampling, greedily, or scoring given schedules by teacher f
 from __future__ import annotations
 
 import abc
+import functools
+import inspect
+from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict
@@ -18,8 +21,18 @@ from torch import nn
 from torchrl.modules import ProbabilisticActor
 
 from hybridnet_rl.policies.actor import make_actor
-from hybridnet_rl.policies.decoding import Decoded, best_of
+from hybridnet_rl.policies.decoding import (
+    Decoded,
+    best_of,
+    check_forced,
+    deadline_limit,
+    decode_masks,
+    decode_state,
+    pick,
+)
 from hybridnet_rl.policies.graph import OBS_KEYS
+from hybridnet_rl.policies.hetgat import HetGATEncoder
+from hybridnet_rl.solvers.partial import PartialSchedule
 
 DECODE_STRATEGIES: tuple[str, ...] = ("sample", "greedy", "best_of_k")
 #: Samples per problem of ``best_of_k`` unless told otherwise (the paper evaluates 8 and 16).
@@ -27,55 +40,109 @@ DEFAULT_NUM_SAMPLES = 16
 DEFAULT_MAX_ROWS = 4096
 
 
+def _records_config(init: Callable) -> Callable:
+    """Wrap a policy constructor so that its named arguments, defaults included, join
+    ``self.config`` (``**kwargs`` it forwards are recorded by the constructor they reach)."""
+    signature = inspect.signature(init)
+    named = [
+        name
+        for name, param in list(signature.parameters.items())[1:]
+        if param.kind not in (param.VAR_POSITIONAL, param.VAR_KEYWORD)
+    ]
+
+    @functools.wraps(init)
+    def wrapper(self, *args, **kwargs) -> None:
+        bound = signature.bind(self, *args, **kwargs)
+        bound.apply_defaults()
+        init(self, *args, **kwargs)
+        inner = getattr(self, "config", {})
+        self.config = {**{name: bound.arguments[name] for name in named}, **inner}
+
+    return wrapper
+
+
 class SchedulingPolicy(nn.Module, abc.ABC):
-    """Base class of HybridNet and the step-based HetGAT scheduler.
+    """Base class of HybridNet and the step-based HetGAT scheduler: the decode loop.
+
+    A schedule is decoded in ``N`` steps (see :mod:`~hybridnet_rl.policies.decoding`): pick an
+    agent from :meth:`agent_logits`, then one of its eligible tasks from :meth:`task_logits`,
+    then :meth:`advance` the policy's own decoder state and place the pair on the
+    :class:`~hybridnet_rl.solvers.partial.PartialSchedule`.
 
     Args:
+        hidden_dim: per-head hidden size of the HetGAT encoder (paper: 64).
+        num_heads: encoder attention heads (paper: 8; reference code: 4).
+        num_layers: encoder layers (paper: 3).
         deadline_mask: also mask (agent, task) pairs that would miss a deadline or the horizon
             under the estimated durations (an ablation; off in the paper).
         semantics: evaluator semantics used to rank ``best_of_k`` samples.
         num_samples: default ``K`` of ``best_of_k``.
-        max_rows: rows decoded at once (larger batches are decoded in chunks).
 
-    Subclasses set ``name``, ``enc_keys`` (the names of :meth:`encode`'s outputs) and
-    ``self.config`` (their constructor keyword arguments, for checkpoints).
+    Subclasses set ``name`` and ``enc_keys`` (the names of :meth:`encode`'s outputs).
+    ``self.config`` holds the constructor's keyword arguments, defaults included, for
+    checkpoints: every constructor in the hierarchy records its own named arguments.
     """
 
     name: str = "policy"
     enc_keys: tuple[str, ...] = ()
+    #: Rows decoded at once (larger batches are decoded in chunks); not part of the config.
+    max_rows: int = DEFAULT_MAX_ROWS
 
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "__init__" in cls.__dict__:
+            cls.__init__ = _records_config(cls.__init__)
+
+    @_records_config
     def __init__(
         self,
+        hidden_dim: int = 64,
+        num_heads: int = 8,
+        num_layers: int = 3,
         deadline_mask: bool = False,
         semantics: str = "exact",
         num_samples: int = DEFAULT_NUM_SAMPLES,
-        max_rows: int = DEFAULT_MAX_ROWS,
     ) -> None:
         super().__init__()
-        if num_samples < 1 or max_rows < 1:
-            raise ValueError(
-                f"num_samples and max_rows must be >= 1, got {num_samples}, {max_rows}"
-            )
+        if num_samples < 1:
+            raise ValueError(f"num_samples must be >= 1, got {num_samples}")
+        self.hidden_dim, self.num_heads, self.num_layers = hidden_dim, num_heads, num_layers
         self.deadline_mask = deadline_mask
         self.semantics = semantics
         self.num_samples = num_samples
-        self.max_rows = max_rows
-        self.config: dict = {}
+
+    def make_encoder(self, out_dim: int) -> HetGATEncoder:
+        """The HetGAT encoder with this policy's sizes and ``out_dim`` outputs per node."""
+        return HetGATEncoder(self.hidden_dim, out_dim, self.num_heads, self.num_layers)
 
     @abc.abstractmethod
     def encode(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """Embeddings (``enc_keys`` -> tensors with leading dim ``B``) of a batch."""
 
     @abc.abstractmethod
-    def decode_rows(
+    def start_decoding(
+        self, obs: dict[str, torch.Tensor], enc: dict[str, torch.Tensor], state: PartialSchedule
+    ) -> dict:
+        """The decoder state (``carry``) before the first pick; the hooks below update it."""
+
+    @abc.abstractmethod
+    def agent_logits(self, carry: dict, state: PartialSchedule) -> torch.Tensor:
+        """``[R, M]`` scores of the agents for the next pick."""
+
+    @abc.abstractmethod
+    def task_logits(self, carry: dict, state: PartialSchedule, agent: torch.Tensor) -> torch.Tensor:
+        """``[R, N]`` scores of the tasks for the picked ``agent`` ``[R]``."""
+
+    @abc.abstractmethod
+    def advance(
         self,
-        obs: dict[str, torch.Tensor],
-        enc: dict[str, torch.Tensor],
-        mode: str,
-        action: torch.Tensor | None = None,
-        generator: torch.Generator | None = None,
-    ) -> Decoded:
-        """Decode one schedule per row: ``mode`` is ``sample``, ``greedy`` or ``teacher``."""
+        carry: dict,
+        state: PartialSchedule,
+        task: torch.Tensor,
+        agent: torch.Tensor,
+        active: torch.Tensor,
+    ) -> None:
+        """Update ``carry`` for the pair picked in the ``active`` rows (before it is placed)."""
 
     def decode(
         self,
@@ -85,28 +152,45 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         action: torch.Tensor | None = None,
         generator: torch.Generator | None = None,
     ) -> Decoded:
-        """:meth:`decode_rows` in chunks of at most ``max_rows`` rows.
+        """Decode one schedule per row: ``mode`` is ``sample``, ``greedy`` or ``teacher``
+        (score the given ``action``).
 
-        The per-step tensors of a chunk stay cache-sized: decoding 25,600 rows at once is
-        about 3x slower per row than in chunks of 4,096.
+        Rows are decoded in chunks of at most ``max_rows``: the per-step tensors of a chunk stay
+        cache-sized (decoding 25,600 rows at once is about 3x slower per row than in chunks of
+        4,096).
         """
         rows = obs["task_mask"].shape[0]
-        if rows <= self.max_rows:
-            return self.decode_rows(obs, enc, mode, action, generator)
-        parts = []
-        for lo in range(0, rows, self.max_rows):
-            part = slice(lo, lo + self.max_rows)
-            parts.append(
-                self.decode_rows(
-                    {k: v[part] for k, v in obs.items()},
-                    {k: v[part] for k, v in enc.items()},
-                    mode,
-                    None if action is None else action[part],
-                    generator,
-                )
-            )
-        fields = zip(*(vars(p).values() for p in parts), strict=True)
-        return Decoded(*(torch.cat(ts) for ts in fields))
+        if rows > self.max_rows:
+            parts = []
+            for lo in range(0, rows, self.max_rows):
+                part = slice(lo, lo + self.max_rows)
+                chunk = None if action is None else action[part]
+                obs_part = {k: v[part] for k, v in obs.items()}
+                enc_part = {k: v[part] for k, v in enc.items()}
+                parts.append(self.decode(obs_part, enc_part, mode, chunk, generator))
+            return Decoded.cat(parts)
+        state = decode_state(obs)
+        forced = check_forced(action, state) if mode == "teacher" else None
+        limit = deadline_limit(obs) if self.deadline_mask else None
+        carry = self.start_decoding(obs, enc, state)
+        lp_a = lp_t = ent = state.durations.new_zeros(rows)
+        for step in range(state.task_mask.shape[1]):
+            active = state.active
+            agent_ok, task_ok = decode_masks(state, limit)
+            f_agent = f_task = None
+            if forced is not None:
+                f_task, f_agent = forced[:, step, 0].clamp(min=0), forced[:, step, 1].clamp(min=0)
+            logits = self.agent_logits(carry, state)
+            agent, lpa, ea = pick(logits, agent_ok, mode, f_agent, generator)
+            logits = self.task_logits(carry, state, agent)
+            task, lpt, et = pick(logits, task_ok[state.rows, :, agent], mode, f_task, generator)
+            zero = torch.zeros_like(lpa)
+            lp_a = lp_a + torch.where(active, lpa, zero)
+            lp_t = lp_t + torch.where(active, lpt, zero)
+            ent = ent + torch.where(active, ea + et, zero)
+            self.advance(carry, state, task, agent, active)
+            state.place(task, agent, active)
+        return Decoded(state.action, lp_a, lp_t, ent)
 
     @staticmethod
     def observe(td: TensorDict) -> dict[str, torch.Tensor]:
@@ -162,12 +246,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             out = out.index(best_of(obs, out, k, self.semantics, file_durations))
         else:
             out = self.rollout(td, decode, 1, generator)
-        td["action"] = out.action
-        td["sample_log_prob"] = out.log_prob
-        td["log_prob_agent"] = out.log_prob_agent
-        td["log_prob_task"] = out.log_prob_task
-        td["entropy"] = out.entropy
-        return td
+        return out.write(td)
 
     def make_actor(self) -> ProbabilisticActor:
         """A torchrl ``ProbabilisticActor`` sharing this policy's parameters (see ``actor``)."""

@@ -25,8 +25,11 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.solvers.partial import PartialSchedule
 
 MODES: tuple[str, ...] = ("sample", "greedy", "teacher")
+#: Key of the whole schedule's log-probability (torchrl's default ``log_prob_key``).
+LOG_PROB_KEY = "sample_log_prob"
 
 
 @dataclass
@@ -52,6 +55,22 @@ class Decoded:
 
     def index(self, rows: torch.Tensor) -> Decoded:
         return Decoded(*(t[rows] for t in vars(self).values()))
+
+    @classmethod
+    def cat(cls, parts: list[Decoded]) -> Decoded:
+        """The rows of ``parts``, one after another."""
+        fields = zip(*(vars(p).values() for p in parts), strict=True)
+        return cls(*(torch.cat(ts) for ts in fields))
+
+    def write(self, td: TensorDict) -> TensorDict:
+        """Write ``action``, ``sample_log_prob``, ``log_prob_agent``, ``log_prob_task`` and
+        ``entropy`` into ``td`` (rows = its batch) and return it."""
+        td["action"] = self.action
+        td[LOG_PROB_KEY] = self.log_prob
+        td["log_prob_agent"] = self.log_prob_agent
+        td["log_prob_task"] = self.log_prob_task
+        td["entropy"] = self.entropy
+        return td
 
 
 def pick(
@@ -81,100 +100,55 @@ def pick(
     return choice, chosen, entropy
 
 
-class ScheduleState:
-    """Partial schedules of ``R`` rows and the masks they imply.
+def decode_state(obs: dict[str, torch.Tensor]) -> PartialSchedule:
+    """The empty partial schedules of the rows of ``obs``, timed with the estimated durations."""
+    return PartialSchedule(
+        obs["task_mask"],
+        obs["agent_mask"],
+        obs["wait"],
+        obs["wait_mask"],
+        obs["estimated_durations"],
+    )
 
-    Args:
-        obs: observation tensors (``OBS_KEYS``) of the ``R`` rows.
-        deadline_mask: enable the deadline-aware mask (estimated durations).
+
+def decode_masks(
+    state: PartialSchedule, limit: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``agent_ok [R, M]`` and ``task_ok [R, N, M]`` for the next decision.
+
+    ``limit`` ``[R, N]`` (each task's deadline, capped at the horizon) enables the deadline-aware
+    mask. Rows that are done get a harmless all-real mask, so every row has a valid choice.
     """
+    eligible = state.ready()
+    done = ~eligible.any(-1, keepdim=True)
+    eligible = torch.where(done, state.task_mask, eligible)
+    task_ok = eligible.unsqueeze(-1) & state.agent_mask.unsqueeze(1)
+    if limit is not None:
+        ok = _pair_ok(state, eligible, limit)
+        keep = ok.flatten(1).any(-1).view(-1, 1, 1)
+        task_ok = torch.where(keep, ok, task_ok)
+    return task_ok.any(1), task_ok
 
-    def __init__(self, obs: dict[str, torch.Tensor], deadline_mask: bool = False):
-        self.obs = obs
-        self.task_mask, self.agent_mask = obs["task_mask"], obs["agent_mask"]
-        r, n = self.task_mask.shape
-        m = self.agent_mask.shape[1]
-        dev = self.task_mask.device
-        self.num_tasks = self.task_mask.sum(-1)
-        self.wait_mask = obs["wait_mask"] & self.task_mask.unsqueeze(1) & self.task_mask[:, :, None]
-        self.pending = self.wait_mask.sum(-1)  # unscheduled wait predecessors per task
-        self.assigned = torch.full((r, n), -1, dtype=torch.long, device=dev)
-        self.last_task = torch.full((r, m), -1, dtype=torch.long, device=dev)
-        self.rows = torch.arange(r, device=dev)
-        self.deadline_mask = deadline_mask
-        if deadline_mask:
-            est = obs["estimated_durations"]
-            self.agent_free = est.new_zeros(r, m)
-            self.finish = est.new_zeros(r, n)
-            self.limit = torch.minimum(obs["deadline"], obs["horizon"].unsqueeze(-1))
 
-    @property
-    def scheduled(self) -> torch.Tensor:
-        return self.assigned >= 0
+def deadline_limit(obs: dict[str, torch.Tensor]) -> torch.Tensor:
+    """``[R, N]`` latest finish of each task: its deadline, capped at the horizon."""
+    return torch.minimum(obs["deadline"], obs["horizon"].unsqueeze(-1))
 
-    def active(self, step: int) -> torch.Tensor:
-        """``[R]`` rows that still have a task to place at ``step``."""
-        return step < self.num_tasks
 
-    def _eligible(self) -> torch.Tensor:
-        open_ = self.task_mask & ~self.scheduled
-        eligible = open_ & (self.pending == 0)
-        stuck = ~eligible.any(-1, keepdim=True)
-        return torch.where(stuck, open_, eligible)
-
-    def _pair_ok(self, eligible: torch.Tensor) -> torch.Tensor:
-        est = self.obs["estimated_durations"]
-        amask = self.agent_mask.unsqueeze(1)
-        start = torch.maximum(self._ready().unsqueeze(-1), self.agent_free.unsqueeze(1))
-        finish = torch.where(amask, start + est, float("inf"))  # [R, N, M]
-        limit = self.limit.unsqueeze(-1)
-        reachable = (self.task_mask & ~self.scheduled).unsqueeze(-1) & (
-            finish.amin(-1, keepdim=True) <= limit
-        )
-        # a reachable task j needs agent a if no other agent can finish it in time; then a must
-        # be free again by limit_j - d(j, a)
-        needs = reachable & (_min_of_others(finish, -1) > limit)
-        latest_end = torch.where(needs, limit - est, float("inf"))
-        others_ok = finish <= _min_of_others(latest_end, 1)  # excluding the candidate itself
-        return (finish <= limit) & others_ok & eligible.unsqueeze(-1) & amask
-
-    def masks(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """``agent_ok [R, M]`` and ``task_ok [R, N, M]`` for the next decision.
-
-        Rows that are done get a harmless all-real mask, so every row has a valid choice.
-        """
-        eligible = self._eligible()
-        done = ~eligible.any(-1, keepdim=True)
-        eligible = torch.where(done, self.task_mask, eligible)
-        task_ok = eligible.unsqueeze(-1) & self.agent_mask.unsqueeze(1)
-        if self.deadline_mask:
-            ok = self._pair_ok(eligible)
-            keep = ok.flatten(1).any(-1).view(-1, 1, 1)
-            task_ok = torch.where(keep, ok, task_ok)
-        agent_ok = task_ok.any(1)
-        return agent_ok, task_ok
-
-    def _ready(self) -> torch.Tensor:
-        """``[R, N]`` earliest start allowed by the scheduled wait predecessors."""
-        done = self.scheduled.unsqueeze(1) & self.wait_mask
-        return torch.where(done, self.finish.unsqueeze(1) + self.obs["wait"], 0.0).amax(-1)
-
-    def place(self, task: torch.Tensor, agent: torch.Tensor, active: torch.Tensor) -> None:
-        """Append ``(task, agent)`` to every ``active`` row."""
-        t, a = task.clamp(min=0), agent.clamp(min=0)
-        hit = torch.zeros_like(self.task_mask)
-        hit[self.rows, t] = active
-        agent_hit = torch.zeros_like(self.agent_mask)
-        agent_hit[self.rows, a] = active
-        if self.deadline_mask:
-            est = self.obs["estimated_durations"][self.rows, t, a]
-            start = torch.maximum(self._ready()[self.rows, t], self.agent_free[self.rows, a])
-            end = (start + est).unsqueeze(-1)
-            self.finish = torch.where(hit, end, self.finish)
-            self.agent_free = torch.where(agent_hit, end, self.agent_free)
-        self.pending = self.pending - (self.wait_mask & hit.unsqueeze(1)).sum(-1)
-        self.assigned = torch.where(hit, a.unsqueeze(-1), self.assigned)
-        self.last_task = torch.where(agent_hit, t.unsqueeze(-1), self.last_task)
+def _pair_ok(state: PartialSchedule, eligible: torch.Tensor, limit: torch.Tensor) -> torch.Tensor:
+    est = state.durations
+    amask = state.agent_mask.unsqueeze(1)
+    finish = state.earliest_finish()  # [R, N, M]
+    limit = limit.unsqueeze(-1)
+    reachable = (state.task_mask & ~state.scheduled).unsqueeze(-1) & (
+        finish.amin(-1, keepdim=True) <= limit
+    )
+    # a reachable task j needs agent a if no other agent can finish it in time; then a must
+    # be free again by limit_j - d(j, a)
+    needs = reachable & (_min_of_others(finish, -1) > limit)
+    latest_end = torch.where(needs, limit - est, float("inf"))
+    others_ok = finish <= _min_of_others(latest_end, 1)  # excluding the candidate itself
+    return (finish <= limit) & others_ok & eligible.unsqueeze(-1) & amask
 
 
 def _min_of_others(x: torch.Tensor, dim: int) -> torch.Tensor:
@@ -189,7 +163,7 @@ def _min_of_others(x: torch.Tensor, dim: int) -> torch.Tensor:
     return torch.where(position == idx.narrow(dim, 0, 1), second, first)
 
 
-def check_forced(action: torch.Tensor, state: ScheduleState) -> torch.Tensor:
+def check_forced(action: torch.Tensor, state: PartialSchedule) -> torch.Tensor:
     """Check a teacher-forcing ``action`` ``[R, N, 2]``: real rows hold ids, padding ``-1``."""
     n, m = action.shape[1], state.agent_mask.shape[1]
     used = torch.arange(n, device=action.device) < state.num_tasks.unsqueeze(-1)

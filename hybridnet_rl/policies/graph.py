@@ -99,16 +99,7 @@ def time_scale(obs: dict[str, torch.Tensor]) -> torch.Tensor:
 
 def initial_distances(obs: dict[str, torch.Tensor]) -> torch.Tensor:
     """STN distances ``[B, V, V]`` with nothing scheduled, from the estimated durations."""
-    weights = stn_weights(
-        obs["estimated_durations"],
-        obs["task_mask"],
-        obs["agent_mask"],
-        obs["deadline"],
-        obs["wait"],
-        obs["wait_mask"],
-        obs["horizon"],
-    )
-    return floyd_warshall(weights)
+    return floyd_warshall(stn_weights(obs))
 
 
 def _task_features(

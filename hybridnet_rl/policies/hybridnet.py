@@ -18,10 +18,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from hybridnet_rl.policies.base import DEFAULT_NUM_SAMPLES, SchedulingPolicy
-from hybridnet_rl.policies.decoding import Decoded, ScheduleState, check_forced, pick
+from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances
-from hybridnet_rl.policies.hetgat import HetGATEncoder
 
 
 class Selector(nn.Module):
@@ -62,42 +60,19 @@ class HybridNetPolicy(SchedulingPolicy):
     """The HybridNet scheduling policy.
 
     Args:
-        hidden_dim: per-head hidden size of the encoder (paper: 64).
-        num_heads: encoder attention heads (paper: 8; reference code: 4).
-        num_layers: encoder layers (paper: 3).
         lstm_dim: LSTM size; the encoder outputs ``2 * lstm_dim`` per node, split into
             ``(h, c)`` (paper: 32).
         selector_hidden: hidden width of the selectors (0 = linear, as the reference).
-        deadline_mask, semantics, num_samples: see :class:`SchedulingPolicy`.
+        **common: the encoder sizes and decoding options of :class:`SchedulingPolicy`.
     """
 
     name = "hybridnet"
     enc_keys = ("task_embedding", "agent_embedding", "state_embedding")
 
-    def __init__(
-        self,
-        hidden_dim: int = 64,
-        num_heads: int = 8,
-        num_layers: int = 3,
-        lstm_dim: int = 32,
-        selector_hidden: int = 64,
-        deadline_mask: bool = False,
-        semantics: str = "exact",
-        num_samples: int = DEFAULT_NUM_SAMPLES,
-    ) -> None:
-        super().__init__(deadline_mask, semantics, num_samples)
-        self.config = dict(
-            hidden_dim=hidden_dim,
-            num_heads=num_heads,
-            num_layers=num_layers,
-            lstm_dim=lstm_dim,
-            selector_hidden=selector_hidden,
-            deadline_mask=deadline_mask,
-            semantics=semantics,
-            num_samples=num_samples,
-        )
+    def __init__(self, lstm_dim: int = 32, selector_hidden: int = 64, **common) -> None:
+        super().__init__(**common)
         self.lstm_dim = lstm_dim
-        self.encoder = HetGATEncoder(hidden_dim, 2 * lstm_dim, num_heads, num_layers)
+        self.encoder = self.make_encoder(2 * lstm_dim)
         self.agent_selector = Selector((lstm_dim, lstm_dim), selector_hidden)
         self.task_selector = Selector((lstm_dim, lstm_dim, lstm_dim), selector_hidden)
         self.state_lstm = nn.LSTMCell(2 * lstm_dim, lstm_dim)
@@ -111,42 +86,32 @@ class HybridNetPolicy(SchedulingPolicy):
             "state_embedding": h["state"][:, 0],
         }
 
-    def decode_rows(self, obs, enc, mode, action=None, generator=None) -> Decoded:
+    def start_decoding(self, obs, enc, state) -> dict:
         split = self.lstm_dim
         h_t = enc["task_embedding"][..., :split]
         h_a, c_a = enc["agent_embedding"].split(split, -1)
         h_s, c_s = enc["state_embedding"].split(split, -1)
-        state = ScheduleState(obs, self.deadline_mask)
-        forced = check_forced(action, state) if mode == "teacher" else None
-        rows, (r, n, m) = state.rows, obs["estimated_durations"].shape
-        agent_ids = torch.arange(m, device=h_t.device)
+        agent_ids = torch.arange(h_a.shape[1], device=h_t.device)
         task_pre = self.task_selector.project(0, h_t)  # fixed over the decoding
-        lp_a = lp_t = ent = h_t.new_zeros(r)
-        pairs = []
-        for step in range(n):
-            active = state.active(step)
-            agent_ok, task_ok = state.masks()
-            f_agent = f_task = None
-            if forced is not None:
-                f_task, f_agent = forced[:, step, 0].clamp(min=0), forced[:, step, 1].clamp(min=0)
-            logits = self.agent_selector(h_a, h_s.unsqueeze(1))
-            agent, lpa, ea = pick(logits, agent_ok, mode, f_agent, generator)
-            h_sel, c_sel = h_a[rows, agent], c_a[rows, agent]
-            pre = self.task_selector.project(1, h_sel) + self.task_selector.project(2, h_s)
-            logits = self.task_selector.score(task_pre + pre.unsqueeze(1))
-            task, lpt, et = pick(logits, task_ok[rows, :, agent], mode, f_task, generator)
-            zero = torch.zeros_like(lpa)
-            lp_a = lp_a + torch.where(active, lpa, zero)
-            lp_t = lp_t + torch.where(active, lpt, zero)
-            ent = ent + torch.where(active, ea + et, zero)
-            x = torch.cat([h_t[rows, task], h_sel], dim=-1)
-            new_hs, new_cs = self.state_lstm(x, (h_s, c_s))
-            new_ha, new_ca = self.agent_lstm(x, (h_sel, c_sel))
-            keep = active.unsqueeze(-1)
-            h_s, c_s = torch.where(keep, new_hs, h_s), torch.where(keep, new_cs, c_s)
-            chosen = ((agent_ids == agent.unsqueeze(-1)) & keep).unsqueeze(-1)
-            h_a = torch.where(chosen, new_ha.unsqueeze(1), h_a)
-            c_a = torch.where(chosen, new_ca.unsqueeze(1), c_a)
-            state.place(task, agent, active)
-            pairs.append(torch.where(keep, torch.stack([task, agent], -1), -1))
-        return Decoded(torch.stack(pairs, 1), lp_a, lp_t, ent)
+        return dict(h_t=h_t, h_a=h_a, c_a=c_a, h_s=h_s, c_s=c_s, ids=agent_ids, pre=task_pre)
+
+    def agent_logits(self, carry, state) -> torch.Tensor:
+        return self.agent_selector(carry["h_a"], carry["h_s"].unsqueeze(1))
+
+    def task_logits(self, carry, state, agent) -> torch.Tensor:
+        h_sel = carry["h_sel"] = carry["h_a"][state.rows, agent]
+        carry["c_sel"] = carry["c_a"][state.rows, agent]
+        pre = self.task_selector.project(1, h_sel) + self.task_selector.project(2, carry["h_s"])
+        return self.task_selector.score(carry["pre"] + pre.unsqueeze(1))
+
+    def advance(self, carry, state, task, agent, active) -> None:
+        h_sel = carry["h_sel"]
+        x = torch.cat([carry["h_t"][state.rows, task], h_sel], dim=-1)
+        h_s, c_s = carry["h_s"], carry["c_s"]
+        new_hs, new_cs = self.state_lstm(x, (h_s, c_s))
+        new_ha, new_ca = self.agent_lstm(x, (h_sel, carry["c_sel"]))
+        keep = active.unsqueeze(-1)
+        carry["h_s"], carry["c_s"] = torch.where(keep, new_hs, h_s), torch.where(keep, new_cs, c_s)
+        chosen = ((carry["ids"] == agent.unsqueeze(-1)) & keep).unsqueeze(-1)
+        carry["h_a"] = torch.where(chosen, new_ha.unsqueeze(1), carry["h_a"])
+        carry["c_a"] = torch.where(chosen, new_ca.unsqueeze(1), carry["c_a"])

@@ -18,6 +18,8 @@ negative cycle exists.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import torch
 
 ORIGIN, END = 0, 1
@@ -34,15 +36,19 @@ def finish_node(task: torch.Tensor | int, num_tasks: int) -> torch.Tensor | int:
 
 
 def stn_weights(
-    durations: torch.Tensor,
-    task_mask: torch.Tensor,
-    agent_mask: torch.Tensor,
-    deadline: torch.Tensor,
-    wait: torch.Tensor,
-    wait_mask: torch.Tensor,
-    horizon: torch.Tensor,
+    problem: Mapping[str, torch.Tensor], durations: torch.Tensor | None = None
 ) -> torch.Tensor:
-    """Edge weights ``[B, V, V]`` of the initial STN (nothing scheduled); ``inf`` = no edge."""
+    """Edge weights ``[B, V, V]`` of the initial STN (nothing scheduled); ``inf`` = no edge.
+
+    Args:
+        problem: a problem batch or its observations (masks, ``deadline``, waits, ``horizon``).
+        durations: ``[B, N, M]`` durations; default ``problem["estimated_durations"]``.
+    """
+    if durations is None:
+        durations = problem["estimated_durations"]
+    task_mask, agent_mask = problem["task_mask"], problem["agent_mask"]
+    deadline, wait, wait_mask = problem["deadline"], problem["wait"], problem["wait_mask"]
+    horizon = problem["horizon"]
     b, n, _ = durations.shape
     v = 2 * n + 2
     inf = torch.tensor(float("inf"), dtype=durations.dtype, device=durations.device)

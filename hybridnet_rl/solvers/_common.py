@@ -1,4 +1,4 @@
-"""Small helpers shared by the solvers: input checks and the padded ``action`` layout."""
+"""Input checks shared by the solvers."""
 
 from __future__ import annotations
 
@@ -31,19 +31,3 @@ def planning_inputs(td: TensorDict, duration_key: str) -> torch.Tensor:
     if not (dur[real] > 0).all():
         raise ValueError(f"{duration_key} must be positive (and not NaN) on real tasks and agents")
     return dur
-
-
-def compact_action(order: torch.Tensor, agent: torch.Tensor, real: torch.Tensor) -> torch.Tensor:
-    """Build ``action`` from a list order whose real entries come first.
-
-    Args:
-        order: ``[B, N]`` task id at each list position (entries past the real count ignored).
-        agent: ``[B, N]`` agent of each *task* (indexed by task id).
-        real: ``[B, N]`` bool, True at the list positions that hold a real task.
-
-    Returns:
-        ``[B, N, 2]`` int64 ``(task, agent)`` pairs, padding rows ``-1``.
-    """
-    pair_agent = agent.gather(1, order.clamp(min=0))
-    action = torch.stack((order, pair_agent), dim=-1).long()
-    return torch.where(real[..., None], action, torch.full_like(action, -1))

@@ -7,8 +7,9 @@ import time
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.solvers._common import compact_action, planning_inputs
+from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, register_solver
+from hybridnet_rl.solvers.partial import PartialSchedule
 
 INF = float("inf")
 
@@ -66,45 +67,16 @@ def edf_schedule(td: TensorDict, dur: torch.Tensor) -> dict[str, torch.Tensor]:
         (``nan`` for padding tasks).
     """
     task_mask, agent_mask = td["task_mask"], td["agent_mask"]
-    wait, wait_mask = td["wait"], td["wait_mask"] & task_mask[:, None, :] & task_mask[:, :, None]
-    b, n, m = dur.shape
-    lf = effective_deadline(dur, td["deadline"], wait, wait_mask, agent_mask)
+    state = PartialSchedule(task_mask, agent_mask, td["wait"], td["wait_mask"], dur)
+    n = dur.shape[1]
+    lf = effective_deadline(dur, td["deadline"], td["wait"], state.wait_mask, agent_mask)
     # rank by (lf, task id); padding tasks rank last and are never ready
     rank = torch.argsort(torch.argsort(lf.masked_fill(~task_mask, INF), dim=1, stable=True), dim=1)
-    rows = torch.arange(b)
-    placed = ~task_mask
-    start = torch.full((b, n), float("nan"))
-    finish = torch.full((b, n), float("nan"))
-    agent_of = torch.zeros(b, n, dtype=torch.long)
-    agent_free = torch.zeros(b, m)
-    order = torch.zeros(b, n, dtype=torch.long)
-    for pos in range(n):
-        unplaced = ~placed
-        blocked = (wait_mask & unplaced[:, None, :]).any(-1)
-        ready = unplaced & ~blocked
-        ready = torch.where(ready.any(1, keepdim=True), ready, unplaced)
-        active = ready.any(1)
-        task = rank.masked_fill(~ready, n + 1).argmin(1)
-        # earliest start from placed wait predecessors (unplaced ones only in the cyclic fallback)
-        pred = wait_mask[rows, task] & placed & task_mask
-        release = (finish + wait[rows, task]).masked_fill(~pred, 0.0).amax(1).clamp(min=0.0)
-        cand_start = torch.maximum(agent_free, release[:, None])
-        cand_finish = (cand_start + dur[rows, task]).masked_fill(~agent_mask, INF)
-        agent = cand_finish.argmin(1)
-        a_start, a_finish = cand_start[rows, agent], cand_finish[rows, agent]
-        order[:, pos] = torch.where(active, task, order[:, pos])
-        upd = active.nonzero().squeeze(1)
-        t, a = task[upd], agent[upd]
-        start[upd, t], finish[upd, t] = a_start[upd], a_finish[upd]
-        agent_of[upd, t] = a
-        agent_free[upd, a] = a_finish[upd]
-        placed[upd, t] = True
-    real = torch.arange(n) < task_mask.sum(1, keepdim=True)
-    return {
-        "action": compact_action(order, agent_of, real),
-        "start_time": start,
-        "finish_time": finish,
-    }
+    for _ in range(n):
+        task = rank.masked_fill(~state.ready(), n + 1).argmin(1)
+        agent = state.earliest_finish(task).argmin(1)
+        state.place(task, agent, state.active)
+    return {"action": state.action, "start_time": state.start, "finish_time": state.finish}
 
 
 @register_solver("edf")

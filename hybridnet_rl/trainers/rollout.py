@@ -120,13 +120,7 @@ def rollout(
 
     def act(td: TensorDictBase) -> TensorDictBase:
         if decode == "sample" and num_samples > 1 and _repeated(policy.observe(td), num_samples):
-            out = policy.rollout(td[::num_samples], "sample", num_samples, generator)
-            td["action"] = out.action
-            td["sample_log_prob"] = out.log_prob
-            td["log_prob_agent"] = out.log_prob_agent
-            td["log_prob_task"] = out.log_prob_task
-            td["entropy"] = out.entropy
-            return td
+            return policy.rollout(td[::num_samples], "sample", num_samples, generator).write(td)
         return policy(td, decode=decode, generator=generator)
 
     return env.rollout(
