@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict
-from torch import nn
+from torch import Tensor, nn
 from torchrl.modules import ProbabilisticActor
 
 from hybridnet_rl.policies.actor import make_actor
@@ -120,29 +120,21 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         """Embeddings (``enc_keys`` -> tensors with leading dim ``B``) of a batch."""
 
     @abc.abstractmethod
-    def start_decoding(
-        self, obs: dict[str, torch.Tensor], enc: dict[str, torch.Tensor], state: PartialSchedule
-    ) -> dict:
+    def start_decoding(self, obs: dict, enc: dict, state: PartialSchedule) -> dict:
         """The decoder state (``carry``) before the first pick; the hooks below update it."""
 
     @abc.abstractmethod
-    def agent_logits(self, carry: dict, state: PartialSchedule) -> torch.Tensor:
+    def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
         """``[R, M]`` scores of the agents for the next pick."""
 
     @abc.abstractmethod
-    def task_logits(self, carry: dict, state: PartialSchedule, agent: torch.Tensor) -> torch.Tensor:
+    def task_logits(self, carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
         """``[R, N]`` scores of the tasks for the picked ``agent`` ``[R]``."""
 
     @abc.abstractmethod
-    def advance(
-        self,
-        carry: dict,
-        state: PartialSchedule,
-        task: torch.Tensor,
-        agent: torch.Tensor,
-        active: torch.Tensor,
-    ) -> None:
-        """Update ``carry`` for the pair picked in the ``active`` rows (before it is placed)."""
+    def advance(self, carry: dict, state: PartialSchedule, task: Tensor, agent: Tensor) -> None:
+        """Update ``carry`` for the pair picked in the ``state.active`` rows, before
+        ``state`` places it."""
 
     def decode(
         self,
@@ -188,7 +180,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             lp_a = lp_a + torch.where(active, lpa, zero)
             lp_t = lp_t + torch.where(active, lpt, zero)
             ent = ent + torch.where(active, ea + et, zero)
-            self.advance(carry, state, task, agent, active)
+            self.advance(carry, state, task, agent)
             state.place(task, agent, active)
         return Decoded(state.action, lp_a, lp_t, ent)
 

@@ -11,11 +11,13 @@ two hidden layers of 32.
 from __future__ import annotations
 
 import torch
+from torch import Tensor
 
 from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances
 from hybridnet_rl.policies.hybridnet import Selector
 from hybridnet_rl.policies.stn import distance_floor, schedule_pair, stn_weights
+from hybridnet_rl.solvers.partial import PartialSchedule
 
 
 class HetGATScheduler(SchedulingPolicy):
@@ -39,23 +41,23 @@ class HetGATScheduler(SchedulingPolicy):
     def encode(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         return {"stn_distance": initial_distances(obs)}
 
-    def start_decoding(self, obs, enc, state) -> dict:
+    def start_decoding(self, obs: dict, enc: dict, state: PartialSchedule) -> dict:
         lower = distance_floor(stn_weights(obs))
         return {"obs": obs, "dist": enc["stn_distance"], "lower": lower}
 
-    def agent_logits(self, carry, state) -> torch.Tensor:
+    def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
         h = self.encoder(build_graph(carry["obs"], carry["dist"], state.assigned))
         carry["h"] = h
         return self.agent_selector(h["agent"], h["state"])
 
-    def task_logits(self, carry, state, agent) -> torch.Tensor:
+    def task_logits(self, carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
         h = carry["h"]
         h_t = h["task"][:, NUM_EVENTS:]
         return self.task_selector(h_t, h["agent"][state.rows, agent].unsqueeze(1), h["state"])
 
-    def advance(self, carry, state, task, agent, active) -> None:
+    def advance(self, carry: dict, state: PartialSchedule, task: Tensor, agent: Tensor) -> None:
         rows = state.rows
         previous = state.last_task[rows, agent]
-        placed = torch.where(active, task, -1)
+        placed = torch.where(state.active, task, -1)
         duration = state.durations[rows, task, agent]
         carry["dist"] = schedule_pair(carry["dist"], placed, duration, previous, carry["lower"])

@@ -16,10 +16,11 @@ softmax: the task choice could then not depend on the agent, against the paper's
 from __future__ import annotations
 
 import torch
-from torch import nn
+from torch import Tensor, nn
 
 from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances
+from hybridnet_rl.solvers.partial import PartialSchedule
 
 
 class Selector(nn.Module):
@@ -86,7 +87,7 @@ class HybridNetPolicy(SchedulingPolicy):
             "state_embedding": h["state"][:, 0],
         }
 
-    def start_decoding(self, obs, enc, state) -> dict:
+    def start_decoding(self, obs: dict, enc: dict, state: PartialSchedule) -> dict:
         split = self.lstm_dim
         h_t = enc["task_embedding"][..., :split]
         h_a, c_a = enc["agent_embedding"].split(split, -1)
@@ -95,22 +96,22 @@ class HybridNetPolicy(SchedulingPolicy):
         task_pre = self.task_selector.project(0, h_t)  # fixed over the decoding
         return dict(h_t=h_t, h_a=h_a, c_a=c_a, h_s=h_s, c_s=c_s, ids=agent_ids, pre=task_pre)
 
-    def agent_logits(self, carry, state) -> torch.Tensor:
+    def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
         return self.agent_selector(carry["h_a"], carry["h_s"].unsqueeze(1))
 
-    def task_logits(self, carry, state, agent) -> torch.Tensor:
+    def task_logits(self, carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
         h_sel = carry["h_sel"] = carry["h_a"][state.rows, agent]
         carry["c_sel"] = carry["c_a"][state.rows, agent]
         pre = self.task_selector.project(1, h_sel) + self.task_selector.project(2, carry["h_s"])
         return self.task_selector.score(carry["pre"] + pre.unsqueeze(1))
 
-    def advance(self, carry, state, task, agent, active) -> None:
+    def advance(self, carry: dict, state: PartialSchedule, task: Tensor, agent: Tensor) -> None:
         h_sel = carry["h_sel"]
         x = torch.cat([carry["h_t"][state.rows, task], h_sel], dim=-1)
         h_s, c_s = carry["h_s"], carry["c_s"]
         new_hs, new_cs = self.state_lstm(x, (h_s, c_s))
         new_ha, new_ca = self.agent_lstm(x, (h_sel, carry["c_sel"]))
-        keep = active.unsqueeze(-1)
+        keep = state.active.unsqueeze(-1)
         carry["h_s"], carry["c_s"] = torch.where(keep, new_hs, h_s), torch.where(keep, new_cs, c_s)
         chosen = ((carry["ids"] == agent.unsqueeze(-1)) & keep).unsqueeze(-1)
         carry["h_a"] = torch.where(chosen, new_ha.unsqueeze(1), carry["h_a"])
