@@ -28,10 +28,10 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl import metrics
+from hybridnet_rl.checkpoints import CHECKPOINT_DIR
 from hybridnet_rl.evaluation import RunResult
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.humans import expected_durations, human_cells
-from hybridnet_rl.methods import CHECKPOINT_DIR
 from hybridnet_rl.paper.experiments import status_counts
 from hybridnet_rl.paper.runs import Runner, clairvoyant_optimum, elapsed_note
 from hybridnet_rl.paper.settings import DEFAULT_CHECKPOINTS, RunSpec, find_checkpoint

@@ -14,11 +14,9 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.policies import POLICIES, SchedulingPolicy, load_checkpoint
+from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
+from hybridnet_rl.policies import POLICIES, SchedulingPolicy
 from hybridnet_rl.solvers.base import SOLVERS, Solver, get_solver
-
-#: Checkpoints shipped with the package, loadable by name (``--checkpoint hybridnet-medium``).
-CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 
 
 class PolicyMethod:
@@ -54,20 +52,6 @@ def method_names() -> list[str]:
     return sorted(SOLVERS) + sorted(POLICIES)
 
 
-def resolve_checkpoint(checkpoint: str | Path) -> Path:
-    """A checkpoint path, or the name of a shipped one (``hybridnet-small`` ...)."""
-    path = Path(checkpoint)
-    if path.is_file():
-        return path
-    shipped = CHECKPOINT_DIR / f"{checkpoint}.pt"
-    if shipped.is_file():
-        return shipped
-    names = sorted(p.stem for p in CHECKPOINT_DIR.glob("*.pt"))
-    raise FileNotFoundError(
-        f"no checkpoint file {checkpoint!r} and no shipped one; shipped: {names}"
-    )
-
-
 def build_method(
     name: str,
     *,
@@ -88,7 +72,7 @@ def build_method(
             warnings.warn(f"{name}: no --checkpoint given, using an untrained policy", stacklevel=2)
             policy = POLICIES[name](semantics=semantics)
         else:
-            policy = load_checkpoint(resolve_checkpoint(checkpoint), policy=name)
+            policy = load_policy(resolve_checkpoint(checkpoint), policy=name)
             policy.semantics = semantics
         return PolicyMethod(policy, decode=decode, samples=samples, seed=seed)
     if name not in method_names():

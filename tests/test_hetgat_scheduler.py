@@ -8,8 +8,9 @@ import torch
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import ClipPPOLoss
 
+from hybridnet_rl.checkpoints import load_policy, save_policy
 from hybridnet_rl.io import load_data
-from hybridnet_rl.policies import HetGATScheduler, get_policy, load_checkpoint, save_checkpoint
+from hybridnet_rl.policies import HetGATScheduler, get_policy
 from hybridnet_rl.policies.graph import build_graph
 from hybridnet_rl.policies.stn import finish_node, floyd_warshall, start_node, stn_weights
 from hybridnet_rl.problem import ProblemSpec, problem_batch
@@ -123,9 +124,9 @@ def test_actor_ppo_and_checkpoint(policy, tmp_path):
     (losses["loss_objective"] + losses["loss_critic"]).backward()
     assert all(torch.isfinite(p.grad).all() for p in policy.parameters() if p.grad is not None)
 
-    path = save_checkpoint(policy, tmp_path / "hetgat.pt")
+    path = save_policy(policy, tmp_path / "hetgat.pt")
     assert torch.load(path, weights_only=True)["policy"] == "hetgat"
-    loaded = load_checkpoint(path)
+    loaded = load_policy(path)
     assert isinstance(loaded, HetGATScheduler) and loaded.config == policy.config
     a, b = policy(td.clone(), decode="greedy"), loaded(td.clone(), decode="greedy")
     assert a["action"].tolist() == b["action"].tolist()

@@ -8,14 +8,9 @@ import torch
 from tensordict.nn import TensorDictModule, set_interaction_type
 from torchrl.objectives import ClipPPOLoss
 
+from hybridnet_rl.checkpoints import CheckpointError, load_policy, save_policy, write_checkpoint
 from hybridnet_rl.io import load_data
-from hybridnet_rl.policies import (
-    CheckpointError,
-    HybridNetPolicy,
-    get_policy,
-    load_checkpoint,
-    save_checkpoint,
-)
+from hybridnet_rl.policies import HybridNetPolicy, get_policy
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule, validate_action
 
@@ -215,23 +210,23 @@ def test_registry_and_checkpoint_round_trip(policy, tmp_path):
     assert isinstance(get_policy("hybridnet", **SMALL_NET), HybridNetPolicy)
     with pytest.raises(KeyError, match="unknown policy"):
         get_policy("nope")
-    path = save_checkpoint(policy, tmp_path / "hn.pt")
+    path = save_policy(policy, tmp_path / "hn.pt")
     raw = torch.load(path, weights_only=True)
     assert raw["policy"] == "hybridnet" and raw["config"]["num_heads"] == 2
-    loaded = load_checkpoint(path, policy="hybridnet")
+    loaded = load_policy(path, policy="hybridnet")
     td = problem_batch(random_specs([7], seed=9))
     a, b = policy(td.clone(), decode="greedy"), loaded(td.clone(), decode="greedy")
     assert a["action"].tolist() == b["action"].tolist()
     torch.testing.assert_close(a["sample_log_prob"], b["sample_log_prob"])
     with pytest.raises(CheckpointError, match="holds a 'hybridnet' policy, not 'hetgat'"):
-        load_checkpoint(path, policy="hetgat")
+        load_policy(path, policy="hetgat")
     raw["config"]["num_heads"] = 4
-    torch.save(raw, tmp_path / "bad.pt")
+    write_checkpoint(raw, tmp_path / "bad.pt")
     with pytest.raises(CheckpointError, match="weights do not match"):
-        load_checkpoint(tmp_path / "bad.pt")
-    torch.save({"state_dict": {}}, tmp_path / "worse.pt")
+        load_policy(tmp_path / "bad.pt")
+    write_checkpoint({"state_dict": {}}, tmp_path / "worse.pt")
     with pytest.raises(CheckpointError, match="needs the keys"):
-        load_checkpoint(tmp_path / "worse.pt")
+        load_policy(tmp_path / "worse.pt")
 
 
 def test_chunked_decoding_matches_one_pass():

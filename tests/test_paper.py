@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from hybridnet_rl import learning_benchmark
+from hybridnet_rl.checkpoints import read_checkpoint, save_policy, write_checkpoint
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.learning_benchmark import (
     BOUND,
@@ -29,7 +30,7 @@ from hybridnet_rl.paper.settings import (
     table_ii_rows,
 )
 from hybridnet_rl.paper.tables import NOT_RUN, Line, group_table, stat_cell
-from hybridnet_rl.policies import get_policy, save_checkpoint
+from hybridnet_rl.policies import get_policy
 from hybridnet_rl.problem import problem_batch
 
 TINY = PaperSettings(
@@ -55,7 +56,7 @@ def tiny_sets(small_specs):
 def untrained_checkpoint(tmp_path_factory):
     torch.manual_seed(0)
     path = tmp_path_factory.mktemp("ckpt") / "hybridnet-untrained.pt"
-    return save_checkpoint(get_policy("hybridnet"), path)
+    return save_policy(get_policy("hybridnet"), path)
 
 
 @pytest.fixture
@@ -121,9 +122,9 @@ def test_find_checkpoint_mapping_and_generic_fallback(no_shipped, untrained_chec
     mapped = {"hybridnet/small/batch_mean": str(untrained_checkpoint)}
     assert find_checkpoint("hybridnet/small/batch_mean", mapped)[0] == untrained_checkpoint
     # A generic <policy>-<scale> checkpoint fills the row of the baseline its train_config names.
-    state = torch.load(untrained_checkpoint, weights_only=True)
-    state["train_config"] = {"env": {"semantics": "reference"}, "trainer": {"baseline": "greedy"}}
-    torch.save(state, no_shipped / "hybridnet-small.pt")
+    state = read_checkpoint(untrained_checkpoint)
+    config = {"env": {"semantics": "reference"}, "trainer": {"baseline": "greedy_rollout"}}
+    write_checkpoint({**state, "train_config": config}, no_shipped / "hybridnet-small.pt")
     path, how = find_checkpoint("hybridnet/small/greedy_rollout", {})
     assert path == no_shipped / "hybridnet-small.pt" and "greedy_rollout" in how
     path, how = find_checkpoint("hybridnet/small/batch_mean", {})

@@ -5,13 +5,13 @@ reruns what was shipped."""
 from __future__ import annotations
 
 import pytest
-import torch
 from omegaconf import OmegaConf
 
-from hybridnet_rl.methods import CHECKPOINT_DIR
+from hybridnet_rl.checkpoints import CHECKPOINT_DIR, read_checkpoint, shipped_checkpoints
+from hybridnet_rl.paper import DEFAULT_CHECKPOINTS
 from hybridnet_rl.trainers.build import compose_config
 
-SHIPPED = sorted(p.stem for p in CHECKPOINT_DIR.glob("*.pt"))
+SHIPPED = shipped_checkpoints()
 #: Where a run wrote and whether it drew a progress bar do not change what it trains.
 RUN_ONLY = ("out_dir", "name")
 TRAINER_RUN_ONLY = ("progress",)
@@ -29,10 +29,15 @@ def test_every_checkpoint_is_shipped_with_a_recipe():
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_checkpoint_matches_its_recipe(name: str):
-    state = torch.load(CHECKPOINT_DIR / f"{name}.pt", map_location="cpu", weights_only=True)
+    state = read_checkpoint(CHECKPOINT_DIR / f"{name}.pt")  # verifies its checksum
     assert "train_config" in state, f"{name}.pt does not record how it was trained"
     recipe = OmegaConf.to_container(compose_config([f"experiment={name}"]), resolve=True)
     assert _training_keys(state["train_config"]) == _training_keys(recipe)
     assert state["config"] == {k: v for k, v in recipe["policy"].items() if k != "_target_"}, (
         "the policy config differs from the recipe's"
     )
+
+
+@pytest.mark.parametrize("key", sorted(DEFAULT_CHECKPOINTS))
+def test_default_paper_checkpoints_are_shipped(key: str):
+    assert DEFAULT_CHECKPOINTS[key] in SHIPPED, f"{key} names no shipped checkpoint"

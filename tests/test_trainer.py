@@ -9,9 +9,10 @@ import signal
 import pytest
 import torch
 
+from hybridnet_rl.checkpoints import CheckpointError, load_policy, save_policy
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.generator import get_generator
-from hybridnet_rl.policies import CheckpointError, HybridNetPolicy, load_checkpoint, save_checkpoint
+from hybridnet_rl.policies import HybridNetPolicy
 from hybridnet_rl.trainers import (
     Trainer,
     TrainingLogger,
@@ -165,7 +166,7 @@ def test_short_training_is_finite_and_changes_parameters(tmp_path, baseline, obj
     after = trainer.policy.state_dict()
     assert any(not torch.equal(before[k], after[k]) for k in before)
     assert (tmp_path / "last.pt").is_file() and (tmp_path / "policy.pt").is_file()
-    reloaded = load_checkpoint(tmp_path / "policy.pt")
+    reloaded = load_policy(tmp_path / "policy.pt")
     assert all(torch.equal(reloaded.state_dict()[k], after[k]) for k in after)
 
 
@@ -209,7 +210,7 @@ def test_training_checkpoint_loads_with_weights_only_and_rejects_mismatches(tmp_
     state = torch.load(tmp_path / "last.pt", weights_only=True)
     assert state["step"] == 2 and state["format"] == "hybridnet-rl-training"
     # a training checkpoint is also a policy checkpoint
-    assert isinstance(load_checkpoint(tmp_path / "last.pt"), HybridNetPolicy)
+    assert isinstance(load_policy(tmp_path / "last.pt"), HybridNetPolicy)
 
     other = Trainer(
         HybridNetPolicy(**{**TINY_NET, "hidden_dim": 8}),
@@ -222,7 +223,7 @@ def test_training_checkpoint_loads_with_weights_only_and_rejects_mismatches(tmp_
     with pytest.raises(CheckpointError, match="hidden_dim: checkpoint 16 vs run 8"):
         other.restore(tmp_path / "last.pt")
     with pytest.raises(CheckpointError, match="not a training checkpoint"):
-        other.restore(save_checkpoint(other.policy, tmp_path / "policy_only.pt"))
+        other.restore(save_policy(other.policy, tmp_path / "policy_only.pt"))
     with pytest.raises(CheckpointError, match="baseline 'batch_mean'"):
         tiny_trainer(tmp_path / "g", baseline="none").restore(tmp_path / "last.pt")
 
@@ -230,7 +231,7 @@ def test_training_checkpoint_loads_with_weights_only_and_rejects_mismatches(tmp_
 def test_init_checkpoint_starts_from_saved_weights(tmp_path):
     torch.manual_seed(1)
     source = HybridNetPolicy(**TINY_NET, deadline_mask=True)
-    path = save_checkpoint(source, tmp_path / "init.pt")
+    path = save_policy(source, tmp_path / "init.pt")
     trainer = tiny_trainer(tmp_path / "run", steps=0, init_checkpoint=path)
     loaded = trainer.policy.state_dict()
     assert all(torch.equal(loaded[k], v) for k, v in source.state_dict().items())
@@ -302,16 +303,16 @@ def test_built_trainer_is_seeded_by_the_config(tmp_path):
 
 
 def test_exported_checkpoint_is_half_size_and_schedules_the_same(tmp_path):
-    from hybridnet_rl.trainers.export import export_checkpoint
+    from hybridnet_rl.checkpoints import export_policy
 
     torch.manual_seed(2)
     policy = HybridNetPolicy(**TINY_NET)
-    full = save_checkpoint(policy, tmp_path / "full.pt")
-    small = export_checkpoint(full, tmp_path / "small.pt")
+    full = save_policy(policy, tmp_path / "full.pt")
+    small = export_policy(full, tmp_path / "small.pt")
     assert small.stat().st_size < 0.7 * full.stat().st_size
     state = torch.load(small, weights_only=True)
     assert all(v.dtype == torch.float16 for v in state["state_dict"].values())
-    loaded = load_checkpoint(small)
+    loaded = load_policy(small)
     assert all(p.dtype == torch.float32 for p in loaded.parameters())
     td = get_generator("small", num_tasks=TINY_TASKS, seed=3)(6)
     a = policy(td.clone(), decode="greedy")["action"]

@@ -8,10 +8,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from hybridnet_rl.checkpoints import CHECKPOINT_DIR
 from hybridnet_rl.commands.benchmark import CEILING_METHOD, run_benchmark
 from hybridnet_rl.commands.common import add_run_arguments
 from hybridnet_rl.gantt import draw_gantt
-from hybridnet_rl.methods import CHECKPOINT_DIR
 from hybridnet_rl.report import markdown_table
 
 BASELINES = ["edf", "genetic"]

@@ -21,11 +21,10 @@ from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from hybridnet_rl.checkpoints import CheckpointError, load_training_state
 from hybridnet_rl.cli import UserError
 from hybridnet_rl.configs import GROUPS
-from hybridnet_rl.policies import CheckpointError
 from hybridnet_rl.trainers.build import build_trainer, compose_config, run_name
-from hybridnet_rl.trainers.checkpoint import load_training_checkpoint
 
 RUNS_DIR = Path("runs")
 INTERRUPTED_EXIT = 130
@@ -47,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _resumed_config(path: Path, overrides: list[str]):
-    state = load_training_checkpoint(path)
+    state = load_training_state(path)
     cfg = OmegaConf.create(state["train_config"])
     groups = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") in GROUPS]
     if groups:

@@ -12,32 +12,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import torch
-
+from hybridnet_rl.checkpoints import CHECKPOINT_DIR, resolve_checkpoint, training_baseline
 from hybridnet_rl.constants import DEFAULT_ROUNDS
-from hybridnet_rl.methods import CHECKPOINT_DIR, resolve_checkpoint
 
 SCALES: tuple[str, ...] = ("small", "medium", "large")
 BASELINE_NAMES: dict[str, str] = {"batch_mean": "batch mean", "greedy_rollout": "greedy rollout"}
-#: Spellings of a training baseline in a checkpoint's ``train_config`` -> the canonical name.
-_BASELINE_ALIASES: dict[str, str] = {
-    "batch_mean": "batch_mean",
-    "batch-mean": "batch_mean",
-    "pg": "batch_mean",
-    "step": "batch_mean",
-    "greedy_rollout": "greedy_rollout",
-    "greedy-rollout": "greedy_rollout",
-    "greedy": "greedy_rollout",
-    "gb": "greedy_rollout",
-}
-
-#: Checkpoint key -> checkpoint name (in ``hybridnet_rl/checkpoints``) or path. A key whose
-#: entry does not exist falls back to the generic ``<policy>-<scale>`` checkpoint when that
-#: one's ``train_config`` names the same baseline (see :func:`find_checkpoint`).
+#: Checkpoint key -> shipped checkpoint name (``hybridnet_rl/data/checkpoints``) or path; every
+#: default names a shipped file. A key whose entry does not exist falls back to the generic
+#: ``<policy>-<scale>`` checkpoint when that one's ``train_config`` names the same baseline
+#: (see :func:`find_checkpoint`).
 DEFAULT_CHECKPOINTS: dict[str, str] = {
-    "hybridnet/small/batch_mean": "hybridnet-small-batch-mean",
+    "hybridnet/small/batch_mean": "hybridnet-small",
     "hybridnet/small/greedy_rollout": "hybridnet-small-greedy-rollout",
-    "hybridnet/medium/batch_mean": "hybridnet-medium-batch-mean",
+    "hybridnet/medium/batch_mean": "hybridnet-medium",
     "hybridnet/medium/greedy_rollout": "hybridnet-medium-greedy-rollout",
     "hetgat/small/batch_mean": "hetgat-small-batch-mean",
     "hybridnet/medium-stochastic": "hybridnet-medium-stochastic",
@@ -167,28 +154,6 @@ def per_scale(values: tuple[int, ...]) -> dict[str, int]:
 # -- checkpoints --------------------------------------------------------------------------------
 
 
-def checkpoint_baseline(path: str | Path) -> str | None:
-    """The training baseline recorded in a checkpoint's ``train_config`` (``None``: unknown)."""
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    config = (state.get("train_config") if isinstance(state, dict) else None) or {}
-    # ``hybridnet-rl train`` stores the Hydra config: the baseline is ``trainer.baseline``.
-    found = (config.get("trainer") or {}).get("baseline") or _find_key(config, "baseline")
-    if isinstance(found, dict):
-        found = found.get("name")
-    return _BASELINE_ALIASES.get(str(found).lower()) if found is not None else None
-
-
-def _find_key(tree, key: str):
-    if isinstance(tree, dict):
-        if key in tree:
-            return tree[key]
-        for value in tree.values():
-            hit = _find_key(value, key)
-            if hit is not None:
-                return hit
-    return None
-
-
 def find_checkpoint(key: str, mapping: dict[str, str] | None = None) -> tuple[Path | None, str]:
     """The checkpoint of ``key`` (``policy/scale[/baseline]``) and how it was found.
 
@@ -208,7 +173,7 @@ def find_checkpoint(key: str, mapping: dict[str, str] | None = None) -> tuple[Pa
         policy, scale, baseline = parts
         generic = CHECKPOINT_DIR / f"{policy}-{scale}.pt"
         if generic.is_file():
-            recorded = checkpoint_baseline(generic)
+            recorded = training_baseline(generic)
             if recorded == baseline:
                 return generic, f"{generic.stem} (train_config: {baseline})"
             return None, f"{generic.stem} has baseline {recorded or 'unknown'}, not {baseline}"

@@ -17,13 +17,14 @@ from collections.abc import Callable
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.checkpoints import load_policy
 from hybridnet_rl.constants import DEFAULT_ROUNDS
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.paper.settings import SCALES, PaperSettings
-from hybridnet_rl.policies import get_policy, load_checkpoint
+from hybridnet_rl.policies import get_policy
 
 Stat = tuple[float, float | None]
 #: Policies of Table III.
@@ -78,7 +79,7 @@ def train_times(
         for scale in settings.train_scales:
             log(f"Table III: training time of {policy} on {scale}")
             path = checkpoints.get(policy)
-            model = load_checkpoint(path) if path else get_policy(policy)
+            model = load_policy(path) if path else get_policy(policy)
             env = MultiRoundSchedulingEnv(
                 generator=get_generator(scale), rounds=DEFAULT_ROUNDS, semantics="reference"
             )

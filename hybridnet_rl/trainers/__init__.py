@@ -15,7 +15,6 @@ from hybridnet_rl.trainers.baselines import (
     NoBaseline,
     get_baseline,
 )
-from hybridnet_rl.trainers.checkpoint import load_training_checkpoint, save_training_checkpoint
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage, reinforce_loss
 from hybridnet_rl.trainers.objectives import (
@@ -42,12 +41,10 @@ __all__ = [
     "Validator",
     "discounted_returns",
     "get_baseline",
-    "load_training_checkpoint",
     "normalize_advantage",
     "reinforce_loss",
     "reinforce_objective",
     "rollout",
-    "save_training_checkpoint",
     "self_imitation_objective",
     "step_seed",
     "training_env",

@@ -42,6 +42,7 @@ class TrainingLogger:
             raise ValueError(f"unknown logger backends {bad}; choose from {LOGGER_BACKENDS}")
         self.loggers: dict[str, Logger] = {}
         log_dir = Path(log_dir)
+        self.csv_dir = log_dir / "csv"
         if "csv" in backends:
             self.loggers["csv"] = CSVLogger(exp_name="csv", log_dir=str(log_dir))
         if "wandb" in backends:
@@ -64,6 +65,20 @@ class TrainingLogger:
         for logger in self.loggers.values():
             for name, value in values.items():
                 logger.log_scalar(name, float(value), step=step)
+
+    def rewind(self, step: int) -> None:
+        """Drop the CSV rows logged after ``step``: a run killed between checkpoints replays
+        those steps on ``--resume``, and must not log them twice. (W&B keeps its rows; it
+        ignores steps below its current one.)"""
+        if "csv" not in self.loggers:
+            return
+        for path in sorted(self.csv_dir.glob("scalars/**/*.csv")):
+            lines = path.read_text().splitlines(keepends=True)
+            kept = [line for line in lines if int(line.split(",", 1)[0]) <= step]
+            if len(kept) != len(lines):
+                tmp = path.with_name(path.name + ".tmp")
+                tmp.write_text("".join(kept))
+                os.replace(tmp, path)
 
     def log_hparams(self, config: Mapping) -> None:
         logger = self.loggers.get("wandb")

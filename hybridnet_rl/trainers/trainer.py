@@ -27,15 +27,20 @@ import torch
 from tqdm.auto import tqdm
 
 from hybridnet_rl import metrics
-from hybridnet_rl.envs import MultiRoundSchedulingEnv
-from hybridnet_rl.methods import resolve_checkpoint
-from hybridnet_rl.policies import CheckpointError, SchedulingPolicy, save_checkpoint
-from hybridnet_rl.trainers.baselines import Baseline, get_baseline
-from hybridnet_rl.trainers.checkpoint import (
-    check_policy_matches,
-    load_training_checkpoint,
-    save_training_checkpoint,
+from hybridnet_rl.checkpoints import (
+    CheckpointError,
+    load_training_state,
+    load_weights_into,
+    policy_state,
+    provenance,
+    read_policy_state,
+    resolve_checkpoint,
+    save_policy,
+    save_training_state,
 )
+from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.policies import SchedulingPolicy
+from hybridnet_rl.trainers.baselines import Baseline, NoBaseline, get_baseline
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import DEFAULT_GAMMA
 from hybridnet_rl.trainers.objectives import (
@@ -48,6 +53,8 @@ from hybridnet_rl.trainers.validation import Validator
 
 #: Policy config keys that change decoding only; weights trained with any value fit any other.
 DECODING_KEYS: tuple[str, ...] = ("deadline_mask", "semantics", "num_samples")
+#: Objectives that subtract a baseline (the others ignore ``baseline``).
+BASELINE_OBJECTIVES: tuple[str, ...] = ("reinforce",)
 #: Validation metric that selects ``best.pt`` (lower is better), per decode strategy.
 SELECTION_METRIC = "adjusted_makespan"
 #: Stream id of the held-out problems in :func:`step_seed` (never a training step).
@@ -81,7 +88,8 @@ class Trainer:
         num_samples: sampled episodes per problem (``K``; paper 8).
         objective: ``reinforce`` (the paper's policy gradient) or ``self_imitation``
             (maximize the log-likelihood of the best of the ``K`` samples of each problem and
-            round, sampled without gradients; the baseline and advantage options are unused).
+            round, sampled without gradients; the baseline and advantage options are unused,
+            and the baseline is never set up or refreshed).
         steps: optimizer steps in total.
         baseline: baseline name (:data:`~hybridnet_rl.trainers.baselines.BASELINES`) or instance.
         baseline_options: keyword arguments of a named baseline.
@@ -166,16 +174,22 @@ class Trainer:
         self.config = copy.deepcopy(config) if config is not None else {}
         self.callbacks = list(callbacks or [])
         self.flush_denormal = bool(flush_denormal)
+        #: Provenance of the checkpoint training started from (kept in every checkpoint).
+        self.init: dict | None = None
         if init_checkpoint is not None:
             path = resolve_checkpoint(init_checkpoint)
-            state = torch.load(path, map_location="cpu", weights_only=True)
-            check_policy_matches(state, policy, str(path), ignore=DECODING_KEYS)
+            state = read_policy_state(path)
+            load_weights_into(state, policy, str(path), ignore=DECODING_KEYS)
+            self.init = provenance(state, path)
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=lr, weight_decay=weight_decay)
         self.scheduler = torch.optim.lr_scheduler.StepLR(
             self.optimizer, step_size=lr_decay_every, gamma=lr_decay
         )
         if isinstance(baseline, str):
             baseline = get_baseline(baseline, **(baseline_options or {}))
+        if objective not in BASELINE_OBJECTIVES:
+            # nothing reads it: no frozen copy, held-out set or refresh t-tests to pay for
+            baseline = NoBaseline()
         self.baseline = baseline
         heldout = None
         if getattr(baseline, "needs_heldout", False):
@@ -287,7 +301,7 @@ class Trainer:
                 self._log({f"val/{k}": v for k, v in validation.items()}, self.step)
         path = self.save()
         if not interrupted:
-            save_checkpoint(self.policy, self.out_dir / "policy.pt", train_config=self.config)
+            self._save_policy(self.out_dir / "policy.pt")
         if interrupted:
             tqdm.write(f"stopped by {self._stop} at step {self.step}; resume from {path}")
         if self.logger is not None:
@@ -309,7 +323,7 @@ class Trainer:
         score = values.get(f"{decode}/{SELECTION_METRIC}", math.nan)
         if step > 0 and score < self.best_value:
             self.best_value = score
-            save_checkpoint(self.policy, self.out_dir / "best.pt", train_config=self.config)
+            self._save_policy(self.out_dir / "best.pt")
         return values
 
     # -- signals ----------------------------------------------------------------------------
@@ -333,30 +347,30 @@ class Trainer:
 
     # -- checkpoints ------------------------------------------------------------------------
 
+    def _save_policy(self, path: Path) -> Path:
+        return save_policy(self.policy, path, train_config=self.config, init=self.init)
+
     def state(self) -> dict:
         """Everything :meth:`restore` needs (tensors and plain values only)."""
         return {
-            "policy": self.policy.name,
-            "config": dict(self.policy.config),
-            "state_dict": self.policy.state_dict(),
+            **policy_state(self.policy, self.config, self.init),
             "step": self.step,
             "optimizer": self.optimizer.state_dict(),
             "scheduler": self.scheduler.state_dict(),
             "baseline": {"name": self.baseline.name, "state": self.baseline.state_dict()},
             "rng": {"torch": torch.get_rng_state()},
-            "train_config": self.config,
             "best_value": self.best_value,
             "wandb_id": None if self.logger is None else self.logger.wandb_id,
         }
 
     def save(self, path: str | Path | None = None) -> Path:
         """Write the training checkpoint (default ``<out_dir>/last.pt``)."""
-        return save_training_checkpoint(path or self.out_dir / "last.pt", self.state())
+        return save_training_state(path or self.out_dir / "last.pt", self.state())
 
     def restore(self, path: str | Path) -> None:
         """Continue from a training checkpoint (``last.pt`` or a run folder)."""
-        state = load_training_checkpoint(path)
-        check_policy_matches(state, self.policy, str(path))
+        state = load_training_state(path)
+        load_weights_into(state, self.policy, str(path))
         saved = state["baseline"]
         if saved["name"] != self.baseline.name:
             raise CheckpointError(
@@ -375,6 +389,10 @@ class Trainer:
         torch.set_rng_state(state["rng"]["torch"])
         self.step = int(state["step"])
         self.best_value = float(state.get("best_value", math.inf))
+        self.init = state.get("init", self.init)
+        if self.logger is not None:
+            # steps logged after this checkpoint (a kill between checkpoints) are replayed
+            self.logger.rewind(self.step)
 
 
 def _diff(old: dict, new: dict, prefix: str = "") -> list[str]:
