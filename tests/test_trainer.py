@@ -318,3 +318,13 @@ def test_exported_checkpoint_is_half_size_and_schedules_the_same(tmp_path):
     a = policy(td.clone(), decode="greedy")["action"]
     b = loaded(td.clone(), decode="greedy")["action"]
     assert torch.equal(a, b)
+
+
+def test_self_imitation_sets_up_and_refreshes_no_baseline(tmp_path):
+    # greedy_rollout would build a frozen copy, a held-out set and run t-tests every 2 steps
+    trainer = tiny_trainer(tmp_path, steps=4, baseline="greedy_rollout", objective="self_imitation")
+    assert trainer.baseline.name == "none"
+    result = trainer.fit()
+    assert not [k for row in result.history for k in row if k.startswith("baseline/")]
+    reinforce = tiny_trainer(tmp_path / "r", steps=2, baseline="greedy_rollout").fit()
+    assert "baseline/updated" in reinforce.history[-1]  # the same baseline refreshes here
