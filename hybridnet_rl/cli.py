@@ -13,6 +13,7 @@ import sys
 
 import torch
 
+from hybridnet_rl.generator import GenerationError
 from hybridnet_rl.io import ReferenceFormatError
 from hybridnet_rl.problem import ProblemError
 
@@ -59,7 +60,13 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(max(1, args.threads))
     try:
         return int(args._run(args) or 0)
-    except (UserError, FileNotFoundError, ProblemError, ReferenceFormatError) as err:
+    except (
+        UserError,
+        FileNotFoundError,
+        ProblemError,
+        ReferenceFormatError,
+        GenerationError,
+    ) as err:
         print(f"hybridnet-rl {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -3,7 +3,9 @@
 :class:`ProblemGenerator` draws problems (vectorized, in chunks) with a seeded ``numpy`` generator
 and returns either :class:`~hybridnet_rl.problem.ProblemSpec` lists or a padded problem batch
 TensorDict (always padded to the largest task count the generator can draw, so environments built
-on it have fixed shapes). Presets ``small`` / ``medium`` / ``large`` are in :data:`PRESETS`.
+on it have fixed shapes). Presets ``small`` / ``medium`` / ``large`` (2 robots + 2 humans, the
+paper's scales), ``xl`` (90-110 tasks, 4 + 4) and ``xxl`` (180-220 tasks, 8 + 8) are in
+:data:`PRESETS`; any team size and task range can be given instead (:func:`get_generator`).
 
 Per problem (``lo, hi`` = the duration range, 15..100 by default; ``U{a..b}`` inclusive):
 
@@ -22,7 +24,16 @@ Per problem (``lo, hi`` = the duration range, 15..100 by default; ``U{a..b}`` in
    ``wait_prob/(N-1)`` gets ``s_i >= f_j + w``, ``w ~ U{1..max_wait}``.
 5. Rejection: when the relaxed STN (durations in the ``[min, max]`` of the file row, horizon
    ``consistency_coef × max column sum``) is inconsistent, step 4 is redrawn (durations and
-   human parameters are kept), as the reference does. Locations are not drawn (unused).
+   human parameters are kept), as the reference does (``rejection="problem"``). Locations are
+   not drawn (unused).
+
+   That rule accepts fewer draws the more tasks have deadlines: about 2 % at XL and almost none
+   at XXL (50 deadlines per problem). ``rejection="task"`` (the ``xxl`` preset) redraws the waits
+   until they alone are consistent (no cycle, within the horizon), then only the deadlines that
+   fall before their task's earliest finish. Given the waits, the deadlines follow exactly the
+   reference rule's conditional distribution (the relaxed STN only bounds finishes from above,
+   so each deadline is accepted or not on its own); only the waits are not tilted toward the
+   ones that leave deadlines more room.
 
 ``learning="gradual"`` (not in the reference) makes humans improve over several rounds: ``mean``,
 ``c_std``, ``k_std`` as above, but ``k = round(s·mean)`` with share ``s ~ U[0.3, 0.6]`` (clamped
@@ -53,11 +64,53 @@ from hybridnet_rl.humans import learning_curve
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 
 LEARNING_SETTINGS: tuple[str, ...] = ("reference", "gradual")
+#: ``problem``: redraw all deadlines and waits of an inconsistent problem (reference);
+#: ``task``: redraw waits until consistent, then each deadline before its task's earliest finish.
+REJECTION_RULES: tuple[str, ...] = ("problem", "task")
 #: ``learning="gradual"``: learning rate range and learnable share ``k / (c + k)``.
 GRADUAL_BETA_RANGE: tuple[float, float] = (0.2, 0.8)
 GRADUAL_K_SHARE: tuple[float, float] = (0.3, 0.6)
-#: Problems drawn together (vectorized) at most; bounds the memory of the consistency check.
+#: Problems drawn together (vectorized) at most.
 CHUNK: int = 512
+#: ``[chunk, N, N]`` entries of the consistency check's arrays at most (512 problems of 44 tasks):
+#: larger problems are drawn in smaller chunks, so XXL does not need gigabytes.
+CHUNK_ENTRIES: int = 512 * 44 * 44
+
+
+def team_errors(
+    num_tasks: tuple[int, int] | int, num_robots: int, num_humans: int
+) -> dict[str, str]:
+    """Why a task range and team cannot be generated, keyed by argument (empty: they can).
+
+    The one place of these rules: :class:`ProblemGenerator` raises on the first, the command
+    line names its own flag for each key.
+    """
+    errors: dict[str, str] = {}
+    lo, hi = (num_tasks, num_tasks) if isinstance(num_tasks, int) else tuple(num_tasks)
+    if lo < 1:
+        errors["num_tasks"] = f"the smallest task count must be at least 1, got {lo}"
+    elif lo > hi:
+        errors["num_tasks"] = f"the low end {lo} is above the high end {hi}"
+    for key, count in (("num_robots", num_robots), ("num_humans", num_humans)):
+        if count < 0:
+            errors[key] = f"must be 0 or more, got {count}"
+    if "num_robots" not in errors and "num_humans" not in errors and num_robots + num_humans < 1:
+        errors["team"] = "a team needs at least one agent (robot or human), got none"
+    return errors
+
+
+def team_label(num_tasks: tuple[int, int], num_robots: int, num_humans: int) -> str:
+    """The preset's name when the team and task range are a preset's, else ``n90-110-r4-h4``."""
+    for name, preset in PRESETS.items():
+        if (tuple(preset["num_tasks"]), preset["num_robots"], preset["num_humans"]) == (
+            tuple(num_tasks),
+            num_robots,
+            num_humans,
+        ):
+            return name
+    lo, hi = num_tasks
+    tasks = f"{lo}" if lo == hi else f"{lo}-{hi}"
+    return f"n{tasks}-r{num_robots}-h{num_humans}"
 
 
 @dataclass(frozen=True)
@@ -68,6 +121,10 @@ class _HumanParams:
     k_std: np.ndarray
     beta: np.ndarray
     beta_std: np.ndarray
+
+
+class GenerationError(RuntimeError):
+    """No consistent deadlines and waits were found within ``max_tries`` draws."""
 
 
 class ProblemGenerator:
@@ -84,6 +141,7 @@ class ProblemGenerator:
         wait_prob: expected waits per task (per ordered pair: ``wait_prob / (N-1)``).
         max_wait: waits are drawn from ``1..max_wait``.
         consistency_coef: horizon multiplier of the relaxed-STN check (reference: 2.0).
+        rejection: ``"problem"`` (reference) or ``"task"`` (see the module docstring, step 5).
         max_tries: draws of deadlines/waits per problem before giving up.
         seed: seed of the generator; the same seed gives the same sequence of problems.
     """
@@ -99,18 +157,19 @@ class ProblemGenerator:
         wait_prob: float = WAIT_PROB,
         max_wait: int = MAX_WAIT,
         consistency_coef: float = TRAIN_INFEASIBLE_COEF,
+        rejection: str = "problem",
         max_tries: int = 10_000,
         seed: int | None = None,
     ) -> None:
-        lo_n, hi_n = (num_tasks, num_tasks) if isinstance(num_tasks, int) else num_tasks
-        if not 1 <= lo_n <= hi_n:
-            raise ValueError(f"num_tasks must satisfy 1 <= low <= high, got {num_tasks}")
-        if num_robots < 0 or num_humans < 0 or num_robots + num_humans < 1:
-            raise ValueError(
-                f"need at least one agent, got {num_robots} robots, {num_humans} humans"
-            )
+        lo_n, hi_n = (num_tasks, num_tasks) if isinstance(num_tasks, int) else tuple(num_tasks)
+        errors = team_errors((lo_n, hi_n), num_robots, num_humans)
+        if errors:
+            key, reason = next(iter(errors.items()))
+            raise ValueError(f"{key}: {reason}")
         if learning not in LEARNING_SETTINGS:
             raise ValueError(f"learning must be one of {LEARNING_SETTINGS}, got {learning!r}")
+        if rejection not in REJECTION_RULES:
+            raise ValueError(f"rejection must be one of {REJECTION_RULES}, got {rejection!r}")
         lo, hi = duration_range
         if not (2 <= lo and 2 * lo < hi):
             raise ValueError(f"duration_range (lo, hi) needs 2 <= lo and 2*lo < hi, got {lo, hi}")
@@ -125,6 +184,7 @@ class ProblemGenerator:
         self.wait_prob = float(wait_prob)
         self.max_wait = int(max_wait)
         self.consistency_coef = float(consistency_coef)
+        self.rejection = rejection
         self.max_tries = int(max_tries)
         self.seed = seed
         self.rng = np.random.default_rng(seed)
@@ -137,6 +197,22 @@ class ProblemGenerator:
     @property
     def num_agents(self) -> int:
         return self.num_robots + self.num_humans
+
+    @property
+    def label(self) -> str:
+        """What this generator draws, for run and problem names (see :func:`team_label`)."""
+        return team_label(self.num_tasks, self.num_robots, self.num_humans)
+
+    def describe(self) -> str:
+        """``90-110 tasks, 4 robots + 4 humans``."""
+        lo, hi = self.num_tasks
+        tasks = f"{lo}" if lo == hi else f"{lo}-{hi}"
+        return f"{tasks} tasks, {self.num_robots} robots + {self.num_humans} humans"
+
+    @property
+    def chunk(self) -> int:
+        """Problems drawn together: :data:`CHUNK`, fewer for large task counts."""
+        return max(1, min(CHUNK, CHUNK_ENTRIES // self.max_tasks**2))
 
     def reseed(self, seed: int | None) -> None:
         """Restart the random sequence from ``seed``."""
@@ -166,14 +242,14 @@ class ProblemGenerator:
     def sample(self, count: int) -> list[ProblemSpec]:
         """Draw ``count`` problems (advances the generator).
 
-        Problems are drawn together, vectorized, in chunks of :data:`CHUNK`: the same seed and the
-        same sequence of ``count`` values give the same problems.
+        Problems are drawn together, vectorized, in chunks of :attr:`chunk`: the same seed and
+        the same sequence of ``count`` values give the same problems.
         """
         if count < 1:
             raise ValueError(f"count must be positive, got {count}")
         specs: list[ProblemSpec] = []
         while len(specs) < count:
-            specs += self._draw(min(CHUNK, count - len(specs)), first=len(specs) + 1)
+            specs += self._draw(min(self.chunk, count - len(specs)), first=len(specs) + 1)
         return specs
 
     def _is_human(self) -> np.ndarray:
@@ -258,6 +334,8 @@ class ProblemGenerator:
         self, n: np.ndarray, real: np.ndarray, lo: np.ndarray, horizon: np.ndarray, first: int
     ) -> tuple[np.ndarray, np.ndarray]:
         """Redraw deadlines and waits of the inconsistent problems until all are consistent."""
+        if self.rejection == "task":
+            return self._per_task_constraints(n, real, lo, horizon, first)
         deadline = np.full(real.shape, np.inf)
         gap = np.full((*real.shape, real.shape[1]), np.nan)
         pending = np.arange(len(n))
@@ -268,8 +346,37 @@ class ProblemGenerator:
             pending = pending[~ok]
             if not len(pending):
                 return deadline, gap
-        raise RuntimeError(
+        raise GenerationError(
             f"generated_{first + int(pending[0]):04d}: no consistent deadlines/waits after "
+            f"{self.max_tries} draws; lower deadline_prob or wait_prob, or use rejection='task' "
+            "(as the xxl preset does)"
+        )
+
+    def _per_task_constraints(
+        self, n: np.ndarray, real: np.ndarray, lo: np.ndarray, horizon: np.ndarray, first: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``rejection="task"``: consistent waits per problem, then each late deadline alone."""
+        gap = np.full((*real.shape, real.shape[1]), np.nan)
+        finish = np.zeros(real.shape)
+        pending = np.arange(len(n))
+        for _ in range(self.max_tries):
+            cand = self._waits(n[pending], real[pending])
+            cand_finish, cyclic = _earliest_finish(lo[pending], cand)
+            ok = ~cyclic & (cand_finish <= horizon[pending, None]).all(-1)
+            gap[pending[ok]], finish[pending[ok]] = cand[ok], cand_finish[ok]
+            pending = pending[~ok]
+            if not len(pending):
+                break
+        deadline = np.full(real.shape, np.inf)
+        late = real.copy()
+        for _ in range(self.max_tries if not len(pending) else 0):
+            deadline = np.where(late, self._deadlines(n, real), deadline)
+            late = deadline < finish
+            if not late.any():
+                return deadline, gap
+        bad = int(pending[0]) if len(pending) else int(np.nonzero(late.any(-1))[0][0])
+        raise GenerationError(
+            f"generated_{first + bad:04d}: no consistent waits or deadlines after "
             f"{self.max_tries} draws; lower deadline_prob or wait_prob"
         )
 
@@ -278,18 +385,26 @@ class ProblemGenerator:
 
         ``gap[p, i, j] = w`` means ``s_i >= f_j + w``; ``nan`` marks no wait.
         """
+        return self._deadlines(n, real), self._waits(n, real)
+
+    def _deadlines(self, n: np.ndarray, real: np.ndarray) -> np.ndarray:
+        """Candidate absolute deadlines ``[P, N]`` (``inf``: none)."""
         rng = self.rng
-        count, width = real.shape
         has = (rng.random(real.shape) <= self.deadline_prob) & real
         last = np.round(10 * n / max(self.num_robots, 1)).astype(np.int64)
         drawn = rng.integers(1, last[:, None] + 1, size=real.shape)
-        deadline = np.where(has, drawn, np.inf)
+        return np.where(has, drawn, np.inf)
+
+    def _waits(self, n: np.ndarray, real: np.ndarray) -> np.ndarray:
+        """Candidate wait gaps ``[P, N, N]`` (``nan``: no wait)."""
+        rng = self.rng
+        count, width = real.shape
         prob = self.wait_prob / np.maximum(n - 1, 1)
         pick = rng.random((count, width, width)) < prob[:, None, None]
         pick &= real[:, :, None] & real[:, None, :] & ~np.eye(width, dtype=bool)
         gap = np.full(pick.shape, np.nan)
         gap[pick] = rng.integers(1, self.max_wait + 1, size=int(pick.sum()))
-        return deadline, gap
+        return gap
 
 
 def relaxed_stn_consistent(
@@ -328,6 +443,17 @@ def _consistent(
     """
     count, n = deadline.shape
     lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (count, n))
+    finish, cyclic = _earliest_finish(lo, gap)
+    late = (finish > deadline).any(-1) | (finish > np.reshape(horizon, (-1, 1))).any(-1)
+    return ~cyclic & ~late
+
+
+def _earliest_finish(lo: np.ndarray, gap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Earliest finishes ``[P, N]`` of the relaxed STN and whether it has a wait cycle ``[P]``.
+
+    See :func:`_consistent`; the finishes of a cyclic network are meaningless.
+    """
+    count, n = lo.shape
     weight = np.where(np.isnan(gap), -np.inf, gap)
     finish = lo.copy()
     cyclic = np.zeros(count, dtype=bool)
@@ -341,20 +467,27 @@ def _consistent(
         if not len(active):
             break
     cyclic[active] = True
-    late = (finish > deadline).any(-1) | (finish > np.reshape(horizon, (-1, 1))).any(-1)
-    return ~cyclic & ~late
+    return finish, cyclic
 
 
-#: Named generator settings (all 2 robots + 2 humans, reference distributions).
+#: Named task ranges and teams (reference distributions). small, medium and large are the paper's
+#: scales; xl and xxl the size of real cells and warehouses.
 PRESETS: dict[str, dict] = {
-    "small": {"num_tasks": (9, 11)},
-    "medium": {"num_tasks": (18, 22)},
-    "large": {"num_tasks": (36, 44)},
+    "small": {"num_tasks": (9, 11), "num_robots": 2, "num_humans": 2},
+    "medium": {"num_tasks": (18, 22), "num_robots": 2, "num_humans": 2},
+    "large": {"num_tasks": (36, 44), "num_robots": 2, "num_humans": 2},
+    "xl": {"num_tasks": (90, 110), "num_robots": 4, "num_humans": 4},
+    "xxl": {"num_tasks": (180, 220), "num_robots": 8, "num_humans": 8, "rejection": "task"},
 }
 
 
 def get_generator(name: str, **overrides) -> ProblemGenerator:
-    """A :class:`ProblemGenerator` for preset ``name`` (keyword arguments override the preset)."""
+    """A :class:`ProblemGenerator` for preset ``name``; keyword arguments override the preset.
+
+    An override of ``None`` keeps the preset's value, so configs can list every key
+    (``num_tasks: null``) and set only some.
+    """
     if name not in PRESETS:
-        raise ValueError(f"unknown generator preset {name!r}; choose from {sorted(PRESETS)}")
-    return ProblemGenerator(**{**PRESETS[name], **overrides})
+        raise ValueError(f"unknown generator preset {name!r}; choose from {list(PRESETS)}")
+    given = {key: value for key, value in overrides.items() if value is not None}
+    return ProblemGenerator(**{**PRESETS[name], **given})

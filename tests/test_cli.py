@@ -7,6 +7,7 @@ import json
 import pytest
 
 from hybridnet_rl.cli import main
+from hybridnet_rl.io import load_folder
 
 
 def test_solve_writes_checkable_json(tmp_path):
@@ -128,6 +129,48 @@ def test_user_errors_are_one_line(tmp_path, capsys, argv, message):
     assert main([*argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
+
+
+def test_generate_any_team(tmp_path, capsys):
+    out = tmp_path / "p"
+    argv = ["generate", "--count", "3", "--tasks", "5:6", "--robots", "3", "--humans", "1"]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert "3 n5-6-r3-h1 problems (5-6 tasks, 3 robots + 1 humans)" in capsys.readouterr().out
+    specs = load_folder(out)
+    assert len(specs) == 3 and all(5 <= s.num_tasks <= 6 for s in specs)
+    assert all(s.is_human.tolist() == [False, False, False, True] for s in specs)
+
+
+def test_solve_generates_any_team_and_names_it(tmp_path):
+    out = tmp_path / "r.json"
+    argv = ["solve", "--method", "edf", "--generate", "xl:2:3", "--tasks", "6", "--humans", "0"]
+    assert main([*argv, "--rounds", "1", "--out", str(out), "--no-progress"]) == 0
+    payload = json.loads(out.read_text())
+    assert [p["id"] for p in payload["problems"]] == ["n6-r4-h0_3_0001", "n6-r4-h0_3_0002"]
+    assert all(
+        len(p["schedule"]) == 6 and {a for _, a in p["schedule"]} <= set(range(4))
+        for p in payload["problems"]
+    )
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["generate", "--tasks", "0:5"], "--tasks 0:5: the smallest task count must be at least 1"),
+        (["generate", "--tasks", "9:3"], "--tasks 9:3: the low end 9 is above the high end 3"),
+        (["generate", "--tasks", "a:b"], "--tasks 'a:b': wants LO:HI or N"),
+        (["solve", "--method", "edf", "--generate", "small:2", "--robots", "-1"], "--robots -1"),
+        (["solve", "--method", "edf", "--generate", "small:2", "--humans", "x"], "an integer"),
+        (["benchmark", "--methods", "edf", "--generate", "small:2", "--tasks", "9:3"], "9:3"),
+        (["demo", "--robots", "0", "--humans", "0"], "0 robots + 0 humans: a team needs"),
+        (["solve", "--method", "edf", "--data", ".", "--robots", "3"], "only for --generate"),
+    ],
+)
+def test_bad_teams_are_one_line(tmp_path, capsys, argv, message):
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "o").exists()
 
 
 def test_demo_runs_every_method(tmp_path):

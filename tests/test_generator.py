@@ -2,11 +2,14 @@ import numpy as np
 import pytest
 
 from hybridnet_rl.generator import (
+    CHUNK,
     PRESETS,
+    GenerationError,
     ProblemGenerator,
     _consistent,
     get_generator,
     relaxed_stn_consistent,
+    team_errors,
 )
 from hybridnet_rl.io import read_problem, write_problem
 from hybridnet_rl.problem import problem_spec
@@ -35,15 +38,71 @@ def full_stn_consistent(spec, coef=2.0) -> bool:
     return bool((np.diag(d) >= 0).all())
 
 
-@pytest.mark.parametrize("name", sorted(PRESETS))
-def test_presets_sizes(name):
+@pytest.mark.parametrize(
+    ("name", "count", "robots", "humans"),
+    [
+        ("small", 40, 2, 2),
+        ("medium", 40, 2, 2),
+        ("large", 10, 2, 2),
+        ("xl", 4, 4, 4),
+        ("xxl", 2, 8, 8),
+    ],
+)
+def test_presets_sizes(name, count, robots, humans):
     gen = get_generator(name, seed=1)
     lo, hi = PRESETS[name]["num_tasks"]
-    specs = gen.sample(40 if name != "large" else 10)
+    specs = gen.sample(count)
     assert all(lo <= s.num_tasks <= hi for s in specs)
-    assert all(s.num_agents == 4 and s.is_human.tolist() == [0, 0, 1, 1] for s in specs)
-    td = gen(3)
-    assert td["durations"].shape == (3, hi, 4)
+    team = [False] * robots + [True] * humans
+    assert all(s.is_human.tolist() == team for s in specs)
+    td = gen(2)
+    assert td["durations"].shape == (2, hi, robots + humans)
+    assert gen.label == name
+
+
+def test_presets_cover_the_issue_scales():
+    assert PRESETS["xl"] == {"num_tasks": (90, 110), "num_robots": 4, "num_humans": 4}
+    xxl = {"num_tasks": (180, 220), "num_robots": 8, "num_humans": 8, "rejection": "task"}
+    assert PRESETS["xxl"] == xxl
+
+
+def test_overrides_and_labels():
+    gen = get_generator("medium", num_robots=3, num_tasks=None, num_humans=None)
+    assert (gen.num_tasks, gen.num_robots, gen.num_humans) == ((18, 22), 3, 2)
+    assert gen.label == "n18-22-r3-h2" and gen.describe() == "18-22 tasks, 3 robots + 2 humans"
+    # The same team as another preset is named after that preset.
+    assert get_generator("small", num_tasks=(90, 110), num_robots=4, num_humans=4).label == "xl"
+    assert ProblemGenerator(num_tasks=7, num_robots=0, num_humans=1).label == "n7-r0-h1"
+
+
+def test_large_problems_are_drawn_in_smaller_chunks():
+    assert get_generator("large").chunk == CHUNK  # the paper's scales keep their sequences
+    xxl = get_generator("xxl", seed=0)
+    assert 1 <= xxl.chunk < 32
+    specs = xxl.sample(xxl.chunk + 1)  # crosses a chunk boundary
+    assert len({s.name for s in specs}) == len(specs)
+    assert all(full_stn_consistent(s) for s in specs[-2:])
+
+
+@pytest.mark.parametrize(
+    ("team", "key", "words"),
+    [
+        (((0, 5), 2, 2), "num_tasks", "at least 1"),
+        (((9, 3), 2, 2), "num_tasks", "above the high end"),
+        (((9, 11), -1, 2), "num_robots", "0 or more"),
+        (((9, 11), 2, -3), "num_humans", "0 or more"),
+        (((9, 11), 0, 0), "team", "at least one agent"),
+    ],
+)
+def test_team_errors_name_the_argument(team, key, words):
+    errors = team_errors(*team)
+    assert list(errors) == [key] and words in errors[key]
+    with pytest.raises(ValueError, match=key):
+        ProblemGenerator(*team)
+
+
+def test_valid_teams_have_no_errors():
+    assert team_errors((1, 1), 0, 1) == {} and team_errors(200, 16, 0) == {}
 
 
 def test_seeded_reproducible():
@@ -92,6 +151,21 @@ def test_every_problem_consistent(learning):
     gen = ProblemGenerator(num_tasks=(18, 22), learning=learning, seed=3)
     for spec in gen.sample(25):
         assert full_stn_consistent(spec)
+
+
+def test_per_task_rejection_is_consistent_and_keeps_deadlines():
+    """At XXL the reference rule accepts almost no draw; the per-task rule still draws problems
+    with deadlines, every one consistent (checked by the independent full-STN oracle)."""
+    gen = ProblemGenerator(num_tasks=(18, 22), rejection="task", seed=5)
+    specs = gen.sample(30)
+    assert all(full_stn_consistent(s) for s in specs)
+    deadlines = np.mean([np.isfinite(s.deadline).sum() for s in specs])
+    reference = ProblemGenerator(num_tasks=(18, 22), seed=5).sample(30)
+    assert 0.5 * np.mean([np.isfinite(s.deadline).sum() for s in reference]) < deadlines
+    assert np.mean([len(s.waits) for s in specs]) > 3  # ~ wait_prob per task
+    assert get_generator("xxl").rejection == "task" and get_generator("xl").rejection == "problem"
+    with pytest.raises(GenerationError, match="rejection='task'"):
+        ProblemGenerator(num_tasks=200, num_robots=8, num_humans=8, max_tries=30, seed=0)(1)
 
 
 def test_rejection_detects_inconsistency():

@@ -20,6 +20,13 @@ TRAINER_RUN_ONLY = ("progress",)
 def _training_keys(config: dict) -> dict:
     config = {k: v for k, v in config.items() if k not in RUN_ONLY}
     config["trainer"] = {k: v for k, v in config["trainer"].items() if k not in TRAINER_RUN_ONLY}
+    # A null generator key means "the preset's value", the same as a config without the key
+    # (checkpoints older than the documented num_tasks/num_robots/num_humans keys).
+    generator = config["env"]["generator"]
+    config["env"] = {
+        **config["env"],
+        "generator": {k: v for k, v in generator.items() if v is not None},
+    }
     return config
 
 

@@ -274,6 +274,22 @@ def test_cli_train_runs_resumes_and_rejects_bad_input(tmp_path, capsys):
     assert "error" in capsys.readouterr().err
 
 
+def test_training_takes_any_team_without_plus(tmp_path, capsys):
+    from hybridnet_rl.cli import main
+    from hybridnet_rl.trainers.build import compose_config, run_name
+
+    cfg = compose_config(["env=xl"])
+    assert run_name(cfg).startswith("xl-hybridnet-")
+    assert cfg.env.generator.num_robots is None  # documented key: null keeps the preset's team
+    team = ["env.generator.num_robots=3", "env.generator.num_humans=1"]
+    assert run_name(compose_config(["env=tiny", *team])).startswith("n4-5-r3-h1-")
+    run = tmp_path / "run"
+    assert main(["train", "experiment=ci", *team, f"out_dir={run}", "trainer.steps=1"]) == 0
+    assert torch.load(run / "last.pt", weights_only=True)["step"] == 1
+    assert main(["train", "experiment=ci", "env.generator.num_robots=-1"]) == 2
+    assert "env.generator.num_robots: must be 0 or more" in capsys.readouterr().err
+
+
 def test_configs_compose_with_overrides_and_instantiate():
     from hydra.utils import instantiate
 

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     optimum = None if args.no_ceiling else results[CEILING_METHOD].optimum()
     summaries = {name: r.summary(optimum) for name, r in results.items()}
     table = markdown_table(summaries)
-    source = args.data or f"generated {args.generate}"
+    source = args._source
     header = (
         f"Benchmark on {source} ({len(args._names)} problems x {args.rounds} rounds, "
         f"{args.semantics} semantics{', stochastic humans' if args.stochastic else ''})"

@@ -12,7 +12,7 @@ from tensordict import TensorDict
 from hybridnet_rl.cli import UserError
 from hybridnet_rl.constants import DEFAULT_ROUNDS, SEMANTICS
 from hybridnet_rl.evaluation import RunResult, run_method
-from hybridnet_rl.generator import PRESETS, get_generator
+from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
 from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.policies import POLICIES
@@ -33,6 +33,59 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
         help=f"generate COUNT problems of a preset ({', '.join(PRESETS)}), seed 0 by default",
     )
     parser.add_argument("--limit", type=int, default=None, help="use only the first N problems")
+    add_team_arguments(parser)
+
+
+#: The team flags and the generator argument each sets.
+_TEAM_FLAGS: dict[str, str] = {"tasks": "num_tasks", "robots": "num_robots", "humans": "num_humans"}
+
+
+def add_team_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--tasks LO:HI``, ``--robots R``, ``--humans H``: override the preset's size and team."""
+    group = parser.add_argument_group("team and size of generated problems (override the preset)")
+    group.add_argument("--tasks", metavar="LO:HI", help="task count range, e.g. 90:110, or one N")
+    group.add_argument("--robots", metavar="R", help="robots per problem")
+    group.add_argument("--humans", metavar="H", help="humans per problem")
+
+
+def _team_overrides(args: argparse.Namespace) -> dict[str, int | tuple[int, int]]:
+    """The generator arguments the team flags give (flags left out keep the preset's)."""
+    out: dict[str, int | tuple[int, int]] = {}
+    for flag, key in _TEAM_FLAGS.items():
+        text = getattr(args, flag)
+        if text is None:
+            continue
+        parts = text.split(":") if flag == "tasks" else [text]
+        try:
+            values = [int(part) for part in parts]
+        except ValueError:
+            values = []
+        if not 1 <= len(values) <= 2:
+            wanted = "LO:HI or N (integers)" if flag == "tasks" else "an integer"
+            raise UserError(f"--{flag} {text!r}: wants {wanted}")
+        out[key] = (values[0], values[-1]) if flag == "tasks" else values[0]
+    return out
+
+
+def generator_from_args(
+    args: argparse.Namespace, scale: str, seed: int, **options
+) -> ProblemGenerator:
+    """The generator of preset ``scale`` with the ``--tasks/--robots/--humans`` of ``args``.
+
+    A bad task range or team ends in one line naming the flag; the rules are the generator's
+    (:func:`~hybridnet_rl.generator.team_errors`).
+    """
+    team = {**PRESETS[scale], **_team_overrides(args)}
+    errors = team_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
+    if errors:
+        key, reason = next(iter(errors.items()))
+        flag = next((f for f, k in _TEAM_FLAGS.items() if k == key), None)
+        if flag is None:  # the team as a whole
+            shown = f"{team['num_robots']} robots + {team['num_humans']} humans"
+        else:
+            shown = f"--{flag} {getattr(args, flag)}"
+        raise UserError(f"{shown}: {reason}")
+    return get_generator(scale, seed=seed, **team, **options)
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -68,15 +121,21 @@ def load_problems(args: argparse.Namespace) -> tuple[TensorDict, list[str]]:
     if args.data is None and args.generate is None:
         raise UserError("one of --data or --generate is required")
     if args.data is not None:
+        given = [f"--{flag}" for flag in _TEAM_FLAGS if getattr(args, flag) is not None]
+        if given:
+            raise UserError(f"{', '.join(given)}: only for --generate, not --data")
         try:
             specs = load_data(args.data, limit=args.limit)
         except FileNotFoundError as err:
             raise UserError(f"--data {err}") from None
+        args._source = str(args.data)
     else:
         scale, count, seed = parse_generate(args.generate)
-        specs = get_generator(scale, seed=seed).sample(count)[: args.limit]
+        generator = generator_from_args(args, scale, seed)
+        specs = generator.sample(count)[: args.limit]
         for idx, spec in enumerate(specs, start=1):
-            spec.name = f"{scale}_{seed}_{idx:04d}"
+            spec.name = f"{generator.label}_{seed}_{idx:04d}"
+        args._source = f"generated {args.generate} ({generator.describe()})"
     if args.limit is not None and args.limit < 1:
         raise UserError("--limit must be at least 1")
     return problem_batch(specs), [s.name for s in specs]

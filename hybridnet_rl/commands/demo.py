@@ -10,16 +10,18 @@ from pathlib import Path
 
 from hybridnet_rl.checkpoints import CHECKPOINT_DIR
 from hybridnet_rl.commands.benchmark import CEILING_METHOD, run_benchmark
-from hybridnet_rl.commands.common import add_run_arguments
+from hybridnet_rl.commands.common import add_run_arguments, add_team_arguments
 from hybridnet_rl.gantt import draw_gantt
+from hybridnet_rl.generator import PRESETS
 from hybridnet_rl.report import markdown_table
 
 BASELINES = ["edf", "genetic"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scale", choices=["small", "medium", "large"], default="small")
+    parser.add_argument("--scale", choices=list(PRESETS), default="small")
     parser.add_argument("--count", type=int, default=20, help="problems to generate")
+    add_team_arguments(parser)
     add_run_arguments(parser)
     parser.set_defaults(rounds=1, time_limit=10.0)
     parser.add_argument("--out", type=Path, default=Path("demo"), help="output folder")
@@ -38,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     results = run_benchmark(args, methods)
     optimum = results[CEILING_METHOD].optimum()
     summaries = {name: r.summary(optimum) for name, r in results.items()}
-    print(f"\n{args.count} generated {args.scale} problems, {args.rounds} round(s)\n")
+    print(f"\n{args._source}, {args.rounds} round(s)\n")
     print(markdown_table(summaries))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "table.md").write_text(markdown_table(summaries) + "\n")

@@ -69,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
             cfg.out_dir = cfg.out_dir or str(RUNS_DIR / cfg.name)
     except (HydraException, OmegaConfBaseException, CheckpointError) as err:
         raise UserError(str(err).strip().splitlines()[0]) from None
+    except ValueError as err:  # a bad env.generator team (run_name checks it before any work)
+        raise UserError(str(err)) from None
     if args.print_config:
         print(OmegaConf.to_yaml(cfg), end="")
         return 0

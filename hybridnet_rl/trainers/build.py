@@ -11,6 +11,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from hybridnet_rl.configs import CONFIG_DIR, CONFIG_NAME
+from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
 from hybridnet_rl.trainers.loggers import TrainingLogger
@@ -27,11 +28,24 @@ def compose_config(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
         return compose(config_name=CONFIG_NAME, overrides=list(overrides))
 
 
+def generator_label(cfg: DictConfig) -> str:
+    """What ``cfg.env.generator`` draws: its preset's name, or e.g. ``n90-110-r4-h4``.
+
+    Raises ``ValueError`` naming the ``env.generator`` key of a bad task range or team.
+    """
+    gen = cfg.env.generator
+    team = {key: gen.get(key) for key in ("num_tasks", "num_robots", "num_humans")}
+    try:
+        return get_generator(gen.name, **team).label
+    except ValueError as err:
+        raise ValueError(f"env.generator.{err}") from None
+
+
 def run_name(cfg: DictConfig) -> str:
     if cfg.name:
         return str(cfg.name)
     policy = str(cfg.policy._target_).rsplit(".", 1)[-1].lower().removesuffix("policy")
-    return f"{cfg.env.generator.name}-{policy}-{time.strftime('%Y%m%d-%H%M%S')}"
+    return f"{generator_label(cfg)}-{policy}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
 def validation_problems(cfg: DictConfig):

@@ -1,4 +1,4 @@
-# Deterministic humans, 36-44 tasks (the paper's large scale, zero-shot in the paper).
+# Deterministic humans, 36-44 tasks, 2 robots + 2 humans (the paper's large scale, zero-shot).
 defaults:
   - small
   - _self_

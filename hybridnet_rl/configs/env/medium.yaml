@@ -1,4 +1,4 @@
-# Deterministic humans, 18-22 tasks (the paper's medium scale).
+# Deterministic humans, 18-22 tasks, 2 robots + 2 humans (the paper's medium scale).
 defaults:
   - small
   - _self_

@@ -2,8 +2,12 @@
 _target_: hybridnet_rl.envs.MultiRoundSchedulingEnv
 generator:
   _target_: hybridnet_rl.generator.get_generator
-  name: small
-  learning: reference
+  name: small             # preset: small | medium | large | xl | xxl (task range and team)
+  num_tasks: null         # [low, high] tasks per problem, or one count; null: the preset's
+  num_robots: null        # robots per problem (agents 0..R-1); null: the preset's
+  num_humans: null        # humans per problem (agents R..R+H-1); null: the preset's
+  learning: reference     # or gradual (humans improve over several rounds)
+  rejection: null         # problem (reference) | task (xxl): how inconsistent draws are redrawn
 rounds: 4
 semantics: exact          # or reference (the reference env's prefix rule and file horizon)
 stochastic: false         # stochastic human durations, one draw per round
