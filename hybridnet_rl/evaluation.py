@@ -19,7 +19,7 @@ from tqdm.auto import tqdm
 from hybridnet_rl import metrics
 from hybridnet_rl.constants import DEFAULT_ROUNDS, EVAL_INFEASIBLE_COEF
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
-from hybridnet_rl.solvers.base import SolverStatus
+from hybridnet_rl.solvers.base import GAVE_UP, SolverStatus, gave_up, no_schedule
 
 STATUS_NAMES: tuple[str, ...] = ("feasible", "infeasible", "stalled", "unknown")
 
@@ -40,6 +40,11 @@ class RunResult:
     finish_time: torch.Tensor
     horizon: torch.Tensor  # [P, 1]
     realized_durations: torch.Tensor  # [P, R, N, M]: what each round executed with
+    bound: torch.Tensor | None = None  # [P, R]: the solver's proven makespan bound, nan if none
+
+    def __post_init__(self) -> None:
+        if self.bound is None:  # results saved before bounds were recorded
+            self.bound = torch.full(self.makespan.shape, math.nan, dtype=torch.float64)
 
     @property
     def stalled(self) -> torch.Tensor:
@@ -50,6 +55,24 @@ class RunResult:
         code = torch.where(self.feasible, 0, 1)
         code = torch.where(self.solver_status == SolverStatus.UNKNOWN, 3, code)
         return torch.where(self.stalled, 2, code)
+
+    @property
+    def optimal(self) -> torch.Tensor:
+        """Where the executed schedule is proven optimal (solver says so and it is feasible)."""
+        return (self.solver_status == SolverStatus.OPTIMAL) & self.feasible
+
+    def gave_up_note(self) -> str:
+        """``""``, or how many executions the solver gave up on and why (for printed lines)."""
+        status = self.solver_status
+        if not gave_up(status).any():
+            return ""
+        reasons = ", ".join(
+            f"{int((status == code).sum())} {why}"
+            for code, why in GAVE_UP.items()
+            if (status == code).any()
+        )
+        count = int(gave_up(status).sum())
+        return f"{self.method} gave up on {count} of {status.numel()} ({reasons})"
 
     def optimum(self) -> torch.Tensor:
         """Per execution: the makespan where proven optimal, ``inf`` where infeasible, else nan."""
@@ -69,6 +92,9 @@ class RunResult:
             stalled=self.stalled,
             optimum=optimum,
             solvable=solvable,
+            optimal=self.optimal,
+            unknown=gave_up(self.solver_status),
+            bound=self.bound,
         )
 
     def round_result(self, r: int) -> TensorDict:
@@ -79,22 +105,31 @@ class RunResult:
         )
 
     def records(self, names: list[str]) -> list[dict]:
-        """One JSON-ready dict per (problem, round); task ids 1-based, agents 0-based."""
+        """One JSON-ready dict per (problem, round); task ids 1-based, agents 0-based.
+
+        ``optimal`` is true only where the executed schedule is proven optimal; ``bound`` is the
+        solver's proven lower bound on the makespan (``None`` where it has none). Where a solver
+        returned no schedule, ``makespan`` is ``None`` and ``schedule`` empty.
+        """
         out = []
         status = self.status()
         value = metrics.execution_value(self.makespan, self.feasible, self.horizon)
+        optimal = self.optimal
         for p, name in enumerate(names):
             for r in range(self.makespan.shape[1]):
                 pairs = [[t + 1, a] for t, a in self.action[p, r].tolist() if t >= 0]
+                makespan, bound = float(self.makespan[p, r]), float(self.bound[p, r])
                 out.append(
                     {
                         "id": name,
                         "round": r,
                         "status": STATUS_NAMES[int(status[p, r])],
-                        "makespan": float(self.makespan[p, r]),
+                        "optimal": bool(optimal[p, r]),
+                        "makespan": None if math.isnan(makespan) else makespan,
+                        "bound": bound if math.isfinite(bound) else None,
                         "adjusted_makespan": float(value[p, r]),
                         "runtime_s": float(self.runtime_s[p, r]),
-                        "schedule": pairs,
+                        "schedule": pairs if math.isfinite(makespan) else [],
                     }
                 )
         return out
@@ -153,21 +188,27 @@ def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
         elapsed = time.perf_counter() - start
         status = td.get("solver_status", torch.zeros(b, dtype=torch.int64))
         solve_time = td.get("solve_time", torch.full((b,), math.nan))
+        bound = td.get("solver_bound", torch.full((b,), math.nan))
         runtime = torch.where(torch.isfinite(solve_time), solve_time, elapsed / b)
         stepped = env.step(td)
         nxt = stepped["next"]
+        # A solver without a schedule of its own (infeasible, gave up) fills ``action`` with a
+        # placeholder; whatever that placeholder scores is not the solver's and is dropped.
+        none = no_schedule(status)
+        nan = torch.tensor(math.nan)
         per_round.append(
             {
-                "makespan": nxt["makespan"],
-                "feasible": nxt["feasible"],
-                "num_executed": nxt["num_executed"],
+                "makespan": torch.where(none, nan, nxt["makespan"]),
+                "feasible": nxt["feasible"] & ~none,
+                "num_executed": nxt["num_executed"].masked_fill(none, 0),
                 "failure": nxt["failure"],
                 "solver_status": status.clone(),
                 "runtime_s": runtime.double(),
                 "action": td["action"].clone(),
-                "start_time": nxt["start_time"],
-                "finish_time": nxt["finish_time"],
+                "start_time": nxt["start_time"].masked_fill(none[:, None], math.nan),
+                "finish_time": nxt["finish_time"].masked_fill(none[:, None], math.nan),
                 "realized_durations": nxt["realized_durations"],
+                "bound": bound.double().clone(),
             }
         )
         td = nxt.exclude("reward", "done", "terminated")

@@ -66,6 +66,38 @@ def gap_to_optimum_pct(
     return (100.0 * (value[known] - optimum[known]) / optimum[known]).mean().item()
 
 
+def gap_to_bound_pct(
+    makespan: torch.Tensor,
+    feasible: torch.Tensor,
+    horizon: torch.Tensor,
+    bound: torch.Tensor,
+) -> float:
+    """Mean relative gap (%) of the execution value to a proven lower bound on the makespan.
+
+    The same measure as :func:`gap_to_optimum_pct`, against the bound: executions without a
+    finite positive bound are left out, infeasible ones count with the horizon as their value.
+    """
+    bound = bound.double().expand_as(makespan)
+    return gap_to_optimum_pct(makespan, feasible, horizon, bound.where(bound > 0, math.nan))
+
+
+#: Outcome classes of executions, a partition counted by :func:`outcome_counts`.
+OUTCOMES: tuple[str, ...] = ("optimal", "feasible", "infeasible", "unknown")
+
+
+def outcome_counts(
+    feasible: torch.Tensor, optimal: torch.Tensor, unknown: torch.Tensor
+) -> dict[str, int]:
+    """Executions per outcome: proven ``optimal``; ``feasible`` otherwise; ``unknown`` where a
+    solver gave up without a schedule; ``infeasible`` for the rest (proven infeasible, or a
+    schedule that failed). The four counts add up to the number of executions.
+    """
+    optimal = optimal.expand_as(feasible) & feasible
+    unknown = unknown.expand_as(feasible) & ~feasible
+    masks = (optimal, feasible & ~optimal, ~feasible & ~unknown, unknown)
+    return {name: int(mask.sum()) for name, mask in zip(OUTCOMES, masks, strict=True)}
+
+
 def feasibility_vs_ceiling_pct(feasible: torch.Tensor, solvable: torch.Tensor) -> float:
     """Feasibility as a percentage of the proven ceiling (share not proven infeasible)."""
     ceiling = solvable.double().expand_as(feasible).mean().item()
@@ -80,8 +112,17 @@ def summarize(
     stalled: torch.Tensor | None = None,
     optimum: torch.Tensor | None = None,
     solvable: torch.Tensor | None = None,
+    optimal: torch.Tensor | None = None,
+    unknown: torch.Tensor | None = None,
+    bound: torch.Tensor | None = None,
 ) -> dict[str, float]:
-    """Every metric of one method on one problem set, under the keys the CLI writes."""
+    """Every metric of one method on one problem set, under the keys the CLI writes.
+
+    ``optimal`` / ``unknown`` (bool, where proven optimal / where a solver gave up) add the
+    outcome counts ``optimal``, ``feasible``, ``infeasible``, ``unknown``
+    (:func:`outcome_counts`); ``bound`` (proven lower bounds, ``nan`` where none) adds
+    ``gap_to_bound_pct`` where any bound is known.
+    """
     summary = {
         "feasibility_pct": feasibility_pct(feasible),
         "adjusted_makespan": adjusted_makespan(makespan, feasible, horizon),
@@ -97,6 +138,10 @@ def summarize(
         summary["gap_to_optimum_pct"] = gap_to_optimum_pct(makespan, feasible, horizon, optimum)
     if solvable is not None:
         summary["feasibility_vs_ceiling_pct"] = feasibility_vs_ceiling_pct(feasible, solvable)
+    if optimal is not None and unknown is not None:
+        summary.update(outcome_counts(feasible, optimal, unknown))
+    if bound is not None and torch.isfinite(bound).any():
+        summary["gap_to_bound_pct"] = gap_to_bound_pct(makespan, feasible, horizon, bound)
     if runtime_s is not None:
         summary["runtime_per_problem_s"] = runtime_s.double().mean().item()
     return summary

@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 import torch
 
+from hybridnet_rl import metrics
+from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import adjusted_makespan
-from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import evaluate_schedule, validate_action
+from hybridnet_rl.problem import ProblemError, ProblemSpec, problem_batch
+from hybridnet_rl.schedule import ScheduleError, evaluate_schedule, validate_action
 from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
 from tests.conftest import random_spec
 
@@ -71,7 +73,7 @@ def test_hand_made_optimum():
         ([[4.0, 30.0], [4.0, 30.0]], [6.0, 6.0], []),  # both need agent 0 by t = 6
     ],
 )
-def test_proves_infeasible_and_still_emits_a_schedule(durations, deadline, waits):
+def test_proves_infeasible_and_emits_a_placeholder(durations, deadline, waits):
     spec = ProblemSpec(
         durations=np.array(durations), deadline=np.array(deadline), waits=np.array(waits)
     )
@@ -129,3 +131,90 @@ def test_reproduces_shared_set_ceilings(name, optimal, infeasible, adjusted):
     )
     ref = evaluate_schedule(td, out["action"], "reference")
     assert torch.equal(ref["feasible"], res["feasible"])  # the emitted order passes the prefix rule
+
+
+# Four tasks on two identical agents: optimum 10 (5 + 4 | 7 + 3).
+TWIN = ProblemSpec(durations=np.array([[5.0, 5.0], [7.0, 7.0], [3.0, 3.0], [4.0, 4.0]]))
+
+
+@pytest.mark.parametrize(
+    "hint, makespan",
+    [([[1, 1], [0, 0], [2, 0], [3, 1]], 11.0), ([[0, 0], [1, 0], [2, 0], [3, 0]], 19.0)],
+)
+def test_hint_is_the_first_incumbent(hint, makespan):
+    td = problem_batch([TWIN])
+    out = get_solver("cpsat")(td.clone(), hint=torch.tensor([hint]))
+    log = out["solver_incumbents"][0]
+    log = log[~torch.isnan(log[:, 0])]
+    assert log[0, 1].item() == makespan  # CP-SAT started from the hinted schedule
+    assert log[-1, 1].item() == 10.0 == out["solver_bound"][0].item()
+    assert (log[1:, 1] < log[:-1, 1]).all() and (log[1:, 0] >= log[:-1, 0]).all()
+    assert (log[:, 0] <= out["solve_time"][0].item() + 1e-6).all()
+    assert (log[:, 2] <= log[:, 1]).all()
+    plain = get_solver("cpsat")(td.clone())["solver_incumbents"][0]
+    assert plain[0, 1].item() != 19.0
+
+
+def test_malformed_hint_is_rejected():
+    td = problem_batch([TWIN])
+    with pytest.raises(ScheduleError):
+        get_solver("cpsat")(td, hint=torch.tensor([[[0, 0], [0, 1], [2, 0], [3, 0]]]))
+
+
+@pytest.mark.parametrize(
+    "overrides, what",
+    [
+        ({"durations": np.array([[1e20, 3.0], [2.0, 2.0]])}, "durations"),
+        ({"durations": np.ones((2, 2)), "waits": np.array([[1, 0, 1e19]])}, "waits"),
+    ],
+)
+def test_too_large_times_raise_a_problem_error(overrides, what):
+    td = problem_batch([ProblemSpec(**overrides), TWIN])[[1, 0]]
+    with pytest.raises(ProblemError, match=f"problem 1: {what} too large for CP-SAT"):
+        get_solver("cpsat")(td)
+
+
+def test_no_schedule_is_never_another_methods(small_specs):
+    """Out of time: status unknown, no makespan or schedule, counted infeasible."""
+    td = problem_batch(small_specs[:3])
+    result = run_method(
+        get_solver("cpsat", time_limit=1e-6), td, rounds=1, progress=False, name="cpsat"
+    )
+    assert (result.solver_status == SolverStatus.UNKNOWN).all()
+    assert not result.feasible.any() and torch.isnan(result.makespan).all()
+    summary = result.summary()
+    assert (summary["unknown"], summary["optimal"], summary["feasible"]) == (3, 0, 0)
+    assert "cpsat gave up on 3 of 3 (3 no schedule within the time limit)" == result.gave_up_note()
+    rec = result.records(["a", "b", "c"])
+    assert [(r["status"], r["makespan"], r["schedule"]) for r in rec] == [("unknown", None, [])] * 3
+    assert summary["adjusted_makespan"] == pytest.approx(td["horizon"].double().mean().item())
+
+
+def test_records_and_summary_carry_optimality_and_bound(small_specs):
+    td = problem_batch(small_specs[:4])  # problem 2 is infeasible (reference §1.5)
+    cpsat = run_method(get_solver("cpsat"), td, rounds=1, progress=False)
+    edf = run_method(get_solver("edf"), td, rounds=1, progress=False)
+    rec = cpsat.records(list("abcd"))
+    assert [r["optimal"] for r in rec] == [True, False, True, True]
+    assert rec[1]["bound"] is None and rec[1]["status"] == "infeasible"
+    assert all(r["bound"] == r["makespan"] for i, r in enumerate(rec) if i != 1)
+    s = cpsat.summary()
+    assert (s["optimal"], s["feasible"], s["infeasible"], s["unknown"]) == (3, 0, 1, 0)
+    assert s["gap_to_bound_pct"] == 0.0 and cpsat.gave_up_note() == ""
+    assert all(r["bound"] is None and not r["optimal"] for r in edf.records(list("abcd")))
+    e = edf.summary()
+    assert "gap_to_bound_pct" not in e and e["optimal"] == 0
+    assert e["feasible"] + e["infeasible"] == 4 and e["unknown"] == 0
+
+
+def test_gap_to_bound_and_outcome_counts():
+    makespan = torch.tensor([110.0, 100.0, 50.0, 70.0])
+    feasible = torch.tensor([True, True, False, False])
+    horizon = torch.tensor([300.0])
+    bound = torch.tensor([100.0, 100.0, 200.0, float("nan")])
+    # (110 - 100) / 100, 0, (300 - 200) / 200: the infeasible one counts with the horizon
+    assert metrics.gap_to_bound_pct(makespan, feasible, horizon, bound) == pytest.approx(20.0)
+    optimal = torch.tensor([False, True, True, False])
+    unknown = torch.tensor([False, False, False, True])
+    counts = metrics.outcome_counts(feasible, optimal, unknown)
+    assert counts == {"optimal": 1, "feasible": 1, "infeasible": 1, "unknown": 1}

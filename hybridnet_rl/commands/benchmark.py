@@ -64,6 +64,9 @@ def run(args: argparse.Namespace) -> int:
         f"Benchmark on {source} ({len(args._names)} problems x {args.rounds} rounds, "
         f"{args.semantics} semantics{', stochastic humans' if args.stochastic else ''})"
     )
+    gave_up = [note for r in results.values() if (note := r.gave_up_note())]
+    if gave_up:
+        header += f"\n\n{'; '.join(gave_up)}: counted infeasible."
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "table.md").write_text(f"{header}\n\n{table}\n")
     ceiling = None

@@ -38,8 +38,11 @@ def run(args: argparse.Namespace) -> int:
         "problems": result.records(names),
     }
     write_json(args.out, payload)
+    gave_up = result.gave_up_note()
     print(
         f"{args.method}: feasibility {summary['feasibility_pct']:.2f} %, adjusted makespan "
-        f"{summary['adjusted_makespan']:.2f} over {summary['executions']} runs -> {args.out}"
+        f"{summary['adjusted_makespan']:.2f} over {summary['executions']} runs"
+        + (f"; {gave_up}, counted infeasible" if gave_up else "")
+        + f" -> {args.out}"
     )
     return 0

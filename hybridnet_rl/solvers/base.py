@@ -26,11 +26,31 @@ class SolverStatus(IntEnum):
     INFEASIBLE = 3  # proven: no schedule satisfies the constraints
     UNKNOWN = 4  # no schedule found within the limits
     STALLED = 5  # a dispatcher that could not place every task
+    NO_ORDER = 6  # a schedule was found, but none of its list orders passes the reference rule
+    ORDER_CAP = 7  # a schedule was found; the search for a passing list order hit its cap
+
+
+#: Statuses of a solver that returned no schedule of its own, with the reason printed for each.
+GAVE_UP: dict[SolverStatus, str] = {
+    SolverStatus.UNKNOWN: "no schedule within the time limit",
+    SolverStatus.NO_ORDER: "no order of its schedule passes the reference prefix rule",
+    SolverStatus.ORDER_CAP: "search for an order passing the reference prefix rule capped",
+}
 
 
 def found_schedule(status: torch.Tensor) -> torch.Tensor:
     """Where a solver's ``solver_status`` says it returned a schedule (optimal or feasible)."""
     return (status == SolverStatus.OPTIMAL) | (status == SolverStatus.FEASIBLE)
+
+
+def no_schedule(status: torch.Tensor) -> torch.Tensor:
+    """Where a solver says it has no schedule (proven infeasible, or it gave up)."""
+    return (status == SolverStatus.INFEASIBLE) | gave_up(status)
+
+
+def gave_up(status: torch.Tensor) -> torch.Tensor:
+    """Where a solver gave up without a verdict (a status in :data:`GAVE_UP`)."""
+    return torch.isin(status, torch.tensor([int(s) for s in GAVE_UP]))
 
 
 class Solver(abc.ABC):
@@ -59,14 +79,16 @@ class Solver(abc.ABC):
     def solve(self, td: TensorDict) -> TensorDict:
         """Return a TensorDict with at least ``action`` (and optionally the other solver keys)."""
 
-    def __call__(self, td: TensorDict) -> TensorDict:
-        out = self.solve(td)
+    def __call__(self, td: TensorDict, **kwargs) -> TensorDict:
+        """Solve ``td`` (``kwargs`` go to :meth:`solve`) and write every key it returns."""
+        out = self.solve(td, **kwargs)
         b = td.batch_size[0]
-        td["action"] = out["action"]
         for key, default in (("solver_status", 0), ("solver_bound", float("nan"))):
             dtype = torch.int64 if key == "solver_status" else torch.float32
             td[key] = out.get(key, torch.full((b,), default, dtype=dtype))
         td["solve_time"] = out.get("solve_time", torch.full((b,), float("nan")))
+        for key in out.keys():
+            td[key] = out[key]
         return td
 
 

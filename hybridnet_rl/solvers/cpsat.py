@@ -4,26 +4,29 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from ortools.sat.python import cp_model
 from tensordict import TensorDict
 
+from hybridnet_rl.problem import ProblemError
 from hybridnet_rl.schedule import evaluate_schedule
-from hybridnet_rl.solvers._common import planning_inputs
+from hybridnet_rl.solvers._common import compact_action, planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
-from hybridnet_rl.solvers.edf import edf_schedule
+from hybridnet_rl.solvers.reference_order import DEFAULT_MAX_STATES, reference_order
 
 _STATUS = {
     cp_model.OPTIMAL: SolverStatus.OPTIMAL,
     cp_model.FEASIBLE: SolverStatus.FEASIBLE,
     cp_model.INFEASIBLE: SolverStatus.INFEASIBLE,
     cp_model.UNKNOWN: SolverStatus.UNKNOWN,
-    cp_model.MODEL_INVALID: SolverStatus.UNKNOWN,
 }
 _EPS = 1e-6
+#: Largest scaled time the model accepts. CP-SAT works in 64-bit integers and sums durations
+#: (agent loads) and times, so far smaller than 2**63 keeps every sum exact.
+MAX_SCALED_TIME: int = 2**40
 
 
 @dataclass
@@ -38,8 +41,11 @@ class CPSATResult:
             every constraint but need not be the earliest: a task off the critical path may
             start later than it could.
         objective: makespan of the schedule found (``nan`` if none).
-        bound: proven lower bound on the makespan (``nan`` when infeasible or unknown).
+        bound: proven lower bound on the makespan (``nan`` when infeasible or when CP-SAT
+            proved none).
         wall_time: seconds spent building and solving the model.
+        incumbents: ``(seconds, makespan, bound)`` at every improving solution, seconds counted
+            like ``wall_time`` (from the start of the model's construction).
     """
 
     status: SolverStatus
@@ -49,6 +55,35 @@ class CPSATResult:
     objective: float
     bound: float
     wall_time: float
+    incumbents: list[tuple[float, float, float]] = field(default_factory=list)
+
+
+class _Incumbents(cp_model.CpSolverSolutionCallback):
+    """Records ``(seconds since tic, objective, bound)`` of every solution CP-SAT reports."""
+
+    def __init__(self, tic: float, scale: float) -> None:
+        super().__init__()
+        self.tic, self.scale = tic, scale
+        self.log: list[tuple[float, float, float]] = []
+
+    def on_solution_callback(self) -> None:
+        self.log.append(
+            (
+                time.perf_counter() - self.tic,
+                self.objective_value / self.scale,
+                self.best_objective_bound / self.scale,
+            )
+        )
+
+
+def _scaled(values: np.ndarray, what: str) -> None:
+    """Raise :class:`ProblemError` unless scaled ``values`` fit CP-SAT's integers."""
+    finite = values[np.isfinite(values)]
+    if np.isnan(values).any() or (finite.size and np.abs(finite).max() > MAX_SCALED_TIME):
+        raise ProblemError(
+            f"{what} too large for CP-SAT (scaled times must be finite and at most "
+            f"{MAX_SCALED_TIME}; lower time_scale or rescale the problem)"
+        )
 
 
 def solve_cpsat(
@@ -60,12 +95,14 @@ def solve_cpsat(
     num_workers: int = 1,
     seed: int = 0,
     time_scale: float = 1.0,
+    hint: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> CPSATResult:
     """Solve one problem to optimality (or until ``time_limit``) with CP-SAT.
 
     Model: per (task, agent) an optional interval of that agent's duration, exactly one agent
     per task, no overlap per agent, ``s_i >= f_j + w`` for each wait, ``f_i <= d_i`` for each
-    deadline, ``f_i <= horizon``, and minimise the makespan ``max_i f_i``.
+    deadline, every time within ``[0, horizon]``, and minimise the makespan ``max_i f_i``. The
+    model grows linearly in tasks x agents plus waits, so it stays compact at 200 tasks.
 
     CP-SAT needs integers: times are multiplied by ``time_scale`` and durations rounded to the
     nearest integer (at least 1), deadlines and the horizon rounded down and waits rounded up, so
@@ -81,13 +118,32 @@ def solve_cpsat(
         num_workers: CP-SAT search workers (1 is deterministic for a given ``seed``).
         seed: CP-SAT random seed.
         time_scale: multiplier applied to every time before rounding.
+        hint: ``(agent [N], start [N])`` of a known schedule, given to CP-SAT as a solution hint
+            (``nan`` starts are left unhinted). It need not be feasible.
+
+    Raises:
+        ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT
+            rejects the model.
     """
+    try:
+        return _solve(
+            dur, deadline, waits, horizon, time_limit, num_workers, seed, time_scale, hint
+        )
+    except (OverflowError, TypeError) as err:  # OR-Tools' own range and type checks
+        raise ProblemError(f"CP-SAT cannot represent this problem: {err}") from None
+
+
+def _solve(dur, deadline, waits, horizon, time_limit, num_workers, seed, time_scale, hint):
     tic = time.perf_counter()
     n, m = dur.shape
+    _scaled(dur * time_scale, "durations")
+    _scaled(np.array([horizon * time_scale]), "the horizon")
+    _scaled(deadline * time_scale, "deadlines")
+    _scaled(np.array([w for *_, w in waits], dtype=np.float64) * time_scale, "waits")
     size = np.maximum(np.rint(dur * time_scale), 1).astype(np.int64)
     ub = int(math.floor(horizon * time_scale + _EPS))
     if ub < 0:
-        raise ValueError(f"horizon must be non-negative, got {horizon}")
+        raise ProblemError(f"horizon must be non-negative, got {horizon}")
     model = cp_model.CpModel()
     start = [model.new_int_var(0, ub, f"s{i}") for i in range(n)]
     end = [model.new_int_var(0, ub, f"f{i}") for i in range(n)]
@@ -113,17 +169,29 @@ def solve_cpsat(
     for a in range(m):
         model.add(makespan >= sum(int(size[i, a]) * present[i][a] for i in range(n)))
     model.minimize(makespan)
+    if hint is not None:
+        _add_hint(model, hint, (start, end, makespan), present, size, time_scale)
+    invalid = model.validate()
+    if invalid:
+        raise ProblemError(f"CP-SAT rejects the model: {invalid}")
 
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = float(time_limit)
     solver.parameters.num_workers = int(num_workers)
     solver.parameters.random_seed = int(seed)
-    status = _STATUS[solver.solve(model)]
+    incumbents = _Incumbents(tic, time_scale)
+    code = solver.solve(model, incumbents)
+    if code == cp_model.MODEL_INVALID:
+        raise ProblemError(f"CP-SAT rejects the model: {solver.solution_info()}")
+    status = _STATUS[code]
     found = status in (SolverStatus.OPTIMAL, SolverStatus.FEASIBLE)
     s = np.full(n, np.nan)
     f = np.full(n, np.nan)
     pairs: list[tuple[int, int]] = []
-    objective = bound = float("nan")
+    objective = float("nan")
+    bound = float(solver.best_objective_bound) / time_scale
+    if status == SolverStatus.INFEASIBLE or not math.isfinite(bound):
+        bound = float("nan")
     if found:
         s = np.array([solver.value(v) for v in start], dtype=np.float64)
         agent = [next(a for a in range(m) if solver.boolean_value(present[i][a])) for i in range(n)]
@@ -134,28 +202,57 @@ def solve_cpsat(
         pairs = [(i, agent[i]) for i in order]
         s, f = s / time_scale, f / time_scale
         objective = float(solver.objective_value) / time_scale
-        bound = float(solver.best_objective_bound) / time_scale
-    return CPSATResult(status, pairs, s, f, objective, bound, time.perf_counter() - tic)
+    return CPSATResult(
+        status, pairs, s, f, objective, bound, time.perf_counter() - tic, incumbents.log
+    )
+
+
+def _add_hint(model, hint, times, present, size, time_scale: float) -> None:
+    """Hint every variable the hinted schedule fixes; a complete hint is tried first."""
+    start, end, makespan = times
+    agent, hint_start = hint
+    finishes = []
+    for i, a in enumerate(np.asarray(agent).tolist()):
+        for b, var in enumerate(present[i]):
+            model.add_hint(var, b == a)
+        if a >= 0 and math.isfinite(hint_start[i]):
+            s = int(round(hint_start[i] * time_scale))
+            model.add_hint(start[i], s)
+            model.add_hint(end[i], s + int(size[i, a]))
+            finishes.append(s + int(size[i, a]))
+    if len(finishes) == len(start):
+        model.add_hint(makespan, max(finishes))
 
 
 @register_solver("cpsat")
 class CPSATSolver(Solver):
     """Exact CP-SAT solver (see :func:`solve_cpsat`), one problem at a time.
 
-    ``solver_status`` is optimal / feasible / infeasible / unknown, ``solver_bound`` the proven
-    makespan lower bound and ``solve_time`` the wall time per problem. Where CP-SAT finds no
-    schedule (infeasible or out of time) the EDF schedule is emitted instead, so every problem
-    still has a complete schedule for the evaluator; its status says it is not CP-SAT's.
+    Besides ``action`` it writes ``solver_status`` (optimal / feasible / infeasible / unknown,
+    or ``NO_ORDER`` / ``ORDER_CAP``, below), ``solver_bound`` (the proven makespan lower bound,
+    ``nan`` where CP-SAT proved none), ``solve_time`` (wall seconds per problem) and
+    ``solver_incumbents`` ``[B, T, 3]``: ``(seconds, makespan, bound)`` of every improving
+    solution, ``nan``-padded, so one run gives the whole anytime curve up to ``time_limit``.
 
-    A CP-SAT schedule is listed by the earliest start times of its agent sequences (then finish,
-    then task id). That order keeps every agent's sequence, lists a task after the tasks it waits
-    on, and in practice also passes the ``reference`` prefix rule (every optimal schedule of the
-    shared small and medium sets does).
+    Where CP-SAT found no schedule (proven infeasible, or out of time) the ``action`` rows are a
+    placeholder (tasks in id order on their fastest agent) that only keeps the batch well formed:
+    :func:`~hybridnet_rl.solvers.base.found_schedule` is False there, and the evaluation counts
+    such problems as CP-SAT's failures, never with another method's schedule.
+
+    A schedule is listed by the earliest start times of its agent sequences (then finish, then
+    task id): every agent's sequence is kept and a task comes after the tasks it waits on. Under
+    ``semantics="reference"`` an order must also pass the reference prefix rule; where the
+    start-time order does not, :func:`~hybridnet_rl.solvers.reference_order.reference_order`
+    searches the orders of the same schedule (same agent sequences, times and makespan). Where
+    none passes the status is ``NO_ORDER``, where the search stopped at ``max_order_states``
+    states ``ORDER_CAP``: CP-SAT has a schedule, but not one the reference rule accepts, so the
+    problem counts as given up, never as feasible.
 
     Args:
         time_limit: seconds per problem.
         num_workers: CP-SAT search workers.
         time_scale: see :func:`solve_cpsat` (1 is exact for integer data).
+        max_order_states: cap on the reference-order search per problem.
         duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
     """
 
@@ -164,22 +261,29 @@ class CPSATSolver(Solver):
         time_limit: float = 20.0,
         num_workers: int = 1,
         time_scale: float = 1.0,
+        max_order_states: int = DEFAULT_MAX_STATES,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
-        if time_limit <= 0 or num_workers < 1 or time_scale <= 0:
-            raise ValueError("time_limit and time_scale must be positive, num_workers >= 1")
+        if time_limit <= 0 or num_workers < 1 or time_scale <= 0 or max_order_states < 1:
+            raise ValueError(
+                "time_limit and time_scale must be positive, num_workers and max_order_states >= 1"
+            )
         self.time_limit = time_limit
         self.num_workers = num_workers
         self.time_scale = time_scale
+        self.max_order_states = max_order_states
 
-    def solve(self, td: TensorDict) -> TensorDict:
+    def solve(self, td: TensorDict, hint: torch.Tensor | None = None) -> TensorDict:
+        """Solve every problem of ``td``; ``hint`` is an optional ``[B, N, 2]`` schedule."""
         dur = planning_inputs(td, self.duration_key)
         b = td.batch_size[0]
-        action = edf_schedule(td, dur)["action"]
+        hint_times = None if hint is None else self._hint_times(td, hint, dur)
+        action = _placeholder(td, dur)
         status = torch.zeros(b, dtype=torch.int64)
         bound = torch.full((b,), float("nan"))
         wall = torch.zeros(b)
+        logs = []
         for idx in range(b):
             tasks = td["task_mask"][idx].nonzero().squeeze(1)
             agents = td["agent_mask"][idx].nonzero().squeeze(1)
@@ -187,17 +291,23 @@ class CPSATSolver(Solver):
             wait_idx = td["wait_mask"][idx][tasks][:, tasks].nonzero().tolist()
             wait_val = td["wait"][idx][tasks][:, tasks]
             waits = [(i, j, float(wait_val[i, j])) for i, j in wait_idx]
-            res = solve_cpsat(
-                sub,
-                td["deadline"][idx][tasks].double().numpy(),
-                waits,
-                float(td["horizon"][idx]),
-                time_limit=self.time_limit,
-                num_workers=self.num_workers,
-                seed=self.seed,
-                time_scale=self.time_scale,
-            )
+            one_hint = None if hint_times is None else _local_hint(hint_times, idx, tasks, agents)
+            try:
+                res = solve_cpsat(
+                    sub,
+                    td["deadline"][idx][tasks].double().numpy(),
+                    waits,
+                    float(td["horizon"][idx]),
+                    time_limit=self.time_limit,
+                    num_workers=self.num_workers,
+                    seed=self.seed,
+                    time_scale=self.time_scale,
+                    hint=one_hint,
+                )
+            except ProblemError as err:
+                raise ProblemError(f"problem {idx}: {err}") from None
             status[idx], bound[idx], wall[idx] = int(res.status), res.bound, res.wall_time
+            logs.append(res.incumbents)
             if res.pairs:
                 rows = torch.tensor([[int(tasks[i]), int(agents[a])] for i, a in res.pairs])
                 action[idx] = -1
@@ -205,10 +315,56 @@ class CPSATSolver(Solver):
         found = found_schedule(status)
         if found.any():
             action[found] = _by_earliest_start(td[found], action[found], dur[found])
+        if self.semantics == "reference" and found.any():
+            tic = time.perf_counter()
+            ordered, passes, capped = reference_order(
+                td[found], action[found], dur[found], self.max_order_states
+            )
+            action[found] = ordered
+            failed = torch.where(capped, int(SolverStatus.ORDER_CAP), int(SolverStatus.NO_ORDER))
+            status[found] = torch.where(passes, status[found], failed)
+            wall[found] += (time.perf_counter() - tic) / int(found.sum())
         return TensorDict(
-            {"action": action, "solver_status": status, "solver_bound": bound, "solve_time": wall},
+            {
+                "action": action,
+                "solver_status": status,
+                "solver_bound": bound,
+                "solve_time": wall,
+                "solver_incumbents": _pad_logs(logs),
+            },
             batch_size=td.batch_size,
         )
+
+    def _hint_times(self, td: TensorDict, hint: torch.Tensor, dur: torch.Tensor) -> torch.Tensor:
+        """``[B, N, 2]`` per task: hinted agent (``-1`` unlisted) and earliest start time."""
+        res = evaluate_schedule(td, hint, "exact", durations=dur)
+        task = hint[..., 0].long()
+        agent = torch.full(task.shape, -1, dtype=torch.int64)
+        agent.scatter_(1, task.clamp(min=0), torch.where(task >= 0, hint[..., 1].long(), -1))
+        return torch.stack((agent.double(), res["start_time"].double()), -1)
+
+
+def _local_hint(hint_times, idx, tasks, agents) -> tuple[np.ndarray, np.ndarray]:
+    """One problem's hint in the solver's local task and agent numbering."""
+    local = {int(a): k for k, a in enumerate(agents.tolist())}
+    agent = hint_times[idx, tasks, 0].long().tolist()
+    return np.array([local.get(a, -1) for a in agent]), hint_times[idx, tasks, 1].numpy()
+
+
+def _placeholder(td: TensorDict, dur: torch.Tensor) -> torch.Tensor:
+    """Tasks in id order, each on its fastest agent: a well-formed stand-in, never a result."""
+    masked = dur.masked_fill(~td["agent_mask"][:, None, :], float("inf"))
+    order = torch.arange(dur.shape[1]).expand(dur.shape[:2])
+    return compact_action(order, masked.argmin(-1), td["task_mask"])
+
+
+def _pad_logs(logs: list[list[tuple[float, float, float]]]) -> torch.Tensor:
+    length = max([len(log) for log in logs] + [1])
+    out = torch.full((len(logs), length, 3), float("nan"), dtype=torch.float64)
+    for idx, log in enumerate(logs):
+        if log:
+            out[idx, : len(log)] = torch.tensor(log, dtype=torch.float64)
+    return out
 
 
 def _by_earliest_start(td: TensorDict, action: torch.Tensor, dur: torch.Tensor) -> torch.Tensor:

@@ -1,0 +1,102 @@
+"""CP-SAT under the reference prefix rule: the order search and its statuses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.solvers import SolverStatus, get_solver
+from hybridnet_rl.solvers.reference_order import reference_order
+from tests.conftest import random_spec
+
+# Seeds of random problems (see ``drawn``) whose CP-SAT start-time order fails the prefix rule:
+# an order passing it exists for the first two; none of the third's orders passes.
+REORDERED, NO_ORDER = (869, 1102), 800
+
+
+def drawn(seed: int) -> ProblemSpec:
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(6, 11)), int(rng.integers(2, 5))
+    return random_spec(rng, n, m)
+
+
+def merges(chains: list[list]) -> list[list]:
+    """Every interleaving of the chains that keeps each chain's order."""
+    if not any(chains):
+        return [[]]
+    out = []
+    for c, chain in enumerate(chains):
+        if chain:
+            rest = [*chains[:c], chain[1:], *chains[c + 1 :]]
+            out += [[chain[0], *tail] for tail in merges(rest)]
+    return out
+
+
+def passing_merges(td, action) -> int:
+    """How many orders of the schedule's agent sequences pass the prefix rule (brute force)."""
+    pairs = [p for p in action[0].tolist() if p[0] >= 0]
+    chains = [[p for p in pairs if p[1] == a] for a in sorted({p[1] for p in pairs})]
+    rows = [order + [[-1, -1]] * (action.shape[1] - len(pairs)) for order in merges(chains)]
+    k = len(rows)
+    res = evaluate_schedule(td.expand(k), torch.tensor(rows), "reference", validate=False)
+    return int(res["feasible"].sum())
+
+
+@pytest.fixture(scope="module")
+def hard():
+    """The three problems and CP-SAT's exact-semantics result on them."""
+    td = problem_batch([drawn(s) for s in (*REORDERED, NO_ORDER)])
+    return td, get_solver("cpsat", semantics="exact")(td.clone())
+
+
+def test_start_time_order_fails_on_these(hard):
+    td, exact = hard
+    assert (exact["solver_status"] == SolverStatus.OPTIMAL).all()
+    assert evaluate_schedule(td, exact["action"])["feasible"].all()
+    assert not evaluate_schedule(td, exact["action"], "reference")["feasible"].any()
+
+
+@pytest.mark.parametrize("idx", range(3))
+def test_search_finds_an_order_exactly_when_one_exists(hard, idx):
+    td, exact = hard
+    one, action = td[idx : idx + 1], exact["action"][idx : idx + 1]
+    ordered, passes, capped = reference_order(one, action, one["durations"])
+    assert bool(passes[0]) == (passing_merges(one, action) > 0) == (idx < len(REORDERED))
+    assert not capped[0]
+    if passes[0]:  # same agent sequences: same times and makespan as the exact schedule
+        ref = evaluate_schedule(one, ordered, "reference")
+        ex = evaluate_schedule(one, action)
+        assert ref["feasible"][0] and ref["makespan"][0] == ex["makespan"][0]
+        for a in range(one["agent_mask"].shape[1]):
+            assert [t for t, b in ordered[0].tolist() if b == a] == [
+                t for t, b in action[0].tolist() if b == a
+            ]
+
+
+def test_reference_solver_statuses(hard):
+    td, exact = hard
+    out = get_solver("cpsat", semantics="reference")(td.clone())
+    assert out["solver_status"].tolist() == [1, 1, int(SolverStatus.NO_ORDER)]
+    ref = evaluate_schedule(td, out["action"], "reference")
+    assert ref["feasible"].tolist() == [True, True, False]
+    ex = evaluate_schedule(td, exact["action"])
+    torch.testing.assert_close(ref["makespan"][:2], ex["makespan"][:2])
+
+
+def test_search_cap_is_reported(hard):
+    td, _ = hard
+    out = get_solver("cpsat", semantics="reference", max_order_states=1)(td[:1].clone())
+    assert out["solver_status"].tolist() == [int(SolverStatus.ORDER_CAP)]
+    with pytest.raises(ValueError, match="max_order_states"):
+        get_solver("cpsat", max_order_states=0)
+
+
+def test_orders_that_pass_are_kept(small_specs):
+    td = problem_batch(small_specs[:8])
+    exact = get_solver("cpsat")(td.clone())
+    ref = get_solver("cpsat", semantics="reference")(td.clone())
+    assert torch.equal(exact["action"], ref["action"])
+    assert torch.equal(exact["solver_status"], ref["solver_status"])
