@@ -13,7 +13,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl.problem import ProblemError
 from hybridnet_rl.schedule import evaluate_schedule
-from hybridnet_rl.solvers._common import compact_action, planning_inputs
+from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
 from hybridnet_rl.solvers.reference_order import DEFAULT_MAX_STATES, reference_order
 
@@ -355,7 +355,9 @@ def _placeholder(td: TensorDict, dur: torch.Tensor) -> torch.Tensor:
     """Tasks in id order, each on its fastest agent: a well-formed stand-in, never a result."""
     masked = dur.masked_fill(~td["agent_mask"][:, None, :], float("inf"))
     order = torch.arange(dur.shape[1]).expand(dur.shape[:2])
-    return compact_action(order, masked.argmin(-1), td["task_mask"])
+    action = torch.stack((order, masked.argmin(-1)), -1)
+    # padding tasks come last in a problem batch, so listing by id leaves the -1 rows at the end
+    return action.masked_fill(~td["task_mask"][..., None], -1)
 
 
 def _pad_logs(logs: list[list[tuple[float, float, float]]]) -> torch.Tensor:
