@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from hybridnet_rl.constants import DEFAULT_ROUNDS  # noqa: E402
 from hybridnet_rl.data import PAPER_SETS  # noqa: E402
+from hybridnet_rl.envs import RunSettings  # noqa: E402
 from hybridnet_rl.evaluation import run_method  # noqa: E402
 from hybridnet_rl.generator import get_generator  # noqa: E402
 from hybridnet_rl.io import load_data  # noqa: E402
@@ -107,9 +108,10 @@ def main() -> None:
                 )
                 print(lines[-1], flush=True)
         small = load_scale("small", args.problems)
-        method = PolicyMethod(hybridnet, decode="best_of_k", samples=16, seed=0)
+        settings = RunSettings(rounds=args.rounds, seed=0)
+        method = PolicyMethod(hybridnet, settings, decode="best_of_k", samples=16)
         wall, cpu = time.perf_counter(), time.process_time()
-        run_method(method, small, rounds=args.rounds, chunk_size=len(small), progress=False)
+        run_method(method, small, settings, chunk_size=len(small), progress=False)
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     lines += [
         "",

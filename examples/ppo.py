@@ -33,7 +33,7 @@ from torchrl.envs import RewardScaling, TransformedEnv
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
 from hybridnet_rl.trainers import Validator
@@ -42,13 +42,10 @@ from hybridnet_rl.trainers import Validator
 REWARD_SCALE = 1e-2
 
 
-def make_env(
-    generator, num_problems: int, rounds: int = 4, seed: int = 0, **env_options
-) -> TransformedEnv:
+def make_env(generator, num_problems: int, rounds: int = 4, seed: int = 0) -> TransformedEnv:
     """The batched multi-round env with rewards scaled for the critic."""
-    env = MultiRoundSchedulingEnv(
-        generator=generator, batch_size=num_problems, rounds=rounds, seed=seed, **env_options
-    )
+    settings = RunSettings(rounds=rounds, seed=seed)
+    env = MultiRoundSchedulingEnv(generator=generator, batch_size=num_problems, settings=settings)
     return TransformedEnv(env, RewardScaling(loc=0.0, scale=REWARD_SCALE))
 
 
@@ -178,7 +175,9 @@ def main(argv: list[str] | None = None) -> None:
         lr=args.lr,
         seed=args.seed,
     )
-    validator = Validator(get_generator(args.scale, seed=10_000)(64), rounds=args.rounds)
+    validator = Validator(
+        get_generator(args.scale, seed=10_000)(64), RunSettings(rounds=args.rounds, seed=0)
+    )
     print({k: round(v, 2) for k, v in validator(policy).items()})
 
 

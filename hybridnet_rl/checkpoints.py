@@ -27,7 +27,7 @@ from pathlib import Path
 
 import torch
 
-from hybridnet_rl.policies import POLICIES, SchedulingPolicy, get_policy
+from hybridnet_rl.policies import POLICIES, SchedulingPolicy, current_config, get_policy
 
 #: Checkpoints shipped with the package, loadable by name (``--checkpoint hybridnet-medium``).
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "data" / "checkpoints"
@@ -228,7 +228,7 @@ def load_policy(path: str | Path, policy: str | None = None) -> SchedulingPolicy
     if name not in POLICIES:
         raise CheckpointError(f"{path}: unknown policy {name!r}; choose from {sorted(POLICIES)}")
     try:
-        model = get_policy(name, **state["config"])
+        model = get_policy(name, **current_config(state["config"]))
     except (TypeError, ValueError) as err:
         raise CheckpointError(f"{path}: config does not fit policy {name!r}: {err}") from err
     try:
@@ -253,7 +253,7 @@ def load_weights_into(
     """
     if state["policy"] != policy.name:
         raise CheckpointError(f"{source}: holds a {state['policy']!r} policy, not {policy.name!r}")
-    saved, current = dict(state["config"]), dict(policy.config)
+    saved, current = current_config(state["config"]), dict(policy.config)
     diff = {
         key: (saved.get(key), current.get(key))
         for key in sorted(set(saved) | set(current))
@@ -373,6 +373,6 @@ def _check_rebuilds(state: dict, source: str | Path) -> None:
     if name not in POLICIES:
         raise CheckpointError(f"{source}: unknown policy {name!r}; choose from {sorted(POLICIES)}")
     try:
-        get_policy(name, **state["config"]).load_state_dict(state["state_dict"])
+        get_policy(name, **current_config(state["config"])).load_state_dict(state["state_dict"])
     except (TypeError, ValueError, RuntimeError) as err:
         raise CheckpointError(f"{source}: the policy does not rebuild from it: {err}") from err

@@ -2,10 +2,6 @@
 
 #: Infeasible-penalty coefficient used in training rewards (paper, eq. 1).
 TRAIN_INFEASIBLE_COEF: float = 2.0
-#: Coefficient of the maximum makespan used at evaluation (adjusted makespan, C = 1).
-EVAL_INFEASIBLE_COEF: float = 1.0
-#: The reference env divides the infeasible reward by this (docs/reference-semantics.md §3.5).
-REFERENCE_REWARD_DIVISOR: float = 3.0
 #: Number of rounds of a multi-round episode (paper).
 DEFAULT_ROUNDS: int = 4
 #: Learning Curve Estimator: std = ESTIMATOR_STD0 * exp(-ESTIMATOR_DECAY * repetitions).
@@ -20,3 +16,5 @@ SEMANTICS: tuple[str, ...] = ("exact", "reference")
 DEADLINE_PROB: float = 0.25
 WAIT_PROB: float = 0.25
 MAX_WAIT: int = 10
+#: The gymnasium id of :class:`~hybridnet_rl.envs.gym_env.GymSchedulingEnv`.
+GYM_ENV_ID: str = "hybridnet_rl/MultiRoundScheduling-v0"

@@ -9,16 +9,15 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import torch
 from tensordict import TensorDict
 from tqdm.auto import tqdm
 
 from hybridnet_rl import metrics
-from hybridnet_rl.constants import DEFAULT_ROUNDS, EVAL_INFEASIBLE_COEF
-from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.solvers.base import GAVE_UP, SolverStatus, gave_up, no_schedule
 
 STATUS_NAMES: tuple[str, ...] = ("feasible", "infeasible", "stalled", "unknown")
@@ -135,43 +134,48 @@ class RunResult:
         return out
 
 
+class Method(Protocol):
+    """What :func:`run_method` runs: solvers and :class:`~hybridnet_rl.methods.PolicyMethod`."""
+
+    name: str
+    #: The execution rule the method's schedules are meant for (see ``Solver``).
+    restrict_same_time: bool
+
+    def __call__(self, td: TensorDict) -> TensorDict:
+        """Write ``action`` (and optionally the solver keys) into ``td`` and return it."""
+
+
 def run_method(
-    method: Callable[[TensorDict], TensorDict],
+    method: Method,
     problems: TensorDict,
+    settings: RunSettings | None = None,
     *,
     name: str | None = None,
-    rounds: int = DEFAULT_ROUNDS,
-    semantics: str = "exact",
-    stochastic: bool = False,
-    estimator_noise: bool = False,
-    seed: int = 0,
     chunk_size: int = 50,
     progress: bool = True,
 ) -> RunResult:
-    """Solve every problem for ``rounds`` rounds (learning between rounds as the env defines).
+    """Solve every problem for ``settings.rounds`` rounds (learning between rounds as the env
+    defines), each chunk in a :class:`~hybridnet_rl.envs.MultiRoundSchedulingEnv` with
+    ``settings``.
 
-    Problems are processed in chunks of ``chunk_size`` (one progress-bar tick each). A method
-    with a true ``restrict_same_time`` attribute (the reference dispatcher) is executed under
-    that reference rule, as the reference evaluated it. The
-    runtime of a chunk is shared equally by its problems, unless the method reports its own
-    per-problem ``solve_time``.
+    Problems are processed in chunks of ``chunk_size`` (one progress-bar tick each); chunk
+    ``lo:`` gets seed ``settings.seed + lo`` (``settings.seed`` ``None`` counts as 0, so runs
+    are reproducible). A method whose ``restrict_same_time`` is on (the reference dispatcher)
+    is executed under that reference rule, as the reference evaluated it. The runtime of a
+    chunk is shared equally by its problems, unless the method reports its own per-problem
+    ``solve_time``.
     """
-    name = name or getattr(method, "name", type(method).__name__)
-    total = problems.batch_size[0]
+    settings = RunSettings() if settings is None else settings
+    name = name or method.name
+    seed = settings.seed or 0
+    rule = settings.restrict_same_time or method.restrict_same_time
+    total, rounds = problems.batch_size[0], settings.rounds
     chunks = []
     bar = tqdm(total=total * rounds, desc=name, unit="run", disable=not progress, leave=False)
     for lo in range(0, total, chunk_size):
         part = problems[lo : lo + chunk_size]
-        env = MultiRoundSchedulingEnv(
-            problems=part,
-            rounds=rounds,
-            semantics=semantics,
-            stochastic=stochastic,
-            estimator_noise=estimator_noise,
-            infeasible_coef=EVAL_INFEASIBLE_COEF,
-            restrict_same_time=getattr(method, "restrict_same_time", False),
-            seed=seed + lo,
-        )
+        chunk_settings = settings.replace(restrict_same_time=rule, seed=seed + lo)
+        env = MultiRoundSchedulingEnv(problems=part, settings=chunk_settings)
         chunks.append(_run_chunk(method, env, part, rounds, bar))
     bar.close()
     fields = {key: torch.cat([c[key] for c in chunks]) for key in chunks[0]}

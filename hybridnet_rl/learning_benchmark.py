@@ -29,6 +29,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl import metrics
 from hybridnet_rl.checkpoints import CHECKPOINT_DIR
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.humans import expected_durations, human_cells
@@ -39,7 +40,7 @@ from hybridnet_rl.paper.tables import simple_table, stat_cell
 from hybridnet_rl.problem import problem_batch
 
 RESULTS_FILE = "learning_rounds.md"
-SEMANTICS = "exact"
+SETTINGS = RunSettings(semantics="exact")
 BOUND = "learning lower bound"
 
 
@@ -106,7 +107,7 @@ def learning_bound(
     for r in range(rounds):
         reps = torch.where(humans, r, 0).to(problems["repetitions"].dtype)
         learned = expected_durations(problems, repetitions=reps)
-        out.append(clairvoyant_optimum(problems, learned, time_limit, SEMANTICS, runner))
+        out.append(clairvoyant_optimum(problems, learned, time_limit, SETTINGS, runner))
     return out
 
 
@@ -166,7 +167,7 @@ def run_learning_benchmark(
     results = {}
     for name, spec in specs.items():
         log(f"learning benchmark: {name}, {horizon} rounds")
-        results[name] = runner.run(spec, problems, semantics=SEMANTICS)[0]
+        results[name] = runner.run(spec, problems, SETTINGS)[0]
     log("learning benchmark: learning lower bound")
     bound = learning_bound(problems, horizon, s.cpsat_time_limit, runner)
     summary = _summaries(results, bound, s.rounds)

@@ -15,6 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
+from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy
 from hybridnet_rl.solvers.base import SOLVERS, Solver, get_solver
 
@@ -24,24 +25,37 @@ class PolicyMethod:
 
     Args:
         policy: the policy module.
+        settings: the run's settings; ``best_of_k`` ranks its samples under their semantics,
+            and their seed (0 when ``None``) seeds the sampling.
         decode: ``best_of_k`` (default), ``sample`` or ``greedy``.
         samples: ``K`` of ``best_of_k``.
-        seed: seed of the sampling.
     """
 
+    #: A policy's schedules need no special execution rule (see ``Solver.restrict_same_time``).
+    restrict_same_time: bool = False
+
     def __init__(
-        self, policy: SchedulingPolicy, decode: str = "best_of_k", samples: int = 16, seed: int = 0
+        self,
+        policy: SchedulingPolicy,
+        settings: RunSettings | None = None,
+        decode: str = "best_of_k",
+        samples: int = 16,
     ) -> None:
         self.policy = policy.eval()
         self.name = policy.name
+        self.settings = RunSettings() if settings is None else settings
         self.decode = decode
         self.samples = samples
-        self.generator = torch.Generator().manual_seed(seed)
+        self.generator = torch.Generator().manual_seed(self.settings.seed or 0)
 
     @torch.no_grad()
     def __call__(self, td: TensorDict) -> TensorDict:
         return self.policy(
-            td, decode=self.decode, num_samples=self.samples, generator=self.generator
+            td,
+            decode=self.decode,
+            num_samples=self.samples,
+            generator=self.generator,
+            semantics=self.settings.semantics,
         )
 
 
@@ -54,27 +68,28 @@ def method_names() -> list[str]:
 
 def build_method(
     name: str,
+    settings: RunSettings | None = None,
     *,
-    semantics: str = "exact",
     samples: int = 16,
     decode: str = "best_of_k",
     checkpoint: str | Path | None = None,
-    seed: int = 0,
     warn_ignored: bool = True,
     **solver_options,
 ):
-    """A callable scheduler by name; ``solver_options`` go to solvers that accept them.
+    """A callable scheduler by name for runs under ``settings`` (default ``RunSettings()``).
 
-    Options a solver does not take are dropped, with a warning if ``warn_ignored``.
+    Solvers get the settings' semantics and seed (0 when ``None``); a policy reads the semantics
+    from them at every call. ``solver_options`` go to solvers that accept them; options a solver
+    does not take are dropped, with a warning if ``warn_ignored``.
     """
+    settings = RunSettings() if settings is None else settings
     if name in POLICIES:
         if checkpoint is None:
             warnings.warn(f"{name}: no --checkpoint given, using an untrained policy", stacklevel=2)
-            policy = POLICIES[name](semantics=semantics)
+            policy = POLICIES[name]()
         else:
             policy = load_policy(resolve_checkpoint(checkpoint), policy=name)
-            policy.semantics = semantics
-        return PolicyMethod(policy, decode=decode, samples=samples, seed=seed)
+        return PolicyMethod(policy, settings, decode=decode, samples=samples)
     if name not in method_names():
         raise KeyError(f"unknown method {name!r}; choose from {method_names()}")
     if checkpoint is not None:
@@ -85,14 +100,18 @@ def build_method(
     if ignored and warn_ignored:
         warnings.warn(f"{name}: ignoring options it does not take: {ignored}", stacklevel=2)
     kwargs = {k: v for k, v in given.items() if k in accepted}
-    return get_solver(name, semantics=semantics, seed=seed, **kwargs)
+    return get_solver(name, semantics=settings.semantics, seed=settings.seed or 0, **kwargs)
 
 
 def _accepted(cls: type[Solver]) -> set[str]:
+    """Keyword options of ``cls``: its constructor's, and its bases' as far as ``**kwargs``
+    passes them on."""
     names: set[str] = set()
     for klass in cls.__mro__:
         if klass is object:
             continue
         params = inspect.signature(klass.__init__).parameters.values()
         names |= {p.name for p in params if p.kind is p.KEYWORD_ONLY or p.default is not p.empty}
+        if not any(p.kind is p.VAR_KEYWORD for p in params):
+            break
     return names - {"self", "semantics", "seed"}

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from hybridnet_rl import metrics
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import adjusted_makespan
@@ -16,6 +17,8 @@ from hybridnet_rl.problem import ProblemError, ProblemSpec, problem_batch
 from hybridnet_rl.schedule import ScheduleError, evaluate_schedule, validate_action
 from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
 from tests.conftest import random_spec
+
+ONE_ROUND = RunSettings(rounds=1)
 
 
 def brute_force_optimum(spec: ProblemSpec) -> float:
@@ -178,7 +181,7 @@ def test_no_schedule_is_never_another_methods(small_specs):
     """Out of time: status unknown, no makespan or schedule, counted infeasible."""
     td = problem_batch(small_specs[:3])
     result = run_method(
-        get_solver("cpsat", time_limit=1e-6), td, rounds=1, progress=False, name="cpsat"
+        get_solver("cpsat", time_limit=1e-6), td, ONE_ROUND, progress=False, name="cpsat"
     )
     assert (result.solver_status == SolverStatus.UNKNOWN).all()
     assert not result.feasible.any() and torch.isnan(result.makespan).all()
@@ -192,8 +195,8 @@ def test_no_schedule_is_never_another_methods(small_specs):
 
 def test_records_and_summary_carry_optimality_and_bound(small_specs):
     td = problem_batch(small_specs[:4])  # problem 2 is infeasible (reference §1.5)
-    cpsat = run_method(get_solver("cpsat"), td, rounds=1, progress=False)
-    edf = run_method(get_solver("edf"), td, rounds=1, progress=False)
+    cpsat = run_method(get_solver("cpsat"), td, ONE_ROUND, progress=False)
+    edf = run_method(get_solver("edf"), td, ONE_ROUND, progress=False)
     rec = cpsat.records(list("abcd"))
     assert [r["optimal"] for r in rec] == [True, False, True, True]
     assert rec[1]["bound"] is None and rec[1]["status"] == "infeasible"

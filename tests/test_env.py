@@ -5,8 +5,10 @@ from torchrl.envs.utils import check_env_specs
 
 from hybridnet_rl.envs import (
     MultiRoundSchedulingEnv,
-    get_env,
+    RunSettings,
+    env_from_config,
     priority_schedule,
+    settings_from_config,
 )
 from hybridnet_rl.generator import ProblemGenerator
 from hybridnet_rl.humans import human_cells
@@ -55,23 +57,25 @@ def fixed_policy(td):
         {"stochastic": True},
         {"estimator_noise": True},
         {"semantics": "reference", "stochastic": True, "estimator_noise": True},
-        {"semantics": "reference", "reference_reward": True, "horizon_coef": 2.0},
+        {"semantics": "reference", "restrict_same_time": True, "rounds": 2},
     ],
 )
 def test_check_env_specs(kwargs):
-    env = MultiRoundSchedulingEnv(tiny_generator(), batch_size=3, seed=0, **kwargs)
+    env = MultiRoundSchedulingEnv(
+        tiny_generator(), batch_size=3, settings=RunSettings(seed=0, **kwargs)
+    )
     check_env_specs(env, seed=0)
 
 
 def test_check_env_specs_fixed_problems():
     problems = tiny_generator(seed=1)(2)
-    env = MultiRoundSchedulingEnv(problems=problems, stochastic=True, seed=0)
+    env = MultiRoundSchedulingEnv(problems=problems, settings=RunSettings(stochastic=True, seed=0))
     assert env.batch_size == (2,)
     check_env_specs(env)
 
 
 def test_rollout_random_policy():
-    env = get_env(generator=tiny_generator(), batch_size=4, rounds=4, seed=0)
+    env = MultiRoundSchedulingEnv(tiny_generator(), batch_size=4, settings=RunSettings(seed=0))
     gen = torch.Generator().manual_seed(0)
     out = env.rollout(4, lambda td: td.set("action", random_schedule(td, gen)))
     assert out.shape == (4, 4)
@@ -85,8 +89,9 @@ def test_rollout_random_policy():
 
 @pytest.mark.parametrize("semantics", ["exact", "reference"])
 def test_reward_hand_made(semantics):
+    settings = RunSettings(semantics=semantics)
     feasible_env = MultiRoundSchedulingEnv(
-        problems=problem_batch([hand_problem()]), semantics=semantics
+        problems=problem_batch([hand_problem()]), settings=settings
     )
     out = step_once(feasible_env, [[0, 0], [1, 1], [2, 0]])
     assert out["feasible"].item() and out["reward"].item() == -17.0 and out["makespan"].item() == 17
@@ -94,11 +99,12 @@ def test_reward_hand_made(semantics):
     # Task 0 must finish by 12 but, after task 2 on the robot, ends at 17: the prefix [(2, 0)]
     # (makespan 7) ran; the worst agent for the rest is the robot, 10 + 30.
     late = problem_batch([hand_problem(deadline=[12, np.inf, np.inf])])
-    for reference_reward, expected in [(False, -(7 + 2.0 * 40)), (True, -(7 + 2.0 * 40) / 3)]:
+    for coef in (2.0, 1.0):
         env = MultiRoundSchedulingEnv(
-            problems=late, semantics=semantics, reference_reward=reference_reward
+            problems=late, settings=settings.replace(infeasible_coef=coef)
         )
         out = step_once(env, [[2, 0], [0, 0], [1, 1]])
+        expected = -(7 + coef * 40)
         assert not out["feasible"].item() and out["num_executed"].item() == 1
         assert out["reward"].item() == pytest.approx(expected)
         # Only the executed pair counts as a repetition (and only outside reference semantics).
@@ -108,7 +114,7 @@ def test_reward_hand_made(semantics):
         assert torch.equal(out["repetitions"], reps)
 
 
-def test_learning_after_a_round_and_horizon_coef():
+def test_learning_after_a_round_and_horizon():
     env = MultiRoundSchedulingEnv(problems=problem_batch([hand_problem()]))
     out = step_once(env, [[0, 0], [1, 1], [2, 0]])
     # Human pair (1, 1) ran once: int(4 + 1 * exp(-0.5)) = 4; everything else is unchanged.
@@ -116,14 +122,15 @@ def test_learning_after_a_round_and_horizon_coef():
     waits = [[2, 0, 20]]  # s2 >= f0 + 20: the robot ends at 67 > horizon 47
     problems = problem_batch([hand_problem(waits=waits)])
     schedule = [[0, 0], [2, 0], [1, 0]]
-    assert not step_once(MultiRoundSchedulingEnv(problems=problems), schedule)["feasible"]
-    relaxed = MultiRoundSchedulingEnv(problems=problems, horizon_coef=2.0)
-    assert step_once(relaxed, schedule)["reward"].item() == -67.0
+    out = step_once(MultiRoundSchedulingEnv(problems=problems), schedule)
+    assert not out["feasible"] and out["failure"].item() == 3  # past the horizon
 
 
 def _round_durations(semantics):
     gen = ProblemGenerator(learning="gradual", deadline_prob=0.0, wait_prob=0.0, seed=5)
-    env = MultiRoundSchedulingEnv(problems=gen(6), semantics=semantics, seed=0)
+    env = MultiRoundSchedulingEnv(
+        problems=gen(6), settings=RunSettings(semantics=semantics, seed=0)
+    )
     out = env.rollout(4, fixed_policy)
     durations = torch.cat([out["durations"], out["next", "durations"][:, -1:]], dim=1)
     return out, durations  # [B, 5, N, M]: rounds 0..4
@@ -154,9 +161,8 @@ def test_durations_unchanged_under_reference():
 
 def _stochastic_run(seed):
     gen = ProblemGenerator(learning="gradual", seed=0)
-    env = MultiRoundSchedulingEnv(
-        gen, batch_size=4, stochastic=True, estimator_noise=True, seed=seed
-    )
+    settings = RunSettings(stochastic=True, estimator_noise=True, seed=seed)
+    env = MultiRoundSchedulingEnv(gen, batch_size=4, settings=settings)
     return env.rollout(4, fixed_policy)
 
 
@@ -172,7 +178,8 @@ def test_stochastic_reproducible_under_seed():
 
 def test_stochastic_realizations_vary_between_rounds():
     problems = tiny_generator(deadline_prob=0.0, wait_prob=0.0, seed=2)(4)
-    env = MultiRoundSchedulingEnv(problems=problems, semantics="reference", stochastic=True, seed=0)
+    settings = RunSettings(semantics="reference", stochastic=True, seed=0)
+    env = MultiRoundSchedulingEnv(problems=problems, settings=settings)
     out = env.rollout(4, fixed_policy)
     finish = out["next", "finish_time"]  # human tasks' finish times move with the draws
     assert (finish != finish[:, :1]).any()
@@ -185,7 +192,7 @@ def test_stochastic_realizations_vary_between_rounds():
 
 
 def test_partial_reset_keeps_other_problems():
-    env = MultiRoundSchedulingEnv(tiny_generator(), batch_size=3, seed=0)
+    env = MultiRoundSchedulingEnv(tiny_generator(), batch_size=3, settings=RunSettings(seed=0))
     first = env.reset()
     again = env.reset(first.clone().set("_reset", torch.tensor([[True], [False], [True]])))
     assert torch.equal(again["durations"][1], first["durations"][1])
@@ -196,11 +203,88 @@ def test_partial_reset_keeps_other_problems():
     "kwargs",
     [
         {"generator": tiny_generator(), "problems": tiny_generator()(2)},
-        {"semantics": "fast"},
-        {"rounds": 0},
         {"problems": tiny_generator()(2), "batch_size": 3},
     ],
 )
 def test_bad_arguments(kwargs):
     with pytest.raises(ValueError):
         MultiRoundSchedulingEnv(**kwargs)
+
+
+def test_settings_must_be_run_settings():
+    with pytest.raises(TypeError, match="RunSettings"):
+        MultiRoundSchedulingEnv(settings={"rounds": 2})
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("rounds", 0),
+        ("rounds", 2.5),
+        ("rounds", True),
+        ("semantics", "fast"),
+        ("stochastic", "yes"),
+        ("estimator_noise", 1),
+        ("restrict_same_time", None),
+        ("infeasible_coef", -1.0),
+        ("infeasible_coef", float("nan")),
+        ("seed", 1.5),
+    ],
+)
+def test_run_settings_reject_bad_values(field, value):
+    with pytest.raises(ValueError, match=f"RunSettings.{field} must be"):
+        RunSettings(**{field: value})
+
+
+def test_run_settings_are_frozen_and_replace_validates():
+    settings = RunSettings(rounds=2, seed=3)
+    with pytest.raises(AttributeError):
+        settings.rounds = 5
+    assert settings.replace(semantics="reference") == RunSettings(2, "reference", seed=3)
+    with pytest.raises(ValueError, match="rounds"):
+        settings.replace(rounds=-1)
+
+
+def test_env_reads_everything_from_its_settings():
+    """The env keeps no second copy: rounds bound the episode, the seed fixes its draws."""
+    problems = tiny_generator(seed=4)(3)
+    settings = RunSettings(rounds=2, stochastic=True, estimator_noise=True, seed=11)
+    env = MultiRoundSchedulingEnv(problems=problems, settings=settings)
+    assert env.settings is settings
+    out = env.rollout(5, fixed_policy)  # stops when done, after settings.rounds steps
+    assert out.shape == (3, 2) and out["next", "done"][:, -1].all()
+    again = MultiRoundSchedulingEnv(problems=problems, settings=settings).rollout(5, fixed_policy)
+    assert torch.equal(out["next", "realized_durations"], again["next", "realized_durations"])
+
+
+def test_env_from_the_hydra_config_keys():
+    config = {
+        "_target_": "hybridnet_rl.envs.MultiRoundSchedulingEnv",
+        "generator": {"_target_": "hybridnet_rl.generator.get_generator", "name": "small"},
+        "rounds": 3,
+        "semantics": "reference",
+        "stochastic": True,
+        "estimator_noise": False,
+        "infeasible_coef": 1.5,
+        # Keys older runs recorded, with the value that is now always used.
+        "reference_reward": False,
+        "horizon_coef": None,
+    }
+    env = env_from_config(config, batch_size=2)
+    assert env.settings == RunSettings(3, "reference", True, False, infeasible_coef=1.5)
+    assert env.batch_size == (2,) and env.generator is not None
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"horizon_coef": 2.0}, "env.horizon_coef was removed"),
+        ({"reference_reward": True}, "env.reference_reward was removed"),
+        ({"round": 3}, r"env: unknown keys \['round'\]"),
+        ({"rounds": 0}, "RunSettings.rounds"),
+        ({"_target_": "torchrl.envs.GymEnv"}, "env._target_"),
+    ],
+)
+def test_env_config_errors_name_the_key(changes, match):
+    with pytest.raises(ValueError, match=match):
+        settings_from_config({"rounds": 4, **changes})

@@ -1,3 +1,5 @@
+import subprocess
+import sys
 import warnings
 
 import gymnasium as gym
@@ -6,8 +8,9 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
-from hybridnet_rl.envs import priority_schedule
-from hybridnet_rl.envs.gym_env import ENV_ID, GymSchedulingEnv
+from hybridnet_rl.constants import GYM_ENV_ID
+from hybridnet_rl.envs import RunSettings, priority_schedule
+from hybridnet_rl.envs.gym_env import GymSchedulingEnv
 from hybridnet_rl.generator import ProblemGenerator
 
 
@@ -16,7 +19,8 @@ from hybridnet_rl.generator import ProblemGenerator
     [{}, {"stochastic": True, "estimator_noise": True}, {"semantics": "reference"}],
 )
 def test_check_env(kwargs):
-    env = gym.make(ENV_ID, generator=ProblemGenerator(num_tasks=(4, 6)), **kwargs)
+    settings = RunSettings(**kwargs)
+    env = gym.make(GYM_ENV_ID, generator=ProblemGenerator(num_tasks=(4, 6)), settings=settings)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # inf upper bounds (deadlines) are intended
         check_env(env.unwrapped)
@@ -24,7 +28,7 @@ def test_check_env(kwargs):
 
 def test_episode_and_seeding():
     def run(seed):
-        env = GymSchedulingEnv(generator="small", stochastic=True)
+        env = GymSchedulingEnv(generator="small", settings=RunSettings(stochastic=True))
         obs, _ = env.reset(seed=seed)
         env.action_space.seed(seed)
         rewards, terminated = [], False
@@ -53,3 +57,19 @@ def test_rejects_batches():
     with pytest.raises(ValueError, match="one problem at a time"):
         GymSchedulingEnv(batch_size=4)
     assert np.isinf(GymSchedulingEnv().observation_space["deadline"].high).all()
+
+
+def test_import_hybridnet_rl_registers_the_id_without_torch():
+    """``import hybridnet_rl`` alone makes the id usable; torch loads only at ``make``."""
+    code = (
+        "import sys, warnings, gymnasium\n"
+        "from gymnasium.utils.env_checker import check_env\n"
+        "import hybridnet_rl\n"
+        "assert 'torch' not in sys.modules, 'import hybridnet_rl pulled in torch'\n"
+        f"env = gymnasium.make({GYM_ENV_ID!r})\n"
+        "warnings.simplefilter('ignore')\n"
+        "check_env(env.unwrapped)\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

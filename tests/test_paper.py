@@ -9,6 +9,7 @@ import torch
 
 from hybridnet_rl import learning_benchmark
 from hybridnet_rl.checkpoints import read_checkpoint, save_policy, write_checkpoint
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.learning_benchmark import (
     BOUND,
@@ -19,7 +20,7 @@ from hybridnet_rl.learning_benchmark import (
 )
 from hybridnet_rl.paper import QUICK, PaperSettings, reproduce
 from hybridnet_rl.paper import settings as paper_settings
-from hybridnet_rl.paper.experiments import table_i, table_ii
+from hybridnet_rl.paper.experiments import STOCHASTIC_SETTINGS, table_i, table_ii
 from hybridnet_rl.paper.runs import Runner, aggregate, clairvoyant_optimum
 from hybridnet_rl.paper.settings import (
     NOT_TRAINED,
@@ -182,12 +183,7 @@ def test_methods_share_the_draws_of_a_seed(tiny_sets):
     """The clairvoyant bound is computed once per (seed, round): that needs equal draws."""
     runner = Runner()
     runs = [
-        runner.run(
-            RunSpec(m, rounds=2, repeats=1),
-            tiny_sets["small"],
-            stochastic=True,
-            estimator_noise=True,
-        )[0]
+        runner.run(RunSpec(m, rounds=2, repeats=1), tiny_sets["small"], STOCHASTIC_SETTINGS)[0]
         for m in ("edf", "genetic")
     ]
     assert torch.equal(runs[0].realized_durations, runs[1].realized_durations)
@@ -211,7 +207,7 @@ def test_learning_bound_below_myopic_optimum():
     problems = problem_batch(get_generator("small", learning="gradual", seed=3).sample(3))
     runner = Runner()
     myopic = runner.run(
-        RunSpec("cpsat", rounds=3, options=(("time_limit", 2.0),)), problems, semantics="exact"
+        RunSpec("cpsat", rounds=3, options=(("time_limit", 2.0),)), problems, RunSettings()
     )[0]
     bound = learning_bound(problems, 3, 2.0, runner)
     for r, b in enumerate(bound):

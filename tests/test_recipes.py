@@ -4,17 +4,40 @@ reruns what was shipped."""
 
 from __future__ import annotations
 
+import copy
+
 import pytest
 from omegaconf import OmegaConf
 
 from hybridnet_rl.checkpoints import CHECKPOINT_DIR, read_checkpoint, shipped_checkpoints
+from hybridnet_rl.envs import RETIRED_ENV_OPTIONS
 from hybridnet_rl.paper import DEFAULT_CHECKPOINTS
+from hybridnet_rl.policies import RETIRED_CONFIG_KEYS
 from hybridnet_rl.trainers.build import compose_config
 
 SHIPPED = shipped_checkpoints()
 #: Where a run wrote and whether it drew a progress bar do not change what it trains.
 RUN_ONLY = ("out_dir", "name")
 TRAINER_RUN_ONLY = ("progress",)
+
+
+def _current_policy_config(policy: dict, semantics: str) -> dict:
+    """A recorded policy config without its retired keys; the one retired key, ``semantics``,
+    was always a copy of ``env.semantics`` (it is read from the run's settings now)."""
+    for key in RETIRED_CONFIG_KEYS:
+        assert policy.get(key, semantics) == semantics, f"policy.{key} differs from env.{key}"
+    return {k: v for k, v in policy.items() if k not in RETIRED_CONFIG_KEYS}
+
+
+def _current_shape(config: dict) -> dict:
+    """A recorded train_config in today's shape. Retired env options must hold the value that
+    is now the only behaviour, so the recipe still trains exactly what was recorded."""
+    config = copy.deepcopy(config)
+    env = config["env"]
+    for key, value in RETIRED_ENV_OPTIONS.items():
+        assert env.pop(key, value) == value, f"env.{key} recorded a behaviour that was removed"
+    config["policy"] = _current_policy_config(config["policy"], env["semantics"])
+    return config
 
 
 def _training_keys(config: dict) -> dict:
@@ -39,8 +62,10 @@ def test_shipped_checkpoint_matches_its_recipe(name: str):
     state = read_checkpoint(CHECKPOINT_DIR / f"{name}.pt")  # verifies its checksum
     assert "train_config" in state, f"{name}.pt does not record how it was trained"
     recipe = OmegaConf.to_container(compose_config([f"experiment={name}"]), resolve=True)
-    assert _training_keys(state["train_config"]) == _training_keys(recipe)
-    assert state["config"] == {k: v for k, v in recipe["policy"].items() if k != "_target_"}, (
+    recorded = _current_shape(state["train_config"])
+    assert _training_keys(recorded) == _training_keys(recipe)
+    policy = _current_policy_config(state["config"], recorded["env"]["semantics"])
+    assert policy == {k: v for k, v in recipe["policy"].items() if k != "_target_"}, (
         "the policy config differs from the recipe's"
     )
 

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from hybridnet_rl.checkpoints import CheckpointError, load_policy, save_policy
-from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings, env_from_config
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
 from hybridnet_rl.trainers import (
@@ -30,7 +30,8 @@ TINY_TASKS = (4, 5)
 
 def tiny_env(rounds: int = 2, **options) -> MultiRoundSchedulingEnv:
     return MultiRoundSchedulingEnv(
-        generator=get_generator("small", num_tasks=TINY_TASKS), rounds=rounds, **options
+        generator=get_generator("small", num_tasks=TINY_TASKS),
+        settings=RunSettings(rounds=rounds, **options),
     )
 
 
@@ -112,7 +113,7 @@ def test_greedy_rollout_baseline_is_the_greedy_return_on_the_same_problems():
     base.setup(policy, env, num_samples=2)
     reset = MultiRoundSchedulingEnv(
         problems=get_generator("small", num_tasks=TINY_TASKS, seed=3)(2).repeat_interleave(2, 0),
-        rounds=3,
+        settings=RunSettings(rounds=3),
     ).reset()
     value = base(torch.zeros(2, 2, 3), reset, env, 0.9, seed=5)
     assert value.shape == (2, 1, 3)
@@ -239,7 +240,7 @@ def test_init_checkpoint_starts_from_saved_weights(tmp_path):
 
 def test_validation_metrics_gantt_and_csv_logs(tmp_path):
     problems = get_generator("small", num_tasks=TINY_TASKS, seed=7)(4)
-    validator = Validator(problems, rounds=2, samples=3, gantt_dir=tmp_path / "gantt")
+    validator = Validator(problems, RunSettings(rounds=2), samples=3, gantt_dir=tmp_path / "gantt")
     logger = TrainingLogger(["csv"], tmp_path, "test")
     trainer = tiny_trainer(tmp_path, steps=2, validator=validator, logger=logger)
     result = trainer.fit()
@@ -299,8 +300,8 @@ def test_configs_compose_with_overrides_and_instantiate():
     assert cfg.env.generator.name == "medium" and cfg.logger.backends == ["csv", "wandb"]
     assert cfg.trainer.baseline == "greedy_rollout"
     stochastic = compose_config(["env=medium_stochastic", "policy=tiny"])
-    env = instantiate(stochastic.env)
-    assert isinstance(env, MultiRoundSchedulingEnv) and env.stochastic and env.estimator_noise
+    env = env_from_config(stochastic.env)
+    assert env.settings == RunSettings(stochastic=True, estimator_noise=True)
     assert env.generator.num_tasks == (18, 22)
     policy = instantiate(stochastic.policy)
     assert isinstance(policy, HybridNetPolicy) and policy.config["hidden_dim"] == 16

@@ -16,8 +16,10 @@ from hybridnet_rl.commands.common import (
     load_problems,
     make_method,
     run_from_args,
+    run_settings,
     write_json,
 )
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult
 from hybridnet_rl.report import markdown_table, plot_summary
 
@@ -36,13 +38,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder")
 
 
-def run_benchmark(args: argparse.Namespace, methods: list[str]) -> dict[str, RunResult]:
+def run_benchmark(
+    args: argparse.Namespace, methods: list[str], settings: RunSettings
+) -> dict[str, RunResult]:
     problems, names = load_problems(args)
     results: dict[str, RunResult] = {}
     ordered = list(dict.fromkeys(methods + ([] if args.no_ceiling else [CEILING_METHOD])))
     for name in ordered:
-        method = make_method(name, args, warn_ignored=False)
-        results[name] = run_from_args(method, problems, args, name)
+        method = make_method(name, args, settings, warn_ignored=False)
+        results[name] = run_from_args(method, problems, settings, args, name)
     args._names, args._problems = names, problems
     return results
 
@@ -55,14 +59,15 @@ def run(args: argparse.Namespace) -> int:
     if not args.methods:
         raise UserError("--methods is required (or --preset paper)")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    results = run_benchmark(args, methods)
+    settings = run_settings(args)
+    results = run_benchmark(args, methods, settings)
     optimum = None if args.no_ceiling else results[CEILING_METHOD].optimum()
     summaries = {name: r.summary(optimum) for name, r in results.items()}
     table = markdown_table(summaries)
     source = args._source
     header = (
-        f"Benchmark on {source} ({len(args._names)} problems x {args.rounds} rounds, "
-        f"{args.semantics} semantics{', stochastic humans' if args.stochastic else ''})"
+        f"Benchmark on {source} ({len(args._names)} problems x {settings.rounds} rounds, "
+        f"{settings.semantics} semantics{', stochastic humans' if settings.stochastic else ''})"
     )
     gave_up = [note for r in results.values() if (note := r.gave_up_note())]
     if gave_up:

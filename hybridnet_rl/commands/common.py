@@ -11,6 +11,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl.cli import UserError
 from hybridnet_rl.constants import DEFAULT_ROUNDS, SEMANTICS
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
 from hybridnet_rl.io import load_data
@@ -141,19 +142,37 @@ def load_problems(args: argparse.Namespace) -> tuple[TensorDict, list[str]]:
     return problem_batch(specs), [s.name for s in specs]
 
 
-def make_method(name: str, args: argparse.Namespace, warn_ignored: bool = True):
-    if args.rounds < 1 or args.samples < 1:
-        raise UserError("--rounds and --samples must be at least 1")
+def run_settings(args: argparse.Namespace) -> RunSettings:
+    """The :class:`~hybridnet_rl.envs.RunSettings` of the command line (build it once)."""
+    if args.rounds < 1:
+        raise UserError(f"--rounds must be at least 1, got {args.rounds}")
+    try:
+        return RunSettings(
+            rounds=args.rounds,
+            semantics=args.semantics,
+            stochastic=args.stochastic,
+            estimator_noise=args.estimator_noise,
+            seed=args.seed,
+        )
+    except ValueError as err:
+        raise UserError(str(err)) from None
+
+
+def make_method(
+    name: str, args: argparse.Namespace, settings: RunSettings, warn_ignored: bool = True
+):
+    """The method ``name`` for runs under ``settings``, with the command line's options."""
+    if args.samples < 1:
+        raise UserError(f"--samples must be at least 1, got {args.samples}")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always")
             return build_method(
                 name,
-                semantics=args.semantics,
+                settings,
                 samples=args.samples,
                 # In a multi-method run the checkpoint is meant for the policies among them.
                 checkpoint=args.checkpoint if warn_ignored or name in POLICIES else None,
-                seed=args.seed,
                 warn_ignored=warn_ignored,
                 time_limit=args.time_limit,
                 num_workers=args.workers,
@@ -162,19 +181,11 @@ def make_method(name: str, args: argparse.Namespace, warn_ignored: bool = True):
         raise UserError(err.args[0] if err.args else str(err)) from None
 
 
-def run_from_args(method, problems: TensorDict, args: argparse.Namespace, name: str) -> RunResult:
-    """:func:`~hybridnet_rl.evaluation.run_method` with the run settings of the command line."""
-    return run_method(
-        method,
-        problems,
-        name=name,
-        rounds=args.rounds,
-        semantics=args.semantics,
-        stochastic=args.stochastic,
-        estimator_noise=args.estimator_noise,
-        seed=args.seed,
-        progress=not args.no_progress,
-    )
+def run_from_args(
+    method, problems: TensorDict, settings: RunSettings, args: argparse.Namespace, name: str
+) -> RunResult:
+    """:func:`~hybridnet_rl.evaluation.run_method` with the command line's progress option."""
+    return run_method(method, problems, settings, name=name, progress=not args.no_progress)
 
 
 def write_json(path: Path, payload: dict) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from hybridnet_rl.checkpoints import CHECKPOINT_DIR
 from hybridnet_rl.commands.benchmark import CEILING_METHOD, run_benchmark
-from hybridnet_rl.commands.common import add_run_arguments, add_team_arguments
+from hybridnet_rl.commands.common import add_run_arguments, add_team_arguments, run_settings
 from hybridnet_rl.gantt import draw_gantt
 from hybridnet_rl.generator import PRESETS
 from hybridnet_rl.report import markdown_table
@@ -37,10 +37,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"note: no shipped checkpoint {checkpoint.name}; running the baselines only")
     args.data, args.limit, args.no_ceiling = None, None, False
     args.generate = f"{args.scale}:{args.count}:{args.seed}"
-    results = run_benchmark(args, methods)
+    settings = run_settings(args)
+    results = run_benchmark(args, methods, settings)
     optimum = results[CEILING_METHOD].optimum()
     summaries = {name: r.summary(optimum) for name, r in results.items()}
-    print(f"\n{args._source}, {args.rounds} round(s)\n")
+    print(f"\n{args._source}, {settings.rounds} round(s)\n")
     print(markdown_table(summaries))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "table.md").write_text(markdown_table(summaries) + "\n")

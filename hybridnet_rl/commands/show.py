@@ -6,7 +6,12 @@ import argparse
 from pathlib import Path
 
 from hybridnet_rl.cli import UserError
-from hybridnet_rl.commands.common import add_run_arguments, make_method, run_from_args
+from hybridnet_rl.commands.common import (
+    add_run_arguments,
+    make_method,
+    run_from_args,
+    run_settings,
+)
 from hybridnet_rl.gantt import draw_gantt
 from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
@@ -32,13 +37,15 @@ def run(args: argparse.Namespace) -> int:
             "(e.g. paper:small/problem_0001)"
         )
     spec = specs[0]
-    r = args.rounds - 1 if args.round is None else args.round
-    if not 0 <= r < args.rounds:
-        raise UserError(f"--round must be in 0..{args.rounds - 1}")
+    settings = run_settings(args)
+    r = settings.rounds - 1 if args.round is None else args.round
+    if not 0 <= r < settings.rounds:
+        raise UserError(f"--round must be in 0..{settings.rounds - 1}")
     problems = problem_batch([spec])
     args.no_progress = True
-    result = run_from_args(make_method(args.method, args), problems, args, args.method)
-    title = f"{spec.name}: {args.method}, round {r} ({args.semantics} semantics)"
+    method = make_method(args.method, args, settings)
+    result = run_from_args(method, problems, settings, args, args.method)
+    title = f"{spec.name}: {args.method}, round {r} ({settings.semantics} semantics)"
     draw_gantt(problems, 0, result.action[0, r], result.round_result(r), path=args.out, title=title)
     print(f"wrote {args.out}")
     return 0

@@ -11,6 +11,7 @@ from hybridnet_rl.commands.common import (
     load_problems,
     make_method,
     run_from_args,
+    run_settings,
     write_json,
 )
 
@@ -24,8 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     problems, names = load_problems(args)
-    method = make_method(args.method, args)
-    result = run_from_args(method, problems, args, args.method)
+    settings = run_settings(args)
+    method = make_method(args.method, args, settings)
+    result = run_from_args(method, problems, settings, args, args.method)
     summary = result.summary()
     payload = {
         "method": args.method,

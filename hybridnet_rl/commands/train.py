@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         trainer = build_trainer(cfg, out_dir, wandb_id=wandb_id)
         if args.resume is not None:
             trainer.restore(args.resume)
-    except (CheckpointError, OmegaConfBaseException) as err:
+    except (CheckpointError, OmegaConfBaseException, ValueError) as err:  # bad config values
         raise UserError(str(err)) from None
     print(f"training {cfg.name}: {trainer.steps} steps -> {out_dir}")
     result = trainer.fit()

@@ -1,9 +1,11 @@
 """Hydra configs of ``hybridnet-rl train`` (groups: env, policy, trainer, logger, experiment).
 
 ``config.yaml`` composes one option of each group; ``experiment/`` holds the recipes of the
-shipped checkpoints (``hybridnet-rl train experiment=hybridnet-small``). The env and policy
-nodes are plain ``_target_`` configs of :class:`~hybridnet_rl.envs.MultiRoundSchedulingEnv` and
-the policy classes, so ``hydra.utils.instantiate`` (or a TorchRL Hydra config) builds them.
+shipped checkpoints (``hybridnet-rl train experiment=hybridnet-small``). The policy nodes are
+plain ``_target_`` configs of the policy classes, so ``hydra.utils.instantiate`` builds them. The
+env node keeps flat keys (``env.rounds=2``) that are the fields of
+:class:`~hybridnet_rl.envs.RunSettings` next to a ``generator`` node;
+:func:`~hybridnet_rl.envs.env_from_config` builds the environment from it.
 """
 
 from __future__ import annotations

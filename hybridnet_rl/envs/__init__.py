@@ -1,38 +1,25 @@
-"""Environments: the batched TorchRL :class:`MultiRoundSchedulingEnv` and a gymnasium adapter.
-
-Importing this package registers the gymnasium id ``hybridnet_rl/MultiRoundScheduling-v0``.
+"""Environments: the batched TorchRL :class:`MultiRoundSchedulingEnv`, its :class:`RunSettings`,
+and a gymnasium adapter (registered as ``hybridnet_rl/MultiRoundScheduling-v0`` on
+``import hybridnet_rl``).
 """
 
 from __future__ import annotations
 
-from hybridnet_rl.envs import gym_env
 from hybridnet_rl.envs.actions import priority_schedule
+from hybridnet_rl.envs.config import env_from_config, settings_from_config
 from hybridnet_rl.envs.multi_round import RESULT_KEYS, MultiRoundSchedulingEnv, executed_pairs
 from hybridnet_rl.envs.reward import remaining_penalty, schedule_reward
-
-ENVS: dict[str, type] = {"multi_round": MultiRoundSchedulingEnv}
-
-
-def get_env(name: str = "multi_round", **kwargs) -> MultiRoundSchedulingEnv:
-    """Build environment ``name`` (see :data:`ENVS`) with ``kwargs``.
-
-    ``generator`` may be a preset name (``"small"``, ``"medium"``, ``"large"``).
-    """
-    if name not in ENVS:
-        raise ValueError(f"unknown environment {name!r}; choose from {sorted(ENVS)}")
-    return ENVS[name](**kwargs)
-
-
-gym_env.register()
+from hybridnet_rl.envs.settings import RETIRED_ENV_OPTIONS, RunSettings
 
 __all__ = [
-    "ENVS",
     "RESULT_KEYS",
+    "RETIRED_ENV_OPTIONS",
     "MultiRoundSchedulingEnv",
+    "RunSettings",
+    "env_from_config",
     "executed_pairs",
-    "gym_env",
-    "get_env",
     "priority_schedule",
     "remaining_penalty",
     "schedule_reward",
+    "settings_from_config",
 ]

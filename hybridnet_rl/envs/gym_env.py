@@ -1,10 +1,14 @@
 """Gymnasium adapter: one problem at a time over :class:`MultiRoundSchedulingEnv` (``B = 1``).
 
-Registered as ``hybridnet_rl/MultiRoundScheduling-v0``::
+Registered as ``hybridnet_rl/MultiRoundScheduling-v0``
+(:data:`~hybridnet_rl.constants.GYM_ENV_ID`) by ``import hybridnet_rl``::
 
     import gymnasium as gym
-    import hybridnet_rl.envs  # registers the id
-    env = gym.make("hybridnet_rl/MultiRoundScheduling-v0", generator="medium", stochastic=True)
+    import hybridnet_rl  # registers the id
+    from hybridnet_rl.envs import RunSettings
+
+    settings = RunSettings(stochastic=True, estimator_noise=True, seed=0)
+    env = gym.make("hybridnet_rl/MultiRoundScheduling-v0", generator="medium", settings=settings)
 
 Actions use a random-key encoding so that every sample of the action space is a valid schedule:
 ``{"priority": Box(0, 1, (N,)), "agent": MultiDiscrete([M] * N)}``; real tasks are listed by
@@ -26,7 +30,6 @@ from gymnasium import spaces
 from hybridnet_rl.envs.actions import priority_schedule
 from hybridnet_rl.envs.multi_round import RESULT_KEYS, MultiRoundSchedulingEnv
 
-ENV_ID = "hybridnet_rl/MultiRoundScheduling-v0"
 _HIDDEN = ("problem_index",)
 
 
@@ -45,7 +48,7 @@ class GymSchedulingEnv(gym.Env):
 
     Args:
         **kwargs: :class:`MultiRoundSchedulingEnv` arguments (``generator``, ``problems`` with
-            one problem, ``stochastic``, ``semantics``, ...); ``batch_size`` is always 1.
+            one problem, ``settings``, ...); ``batch_size`` is always 1.
     """
 
     metadata = {"render_modes": []}
@@ -106,9 +109,3 @@ class GymSchedulingEnv(gym.Env):
         reward = float(out["reward"][0, 0])
         terminated = bool(out["terminated"][0, 0])
         return self._observation(out), reward, terminated, False, self._info(out)
-
-
-def register() -> None:
-    """Register :data:`ENV_ID` with gymnasium (once)."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="hybridnet_rl.envs.gym_env:GymSchedulingEnv")

@@ -9,15 +9,10 @@ from tensordict import TensorDictBase
 from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from hybridnet_rl.constants import (
-    DEFAULT_ROUNDS,
-    MAX_DURATION,
-    MIN_DURATION,
-    SEMANTICS,
-    TRAIN_INFEASIBLE_COEF,
-)
+from hybridnet_rl.constants import MAX_DURATION, MIN_DURATION
 from hybridnet_rl.envs.actions import random_schedule
 from hybridnet_rl.envs.reward import schedule_reward
+from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.generator import ProblemGenerator, get_generator
 from hybridnet_rl.humans import estimate_durations, expected_durations, sample_durations
 from hybridnet_rl.schedule import evaluate_schedule
@@ -43,21 +38,21 @@ class MultiRoundSchedulingEnv(EnvBase):
     draw per cell in stochastic mode; at reset, the expected durations). ``durations`` are
     the true expected durations of the current round; policies should plan with
     ``estimated_durations`` (the Learning Curve Estimator's output), which equals ``durations``
-    when ``estimator_noise`` is off.
+    when ``settings.estimator_noise`` is off.
 
     A step evaluates ``action`` (``[B, N, 2]`` int64, see :mod:`hybridnet_rl.schedule`) with
-    ``durations``, or with one stochastic draw per cell when ``stochastic``; writes ``reward``
+    ``durations``, or with one stochastic draw per cell when ``settings.stochastic``; writes
+    ``reward``
     (:func:`~hybridnet_rl.envs.reward.schedule_reward`, with the round's expected ``durations`` in
     the penalty term) and the results; adds one repetition for every executed (task, agent) pair;
     moves human ``durations`` along their learning curves; redraws the estimates; and increments
-    ``round``. The episode is done after ``rounds`` steps.
+    ``round``. The episode is done after ``settings.rounds`` steps.
 
-    Under ``semantics="reference"`` the environment behaves as the reference code actually ran
-    (docs/reference-semantics.md §3.6): repetitions are never recorded, so human durations and the
-    estimator noise never change between rounds; schedules are checked with the reference
-    prefix rule. (The reference estimator ignored its noise flag and was always noisy: pass
-    ``estimator_noise=True`` to match it; ``reference_reward`` and ``horizon_coef=2.0`` reproduce
-    its training reward and horizon.)
+    Under ``settings.semantics == "reference"`` the environment behaves as the reference code
+    actually ran (docs/reference-semantics.md §3.6): repetitions are never recorded, so human
+    durations and the estimator noise never change between rounds; schedules are checked with
+    the reference prefix rule. (The reference estimator ignored its noise flag and was always noisy:
+    set ``estimator_noise=True`` to match it.)
 
     The estimator is centred on the expected durations (``durations``), also in stochastic
     mode; the penalty term of an infeasible reward uses them too, since pairs that did not run
@@ -69,21 +64,11 @@ class MultiRoundSchedulingEnv(EnvBase):
             ``problems`` is not given either): the ``small`` preset.
         problems: a fixed problem batch; every reset restarts from it.
         batch_size: number of parallel problems (default: ``problems``' batch size, or 1).
-        rounds: rounds per episode (paper: 4).
-        semantics: ``"exact"`` (default) or ``"reference"``.
-        stochastic: execute one random draw of every human duration per round (clipped to
-            ``duration_range``).
-        estimator_noise: add the Learning Curve Estimator's noise to ``estimated_durations``.
-        infeasible_coef: ``C_i`` of the infeasible reward.
-        reference_reward: divide the infeasible reward by 3 as the reference env does.
-        horizon_coef: if given, evaluate with horizon ``horizon_coef * max column sum of
-            file_durations`` (the reference training env used 2.0); by default each problem's
-            ``horizon`` (``C = 1``, the evaluation setting of the paper's tables).
-        restrict_same_time: the reference EDF/GA execution rule that a later-listed task never
-            starts before an earlier-listed one (see :mod:`hybridnet_rl.schedule`).
+        settings: the :class:`~hybridnet_rl.envs.RunSettings` (rounds, semantics, stochastic
+            durations, estimator noise, execution rule, infeasible coefficient, seed); default
+            ``RunSettings()``. Read them back as ``env.settings``.
         duration_range: clip range of stochastic draws (default: the generator's range, or
             ``MIN_DURATION..MAX_DURATION``).
-        seed: seed of the environment's randomness (problems, stochastic draws, estimator).
         device: device of all tensors.
     """
 
@@ -94,24 +79,16 @@ class MultiRoundSchedulingEnv(EnvBase):
         generator: ProblemGenerator | str | None = None,
         problems: TensorDictBase | None = None,
         batch_size: int | Sequence[int] | torch.Size | None = None,
-        rounds: int = DEFAULT_ROUNDS,
-        semantics: str = "exact",
-        stochastic: bool = False,
-        estimator_noise: bool = False,
-        infeasible_coef: float = TRAIN_INFEASIBLE_COEF,
-        reference_reward: bool = False,
-        horizon_coef: float | None = None,
-        restrict_same_time: bool = False,
+        settings: RunSettings | None = None,
         duration_range: tuple[float, float] | None = None,
-        seed: int | None = None,
         device: torch.device | str = "cpu",
     ) -> None:
         if generator is not None and problems is not None:
             raise ValueError("pass either a generator or a fixed problems batch, not both")
-        if semantics not in SEMANTICS:
-            raise ValueError(f"semantics must be one of {SEMANTICS}, got {semantics!r}")
-        if rounds < 1:
-            raise ValueError(f"rounds must be at least 1, got {rounds}")
+        if settings is None:
+            settings = RunSettings()
+        elif not isinstance(settings, RunSettings):
+            raise TypeError(f"settings must be a RunSettings, got {type(settings).__name__}")
         if isinstance(generator, str):
             generator = get_generator(generator)
         if generator is None and problems is None:
@@ -120,24 +97,17 @@ class MultiRoundSchedulingEnv(EnvBase):
         super().__init__(device=device, batch_size=size)
         self.generator = generator
         self.problems = None if problems is None else problems.clone().to(self.device)
-        self.rounds = int(rounds)
-        self.semantics = semantics
-        self.stochastic = bool(stochastic)
-        self.estimator_noise = bool(estimator_noise)
-        self.infeasible_coef = float(infeasible_coef)
-        self.reference_reward = bool(reference_reward)
-        self.horizon_coef = horizon_coef
-        self.restrict_same_time = bool(restrict_same_time)
+        self.settings = settings
         if duration_range is None:
             duration_range = getattr(generator, "duration_range", (MIN_DURATION, MAX_DURATION))
         self.duration_range = tuple(float(v) for v in duration_range)
         self.rng = torch.Generator()
-        if seed is None:
+        if settings.seed is None:
             # Derived from torch's global RNG, so torch.manual_seed controls an unseeded env; a
             # generator passed in keeps its own seed.
             self.rng.manual_seed(int(torch.randint(0, 2**62, (1,))))
         else:
-            self.set_seed(seed)
+            self.set_seed(settings.seed)
         template = self.problems if generator is None else generator.batch([])
         self._problem_keys = tuple(template.keys())
         self._make_specs(template)
@@ -168,7 +138,9 @@ class MultiRoundSchedulingEnv(EnvBase):
             return Unbounded(shape=shape, dtype=dtype, device=self.device)
 
         obs = {key: leaf(template[key].shape[1:], template[key].dtype) for key in template.keys()}
-        obs["round"] = Bounded(0, self.rounds, shape=b, dtype=torch.int64, device=self.device)
+        obs["round"] = Bounded(
+            0, self.settings.rounds, shape=b, dtype=torch.int64, device=self.device
+        )
         for key, value in self._initial_results(template).items():
             obs[key] = leaf(value.shape[1:], value.dtype)
         self.observation_spec = Composite(obs, shape=b, device=self.device)
@@ -212,7 +184,7 @@ class MultiRoundSchedulingEnv(EnvBase):
         return self.generator(self.batch_size[0], self.device)
 
     def _estimate(self, td: TensorDictBase) -> torch.Tensor:
-        return estimate_durations(td, noise=self.estimator_noise, generator=self.rng)
+        return estimate_durations(td, noise=self.settings.estimator_noise, generator=self.rng)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         out = self._fresh_problems()
@@ -229,38 +201,25 @@ class MultiRoundSchedulingEnv(EnvBase):
             )
         return out
 
-    def _horizon(self, td: TensorDictBase) -> torch.Tensor:
-        if self.horizon_coef is None:
-            return td["horizon"]
-        file_dur = td["file_durations"] * td["task_mask"].unsqueeze(-1)
-        col = file_dur.sum(1).masked_fill(~td["agent_mask"], float("-inf"))
-        return self.horizon_coef * col.amax(-1)
-
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         td = tensordict
         action = td["action"]
         durations = td["durations"]
-        if self.stochastic:
-            clip = self.duration_range
-            durations = sample_durations(td, generator=self.rng, clip=clip)
+        settings = self.settings
+        if settings.stochastic:
+            durations = sample_durations(td, generator=self.rng, clip=self.duration_range)
         result = evaluate_schedule(
             td,
             action,
-            semantics=self.semantics,
+            semantics=settings.semantics,
             durations=durations,
-            horizon=self._horizon(td),
-            restrict_same_time=self.restrict_same_time,
+            restrict_same_time=settings.restrict_same_time,
         )
         reward = schedule_reward(
-            result,
-            action,
-            td["durations"],
-            td["agent_mask"],
-            infeasible_coef=self.infeasible_coef,
-            reference=self.reference_reward,
+            result, action, td["durations"], td["agent_mask"], settings.infeasible_coef
         )
         out = td.select(*self._problem_keys, strict=True)
-        if self.semantics != "reference":
+        if settings.semantics != "reference":
             out["repetitions"] = td["repetitions"] + executed_pairs(
                 action, result["num_executed"], td["repetitions"].shape[-1]
             )
@@ -270,7 +229,7 @@ class MultiRoundSchedulingEnv(EnvBase):
         out.update(result.select(*RESULT_KEYS))
         out["realized_durations"] = durations
         out["num_executed"] = out["num_executed"].long()
-        done = (out["round"] >= self.rounds).unsqueeze(-1)
+        done = (out["round"] >= settings.rounds).unsqueeze(-1)
         out["reward"] = reward.unsqueeze(-1)
         out["done"] = done
         out["terminated"] = done.clone()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
-from hybridnet_rl.constants import REFERENCE_REWARD_DIVISOR, TRAIN_INFEASIBLE_COEF
+from hybridnet_rl.constants import TRAIN_INFEASIBLE_COEF
 
 
 def remaining_penalty(
@@ -38,15 +38,13 @@ def schedule_reward(
     durations: torch.Tensor,
     agent_mask: torch.Tensor,
     infeasible_coef: float = TRAIN_INFEASIBLE_COEF,
-    reference: bool = False,
 ) -> torch.Tensor:
     """Round reward ``[B]``: ``-makespan`` when feasible, else the infeasible penalty.
 
     Infeasible (paper eq. 1): ``-(makespan of the executed prefix + C_i * remaining_penalty)``,
     where the penalty sums ``durations`` over the pairs from the first failing one on and takes
-    the worst agent. ``reference=True`` divides the infeasible value by
-    :data:`~hybridnet_rl.constants.REFERENCE_REWARD_DIVISOR` (the reference env's ``/3``; its
-    feasible rewards telescope to ``-makespan`` without it).
+    the worst agent. (The reference training env also divided the infeasible value by 3,
+    docs/reference-semantics.md §3.5; nothing here needs that scale, so it is not offered.)
 
     Args:
         result: :func:`~hybridnet_rl.schedule.evaluate_schedule` output (``feasible``,
@@ -55,10 +53,7 @@ def schedule_reward(
         durations: ``[B, N, M]`` durations of the penalty term (the round's expected durations).
         agent_mask: ``[B, M]`` real agents.
         infeasible_coef: ``C_i``.
-        reference: apply the reference ``/3`` factor.
     """
     penalty = remaining_penalty(action, result["num_executed"], durations, agent_mask)
     infeasible = result["makespan"] + infeasible_coef * penalty
-    if reference:
-        infeasible = infeasible / REFERENCE_REWARD_DIVISOR
     return -torch.where(result["feasible"], result["makespan"], infeasible)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult
 from hybridnet_rl.paper.published import TABLE_I, TABLE_II
 from hybridnet_rl.paper.runs import Runner, aggregate, clairvoyant_optimum, fingerprint
@@ -28,7 +29,9 @@ from hybridnet_rl.paper.settings import (
 from hybridnet_rl.paper.tables import Line
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 
-SEMANTICS = "reference"
+#: Table I's setting (the paper-compatible one); Table II adds stochastic humans and noise.
+PAPER_SETTINGS = RunSettings(semantics="reference")
+STOCHASTIC_SETTINGS = PAPER_SETTINGS.replace(stochastic=True, estimator_noise=True)
 Log = Callable[[str], None]
 
 
@@ -88,7 +91,7 @@ def table_i(
                 line.ours[scale] = NOT_TRAINED
                 continue
             log(f"Table I: {row.label} on {scale} ({spec.describe()})")
-            results = runner.run(spec, sets[scale], semantics=SEMANTICS)
+            results = runner.run(spec, sets[scale], PAPER_SETTINGS)
             stats = aggregate([r.summary(optimum[scale]) for r in results])
             if row.exclude_stalls and "adjusted_makespan_excluding_stalls" in stats:
                 stats["adjusted_makespan"] = stats["adjusted_makespan_excluding_stalls"]
@@ -118,7 +121,7 @@ class Clairvoyant:
         key = fingerprint(realized)
         if key not in self.by_draw:
             self.by_draw[key] = clairvoyant_optimum(
-                self.problems, realized, self.time_limit, SEMANTICS, self.runner
+                self.problems, realized, self.time_limit, PAPER_SETTINGS, self.runner
             )
         return self.by_draw[key]
 
@@ -145,9 +148,7 @@ def table_ii(
                 line.ours[scale] = NOT_TRAINED
                 continue
             log(f"Table II: {row.label} on {scale} ({spec.describe()})")
-            results = runner.run(
-                spec, sets[scale], semantics=SEMANTICS, stochastic=True, estimator_noise=True
-            )
+            results = runner.run(spec, sets[scale], STOCHASTIC_SETTINGS)
             log(f"Table II: clairvoyant CP-SAT for {row.label} on {scale}")
             summaries = [r.summary(bounds[scale].optimum(r)) for r in results]
             line.ours[scale] = aggregate(summaries)

@@ -12,12 +12,13 @@ import hashlib
 import json
 import math
 import warnings
-from dataclasses import fields
+from dataclasses import asdict, fields
 from pathlib import Path
 
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
@@ -68,8 +69,8 @@ class Runner:
 
     Args:
         cache_dir: folder of cached results (``None``: no cache). A cached result is reused only
-            when the method, its options, the checkpoint's bytes, the problems, the semantics
-            and the stochastic settings are all the same.
+            when the method, its options, the checkpoint's bytes, the problems and the run
+            settings are all the same.
         progress: show progress bars.
     """
 
@@ -79,51 +80,37 @@ class Runner:
         self._memory: dict[str, list[RunResult]] = {}
 
     def run(
-        self,
-        spec: RunSpec,
-        problems: TensorDict,
-        *,
-        semantics: str = "reference",
-        stochastic: bool = False,
-        estimator_noise: bool = False,
+        self, spec: RunSpec, problems: TensorDict, settings: RunSettings | None = None
     ) -> list[RunResult]:
-        """One :class:`RunResult` per repeat (seed ``i`` for repeat ``i``)."""
-        key = self._key(spec, problems, semantics, stochastic, estimator_noise)
+        """One :class:`RunResult` per repeat: ``settings`` (default: reference semantics) with
+        ``spec.rounds`` rounds and seed ``i`` for repeat ``i``."""
+        settings = RunSettings(semantics="reference") if settings is None else settings
+        key = self._key(spec, problems, settings)
         if key in self._memory:
             return self._memory[key]
         results = self._load(key)
         if results is None:
             results = []
             for seed in range(spec.repeats):
+                repeat = settings.replace(rounds=spec.rounds, seed=seed)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     method = build_method(
                         spec.method,
-                        semantics=semantics,
+                        repeat,
                         samples=spec.samples or 1,
                         checkpoint=spec.checkpoint,
-                        seed=seed,
                         warn_ignored=False,
                         **dict(spec.options),
                     )
                 results.append(
-                    run_method(
-                        method,
-                        problems,
-                        name=spec.key,
-                        rounds=spec.rounds,
-                        semantics=semantics,
-                        stochastic=stochastic,
-                        estimator_noise=estimator_noise,
-                        seed=seed,
-                        progress=self.progress,
-                    )
+                    run_method(method, problems, repeat, name=spec.key, progress=self.progress)
                 )
             self._save(key, results)
         self._memory[key] = results
         return results
 
-    def _key(self, spec, problems, semantics, stochastic, estimator_noise) -> str:
+    def _key(self, spec: RunSpec, problems: TensorDict, settings: RunSettings) -> str:
         payload = {
             "spec": spec.key,
             "options": spec.options,
@@ -131,9 +118,8 @@ class Runner:
             "problems": fingerprint(
                 problems["durations"], problems["file_durations"], problems["deadline"]
             ),
-            "semantics": semantics,
-            "stochastic": stochastic,
-            "estimator_noise": estimator_noise,
+            # Rounds and seeds come from the spec; every other setting can change a result.
+            "settings": {k: v for k, v in asdict(settings).items() if k not in ("rounds", "seed")},
         }
         return hashlib.sha1(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:20]
 
@@ -176,18 +162,21 @@ def clairvoyant_optimum(
     problems: TensorDict,
     realized: torch.Tensor,
     time_limit: float,
-    semantics: str = "reference",
+    settings: RunSettings | None = None,
     runner: Runner | None = None,
 ) -> RunResult:
     """CP-SAT on durations known after the fact: every problem with ``realized`` ``[P, N, M]``.
 
     The batch's ``durations`` and ``estimated_durations`` are both set to the realized ones and
-    the run is deterministic, so CP-SAT plans with exactly what was executed and the evaluator
-    checks its schedule with it: the result's :meth:`RunResult.optimum` bounds every method that
-    executed under these draws.
+    the run is deterministic (``settings``' stochastic draws and estimator noise are turned
+    off; default: reference semantics), so CP-SAT plans with exactly what was executed and the
+    evaluator checks its schedule with it: the result's :meth:`RunResult.optimum` bounds every
+    method that executed under these draws.
     """
+    settings = RunSettings(semantics="reference") if settings is None else settings
+    known_settings = settings.replace(stochastic=False, estimator_noise=False)
     known = problems.clone()
     known["durations"] = realized.to(known["durations"].dtype).clone()
     known["estimated_durations"] = known["durations"].clone()
     spec = RunSpec("cpsat", options=(("time_limit", float(time_limit)),))
-    return (runner or Runner()).run(spec, known, semantics=semantics)[0]
+    return (runner or Runner()).run(spec, known, known_settings)[0]

@@ -19,7 +19,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl.checkpoints import load_policy
 from hybridnet_rl.constants import DEFAULT_ROUNDS
-from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.methods import build_method
@@ -31,6 +31,9 @@ Stat = tuple[float, float | None]
 TIMED: tuple[str, ...] = ("hetgat", "hybridnet")
 #: K of a training step (the paper's batch of 8 rollouts).
 TRAIN_SAMPLES = 8
+#: Evaluation: one round (as the reference timed it); training: the paper's 4-round episodes.
+EVAL_SETTINGS = RunSettings(rounds=1, semantics="reference")
+TRAIN_SETTINGS = RunSettings(rounds=DEFAULT_ROUNDS, semantics="reference")
 
 
 def _stat(values: torch.Tensor) -> Stat:
@@ -55,11 +58,9 @@ def eval_times(
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 method = build_method(
-                    policy, semantics="reference", samples=k, checkpoint=checkpoints.get(policy)
+                    policy, EVAL_SETTINGS, samples=k, checkpoint=checkpoints.get(policy)
                 )
-            result = run_method(
-                method, problems, rounds=1, semantics="reference", chunk_size=1, progress=False
-            )
+            result = run_method(method, problems, EVAL_SETTINGS, chunk_size=1, progress=False)
             row[scale] = _stat(result.runtime_s)
     return out
 
@@ -80,9 +81,7 @@ def train_times(
             log(f"Table III: training time of {policy} on {scale}")
             path = checkpoints.get(policy)
             model = load_policy(path) if path else get_policy(policy)
-            env = MultiRoundSchedulingEnv(
-                generator=get_generator(scale), rounds=DEFAULT_ROUNDS, semantics="reference"
-            )
+            env = MultiRoundSchedulingEnv(generator=get_generator(scale), settings=TRAIN_SETTINGS)
             with tempfile.TemporaryDirectory() as tmp:
                 trainer = Trainer(
                     model,
@@ -99,6 +98,6 @@ def train_times(
                 seconds = []
                 for step in range(settings.train_steps + warmup):
                     metrics = trainer.train_step(step)
-                    seconds.append(k * DEFAULT_ROUNDS / metrics["train/samples_per_s"])
+                    seconds.append(k * TRAIN_SETTINGS.rounds / metrics["train/samples_per_s"])
             row[scale] = _stat(torch.tensor(seconds[warmup:]))
     return out

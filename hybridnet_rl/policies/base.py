@@ -75,7 +75,6 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         num_layers: encoder layers (paper: 3).
         deadline_mask: also mask (agent, task) pairs that would miss a deadline or the horizon
             under the estimated durations (an ablation; off in the paper).
-        semantics: evaluator semantics used to rank ``best_of_k`` samples.
         num_samples: default ``K`` of ``best_of_k``.
 
     Subclasses set ``name`` and ``enc_keys`` (the names of :meth:`encode`'s outputs).
@@ -100,7 +99,6 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         num_heads: int = 8,
         num_layers: int = 3,
         deadline_mask: bool = False,
-        semantics: str = "exact",
         num_samples: int = DEFAULT_NUM_SAMPLES,
     ) -> None:
         super().__init__()
@@ -108,7 +106,6 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             raise ValueError(f"num_samples must be >= 1, got {num_samples}")
         self.hidden_dim, self.num_heads, self.num_layers = hidden_dim, num_heads, num_layers
         self.deadline_mask = deadline_mask
-        self.semantics = semantics
         self.num_samples = num_samples
 
     def make_encoder(self, out_dim: int) -> HetGATEncoder:
@@ -216,6 +213,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         decode: str = "sample",
         num_samples: int | None = None,
         generator: torch.Generator | None = None,
+        semantics: str = "exact",
     ) -> TensorDict:
         """Schedule every problem of ``td`` and write the policy keys into it.
 
@@ -225,6 +223,8 @@ class SchedulingPolicy(nn.Module, abc.ABC):
                 batched pass, the best kept by the evaluator under the estimated durations).
             num_samples: ``K`` of ``best_of_k`` (default ``self.num_samples``).
             generator: random generator of the sampling.
+            semantics: the run's semantics (``RunSettings.semantics``), under which
+                ``best_of_k`` ranks its samples; the policy keeps no copy of its own.
         """
         if decode not in DECODE_STRATEGIES:
             raise ValueError(f"decode must be one of {DECODE_STRATEGIES}, got {decode!r}")
@@ -235,7 +235,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             file_durations = td.get("file_durations", None)
             if file_durations is not None:
                 file_durations = file_durations.repeat_interleave(k, 0)
-            out = out.index(best_of(obs, out, k, self.semantics, file_durations))
+            out = out.index(best_of(obs, out, k, semantics, file_durations))
         else:
             out = self.rollout(td, decode, 1, generator)
         return out.write(td)

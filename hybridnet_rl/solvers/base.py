@@ -61,19 +61,27 @@ class Solver(abc.ABC):
             scheduler may observe; pass ``durations`` only for a clairvoyant bound.
         semantics: ``exact`` or ``reference``; solvers that score schedules use it.
         seed: seed of any randomness.
+        restrict_same_time: the execution rule the solver's schedules are meant for: a
+            later-listed task never starts before an earlier-listed one (the reference EDF and
+            GA rule, :mod:`hybridnet_rl.schedule`). Solvers that score schedules use it, and
+            :func:`~hybridnet_rl.evaluation.run_method` executes them under it.
     """
 
     name: str = "solver"
+    #: See ``restrict_same_time`` above; every solver has it (``run_method`` reads it).
+    restrict_same_time: bool
 
     def __init__(
         self,
         duration_key: str = "estimated_durations",
         semantics: str = "exact",
         seed: int = 0,
+        restrict_same_time: bool = False,
     ) -> None:
         self.duration_key = duration_key
         self.semantics = semantics
         self.seed = seed
+        self.restrict_same_time = bool(restrict_same_time)
 
     @abc.abstractmethod
     def solve(self, td: TensorDict) -> TensorDict:

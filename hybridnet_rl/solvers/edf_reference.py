@@ -172,9 +172,10 @@ def static_problems(td: TensorDict, duration_key: str) -> list[StaticProblem]:
 class EDFReferenceSolver(Solver):
     """The reference EDF dispatcher (docs/reference-semantics.md §7.1), for the published numbers.
 
-    Evaluate its schedules with ``semantics="reference", restrict_same_time=True`` (the
-    ``restrict_same_time`` attribute tells :func:`hybridnet_rl.evaluation.run_method` so); stalled
-    problems carry ``SolverStatus.STALLED`` so metrics can drop them as the reference does.
+    Its schedules are meant for ``semantics="reference"`` and the list-order start rule: its
+    ``restrict_same_time`` is always on, so :func:`hybridnet_rl.evaluation.run_method` executes
+    them under that rule. Stalled problems carry ``SolverStatus.STALLED`` so metrics can drop
+    them as the reference does.
 
     Args:
         duration_key: durations the dispatcher plans and steps with (the reference uses the
@@ -183,15 +184,15 @@ class EDFReferenceSolver(Solver):
         seed: unused (the dispatcher is deterministic).
     """
 
-    restrict_same_time = True
-
     def __init__(
         self,
         duration_key: str = "estimated_durations",
         semantics: str = "reference",
         seed: int = 0,
     ) -> None:
-        super().__init__(duration_key=duration_key, semantics=semantics, seed=seed)
+        super().__init__(
+            duration_key=duration_key, semantics=semantics, seed=seed, restrict_same_time=True
+        )
 
     def solve(self, td: TensorDict) -> TensorDict:
         b, n = td["task_mask"].shape

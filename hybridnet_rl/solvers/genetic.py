@@ -87,8 +87,9 @@ class GeneticSolver(Solver):
         allocation_mutations: task-allocation children per generation.
         order_mutations: task-order children per generation.
         init_mutations: most mutations applied to one initial mutant.
-        restrict_same_time: passed to the evaluator (the reference GA's list-order start rule).
-        duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
+        duration_key, semantics, seed, restrict_same_time: see
+            :class:`~hybridnet_rl.solvers.base.Solver` (``restrict_same_time``: the reference
+            GA's list-order start rule, in the fitness and in execution).
     """
 
     def __init__(
@@ -98,7 +99,6 @@ class GeneticSolver(Solver):
         allocation_mutations: int = 10,
         order_mutations: int = 10,
         init_mutations: int = 3,
-        restrict_same_time: bool = False,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
@@ -110,7 +110,6 @@ class GeneticSolver(Solver):
         self.allocation_mutations = allocation_mutations
         self.order_mutations = order_mutations
         self.init_mutations = init_mutations
-        self.restrict_same_time = restrict_same_time
 
     def _score(self, plan: TensorDict, dur: torch.Tensor, action: torch.Tensor):
         """Fitness ``[B, K]`` and ranking key ``[B, K]`` of ``action`` ``[B, K, N, 2]``."""

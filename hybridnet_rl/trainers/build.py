@@ -11,6 +11,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from hybridnet_rl.configs import CONFIG_DIR, CONFIG_NAME
+from hybridnet_rl.envs import env_from_config
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
@@ -63,19 +64,15 @@ def build_trainer(
     """Instantiate the env, policy, validator, logger and trainer that ``cfg`` describes."""
     out_dir = Path(out_dir)
     torch.manual_seed(cfg.seed)  # the policy's initial weights
-    env = instantiate(cfg.env)
+    env = env_from_config(cfg.env)
     policy = instantiate(cfg.policy)
     tcfg = cfg.trainer
     val = tcfg.validation
     validator = Validator(
         validation_problems(cfg),
-        rounds=val.rounds,
-        semantics=env.semantics,
-        stochastic=env.stochastic,
-        estimator_noise=env.estimator_noise,
+        env.settings.replace(rounds=val.rounds, seed=val.seed),
         decodes=list(val.decodes),
         samples=val.samples,
-        seed=val.seed,
         optimum=val.optimum,
         gantt_dir=out_dir / "gantt" if val.gantt else None,
     )

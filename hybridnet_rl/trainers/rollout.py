@@ -1,10 +1,10 @@
 """Episodes for training: ``K`` rollouts of each problem through the batched multi-round env.
 
 The trainer derives its environments from a user's :class:`MultiRoundSchedulingEnv` (its
-settings and its problem generator): a training env whose generator yields every fresh problem
-``K`` times in a row (rows problem-major, ``b * K + k``), and fixed-problem envs for the greedy
-baseline. Rollouts go through torchrl's ``env.rollout`` with the policy as the TensorDict
-callable, so the log-probabilities keep their graph.
+:class:`~hybridnet_rl.envs.RunSettings` and its problem generator): a training env whose
+generator yields every fresh problem ``K`` times in a row (rows problem-major, ``b * K + k``),
+and fixed-problem envs for the greedy baseline. Rollouts go through torchrl's ``env.rollout``
+with the policy as the TensorDict callable, so the log-probabilities keep their graph.
 """
 
 from __future__ import annotations
@@ -13,19 +13,6 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from hybridnet_rl.envs import RESULT_KEYS, MultiRoundSchedulingEnv
-
-#: Constructor settings of :class:`MultiRoundSchedulingEnv` that derived envs inherit.
-ENV_OPTIONS: tuple[str, ...] = (
-    "rounds",
-    "semantics",
-    "stochastic",
-    "estimator_noise",
-    "infeasible_coef",
-    "reference_reward",
-    "horizon_coef",
-    "duration_range",
-    "restrict_same_time",
-)
 
 
 class RepeatedGenerator:
@@ -55,11 +42,6 @@ class RepeatedGenerator:
         self.base.reseed(seed)
 
 
-def env_options(env: MultiRoundSchedulingEnv) -> dict:
-    """The settings of ``env`` that a derived env must share."""
-    return {key: getattr(env, key) for key in ENV_OPTIONS}
-
-
 def training_env(
     env: MultiRoundSchedulingEnv, num_problems: int, num_samples: int
 ) -> MultiRoundSchedulingEnv:
@@ -72,17 +54,22 @@ def training_env(
     return MultiRoundSchedulingEnv(
         generator=RepeatedGenerator(env.generator, num_samples),
         batch_size=num_problems * num_samples,
+        settings=env.settings,
+        duration_range=env.duration_range,
         device=env.device,
-        **env_options(env),
     )
 
 
 def fixed_env(
     like: MultiRoundSchedulingEnv, problems: TensorDictBase, seed: int
 ) -> MultiRoundSchedulingEnv:
-    """An env with the settings of ``like`` that always resets to ``problems``."""
+    """An env with the settings of ``like`` (seeded with ``seed``) that always resets to
+    ``problems``."""
     return MultiRoundSchedulingEnv(
-        problems=problems, seed=seed, device=like.device, **env_options(like)
+        problems=problems,
+        settings=like.settings.replace(seed=seed),
+        duration_range=like.duration_range,
+        device=like.device,
     )
 
 
@@ -108,7 +95,8 @@ def rollout(
     generator: torch.Generator | None = None,
     num_samples: int = 1,
 ) -> TensorDictBase:
-    """Run ``policy`` from the reset observation ``tensordict`` for ``env.rounds`` rounds.
+    """Run ``policy`` from the reset observation ``tensordict`` for ``env.settings.rounds``
+    rounds (a ``best_of_k`` decode ranks under ``env.settings.semantics``).
 
     With ``num_samples = K > 1`` (rows ``b * K + k`` are episodes of problem ``b``), a round
     whose ``K`` observations of each problem are still identical (the first round without
@@ -121,10 +109,10 @@ def rollout(
     def act(td: TensorDictBase) -> TensorDictBase:
         if decode == "sample" and num_samples > 1 and _repeated(policy.observe(td), num_samples):
             return policy.rollout(td[::num_samples], "sample", num_samples, generator).write(td)
-        return policy(td, decode=decode, generator=generator)
+        return policy(td, decode=decode, generator=generator, semantics=env.settings.semantics)
 
     return env.rollout(
-        env.rounds,
+        env.settings.rounds,
         policy=act,
         tensordict=tensordict,
         auto_reset=False,

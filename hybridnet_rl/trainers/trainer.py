@@ -207,7 +207,7 @@ class Trainer:
 
     def train_step(self, step: int) -> dict[str, float]:
         """Sample, evaluate and update once; returns the step's metrics."""
-        b, k, r = self.num_problems, self.num_samples, self.env.rounds
+        b, k, r = self.num_problems, self.num_samples, self.env.settings.rounds
         seed = step_seed(self.seed, step)
         self.env.set_seed(seed)
         self.sampler.manual_seed(seed)

@@ -15,7 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl import metrics
-from hybridnet_rl.constants import DEFAULT_ROUNDS
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.methods import PolicyMethod, build_method
 from hybridnet_rl.policies import DECODE_STRATEGIES, SchedulingPolicy
@@ -35,13 +35,11 @@ class Validator:
 
     Args:
         problems: the validation problem batch.
-        rounds: rounds per problem.
-        semantics: evaluator semantics.
-        stochastic: stochastic human durations (the env's seeded draws).
-        estimator_noise: noisy Learning Curve Estimator.
+        settings: how the problems are run (rounds, semantics, stochastic durations, estimator
+            noise); their seed (0 when ``None``) seeds the sampling and the env. Default
+            ``RunSettings(seed=0)``.
         decodes: decode strategies to score (``greedy``, ``sample``, ``best_of_k``).
         samples: ``K`` of ``best_of_k``.
-        seed: seed of the sampling and of the env.
         optimum: compute the CP-SAT optimum of the first round for the gap.
         gantt_dir: if given, draw the first problem's first-round schedule of the last decode
             there at every validation (needs :mod:`hybridnet_rl.gantt`).
@@ -50,13 +48,9 @@ class Validator:
     def __init__(
         self,
         problems: TensorDict,
-        rounds: int = DEFAULT_ROUNDS,
-        semantics: str = "exact",
-        stochastic: bool = False,
-        estimator_noise: bool = False,
+        settings: RunSettings | None = None,
         decodes: tuple[str, ...] | list[str] = ("greedy", "best_of_k"),
         samples: int = 16,
-        seed: int = 0,
         optimum: bool = True,
         gantt_dir: str | Path | None = None,
     ) -> None:
@@ -66,35 +60,23 @@ class Validator:
                 f"decodes must be a non-empty subset of {DECODE_STRATEGIES}, got {bad}"
             )
         self.problems = problems
-        self.rounds = int(rounds)
-        self.semantics = semantics
-        self.stochastic = bool(stochastic)
-        self.estimator_noise = bool(estimator_noise)
+        settings = RunSettings(seed=0) if settings is None else settings
+        # A fixed seed, so that repeated validations are comparable.
+        self.settings = settings.replace(seed=settings.seed or 0)
         self.decodes = tuple(decodes)
         self.samples = int(samples)
-        self.seed = int(seed)
         self.want_optimum = bool(optimum)
         self.gantt_dir = None if gantt_dir is None else Path(gantt_dir)
         self._optimum: torch.Tensor | None = None
         self.last_gantt: Path | None = None
 
-    def _run(self, method, name: str, rounds: int, **options) -> RunResult:
-        return run_method(
-            method,
-            self.problems,
-            name=name,
-            rounds=rounds,
-            semantics=self.semantics,
-            seed=self.seed,
-            progress=False,
-            **options,
-        )
-
     def optimum(self) -> torch.Tensor | None:
         """``[P, 1]`` CP-SAT optimum of the first round (expected durations); computed once."""
         if self.want_optimum and self._optimum is None:
-            cpsat = build_method("cpsat", semantics=self.semantics)
-            self._optimum = self._run(cpsat, "cpsat", 1).optimum()
+            # One deterministic round: the problems as given, before anyone learns.
+            first = self.settings.replace(rounds=1, stochastic=False, estimator_noise=False)
+            cpsat = build_method("cpsat", first)
+            self._optimum = run_method(cpsat, self.problems, first, progress=False).optimum()
         return self._optimum
 
     def __call__(self, policy: SchedulingPolicy, step: int | None = None) -> dict[str, float]:
@@ -106,13 +88,9 @@ class Validator:
         try:
             for decode in self.decodes:
                 k = self.samples if decode == "best_of_k" else 1
-                method = PolicyMethod(policy, decode=decode, samples=k, seed=self.seed)
-                result = self._run(
-                    method,
-                    decode,
-                    self.rounds,
-                    stochastic=self.stochastic,
-                    estimator_noise=self.estimator_noise,
+                method = PolicyMethod(policy, self.settings, decode=decode, samples=k)
+                result = run_method(
+                    method, self.problems, self.settings, name=decode, progress=False
                 )
                 for key, value in self._summarize(result, optimum, k).items():
                     out[f"{decode}/{key}"] = value

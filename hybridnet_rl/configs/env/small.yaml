@@ -1,4 +1,7 @@
 # Deterministic humans, 9-11 tasks, 2 robots + 2 humans (the paper's small scale).
+# Built by hybridnet_rl.envs.env_from_config: the generator, and every other key is a field of
+# hybridnet_rl.envs.RunSettings (rounds, semantics, stochastic, estimator_noise,
+# restrict_same_time, infeasible_coef, seed).
 _target_: hybridnet_rl.envs.MultiRoundSchedulingEnv
 generator:
   _target_: hybridnet_rl.generator.get_generator
@@ -13,5 +16,3 @@ semantics: exact          # or reference (the reference env's prefix rule and fi
 stochastic: false         # stochastic human durations, one draw per round
 estimator_noise: false    # noisy Learning Curve Estimator
 infeasible_coef: 2.0      # C_i of the infeasible reward (paper: 2.0 in training)
-reference_reward: false   # divide the infeasible reward by 3, as the reference env
-horizon_coef: null        # null: each problem's horizon (C = 1)

@@ -6,5 +6,4 @@ num_layers: 3
 embed_dim: 32
 selector_hidden: 32
 deadline_mask: false
-semantics: ${env.semantics}
 num_samples: 16

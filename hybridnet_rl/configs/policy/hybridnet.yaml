@@ -6,5 +6,4 @@ num_layers: 3
 lstm_dim: 32
 selector_hidden: 64
 deadline_mask: false            # mask pairs that would certainly miss a deadline (ablation)
-semantics: ${env.semantics}     # ranking of best-of-K samples
 num_samples: 16
