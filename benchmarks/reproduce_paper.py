@@ -16,15 +16,21 @@ from pathlib import Path
 
 import torch
 
-from hybridnet_rl.paper import DEFAULT_CHECKPOINTS, reproduce
+from hybridnet_rl.paper import DEFAULT_CHECKPOINTS, QUICK_OUT_DIR, reproduce
 
 RESULTS = Path(__file__).resolve().parent / "results"
+QUICK_OUT = Path(__file__).resolve().parents[1] / QUICK_OUT_DIR
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few problems (CI, ~1-2 min)")
-    parser.add_argument("--out", type=Path, default=None, help="default benchmarks/results[/quick]")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=f"default benchmarks/results (--quick: {QUICK_OUT_DIR})",
+    )
     parser.add_argument("--cache", type=Path, default=None, help="reuse results stored here")
     parser.add_argument("--no-learning", action="store_true", help="skip the learning benchmark")
     parser.add_argument(
@@ -48,7 +54,7 @@ def main() -> int:
             )
         mapping[key] = value
     torch.set_num_threads(1)
-    out = args.out or (RESULTS / "quick" if args.quick else RESULTS)
+    out = args.out or (QUICK_OUT if args.quick else RESULTS)
     return reproduce(
         quick=args.quick,
         out=out,

@@ -3,7 +3,9 @@
     python benchmarks/solver_speed.py [--count 20] [--limits 0.5,2] [--out FILE]
 
 Per-problem time is the solver's own ``solve_time`` where it reports one (CP-SAT,
-edf-reference), else the batch wall time divided by the batch size. The time-limit rows solve
+edf-reference), else the batch wall time divided by the batch size: those solvers (random, EDF,
+the GA) schedule the whole batch at once, so they have no per-problem maximum ("–"). The
+time-limit rows solve
 problems too hard to finish within the limit (generated large / 100-task problems) and report the
 largest observed wall time as a multiple of the limit.
 """
@@ -21,22 +23,24 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from hybridnet_rl.constants import SCALES  # noqa: E402
 from hybridnet_rl.generator import get_generator  # noqa: E402
 from hybridnet_rl.solvers.base import SolverStatus, get_solver  # noqa: E402
 
 SOLVERS = ("random", "edf", "edf-reference", "genetic", "cpsat")
-SCALES = ("small", "medium", "large")
 
 
-def per_problem_seconds(name: str, td, **kwargs) -> tuple[float, float, torch.Tensor]:
-    """(mean, max) seconds per problem and the solver statuses."""
+def per_problem_seconds(name: str, td, **kwargs) -> tuple[float, float | None, torch.Tensor]:
+    """(mean, max) seconds per problem and the solver statuses; max is ``None`` for a solver
+    that times only the whole batch (its per-problem time is the batch mean by construction)."""
     solver = get_solver(name, **kwargs)
     start = time.perf_counter()
     out = solver(td.clone())
     wall = time.perf_counter() - start
     own = out["solve_time"]
-    times = own if torch.isfinite(own).all() else torch.full_like(own, wall / td.batch_size[0])
-    return float(times.mean()), float(times.max()), out["solver_status"]
+    if not torch.isfinite(own).all():
+        return wall / td.batch_size[0], None, out["solver_status"]
+    return float(own.mean()), float(own.max()), out["solver_status"]
 
 
 def main() -> None:
@@ -48,7 +52,9 @@ def main() -> None:
     torch.set_num_threads(1)
     lines = [
         f"Seconds per problem, {args.count} generated problems per scale (seed 0), 1 torch thread,",
-        "CP-SAT with its default 20 s limit and 1 worker.",
+        "CP-SAT with its default 20 s limit and 1 worker. max: the slowest problem, for the "
+        "solvers that time each problem (edf-reference, cpsat); random, edf and genetic schedule "
+        "the whole batch at once, so only their mean (batch wall time / batch size) exists: –.",
         "",
         "| solver | " + " | ".join(f"{s} mean | {s} max" for s in SCALES) + " |",
         "|---|" + "---|---|" * len(SCALES),
@@ -58,7 +64,7 @@ def main() -> None:
         cells = []
         for scale in SCALES:
             mean, worst, _ = per_problem_seconds(name, problems[scale])
-            cells += [f"{mean:.4f}", f"{worst:.4f}"]
+            cells += [f"{mean:.4f}", "–" if worst is None else f"{worst:.4f}"]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
         print(lines[-1], flush=True)
     lines += [

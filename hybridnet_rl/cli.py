@@ -13,6 +13,7 @@ import sys
 
 import torch
 
+from hybridnet_rl.errors import UserError
 from hybridnet_rl.generator import GenerationError
 from hybridnet_rl.io import ReferenceFormatError
 from hybridnet_rl.problem import ProblemError
@@ -25,10 +26,6 @@ COMMANDS: dict[str, str] = {
     "show": "draw the Gantt chart of one problem's schedule",
     "demo": "generate problems, solve them with every method, print the table, draw a Gantt",
 }
-
-
-class UserError(Exception):
-    """An error caused by the user's input; printed as one line."""
 
 
 def build_parser() -> argparse.ArgumentParser:

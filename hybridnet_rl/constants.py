@@ -10,8 +10,13 @@ ESTIMATOR_DECAY: float = 0.5
 #: Reference duration range (``problem_NNNN.txt`` header: min_dur max_dur).
 MIN_DURATION: int = 15
 MAX_DURATION: int = 100
-#: Semantics accepted by the evaluator and the environment.
-SEMANTICS: tuple[str, ...] = ("exact", "reference")
+#: Semantics accepted by the evaluator and the environment: the complete schedule is checked
+#: (``exact``), or the reference implementation's prefix rule (``reference``).
+EXACT: str = "exact"
+REFERENCE: str = "reference"
+SEMANTICS: tuple[str, ...] = (EXACT, REFERENCE)
+#: The paper's problem scales (generator presets, and the columns of its tables).
+SCALES: tuple[str, ...] = ("small", "medium", "large")
 #: Generator (docs/reference-semantics.md §2.1): deadline probability, waits per task, max wait.
 DEADLINE_PROB: float = 0.25
 WAIT_PROB: float = 0.25

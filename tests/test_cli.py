@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from hybridnet_rl.cli import main
+from hybridnet_rl.cli import build_parser, main
 from hybridnet_rl.io import load_folder
 
 
@@ -181,3 +181,65 @@ def test_demo_runs_every_method(tmp_path):
     for method in ("hybridnet", "edf", "genetic", "cpsat"):  # hybridnet: the shipped checkpoint
         assert f"| {method} |" in table
     assert (tmp_path / "gantt.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("extra", "rounds"),
+    [(["--semantics", "reference"], 1), (["--semantics", "reference", "--stochastic"], 4), ([], 4)],
+)
+def test_solve_default_rounds(tmp_path, capsys, extra, rounds):
+    """Reference semantics with deterministic humans repeats one problem: one round by default."""
+    out = tmp_path / "r.json"
+    argv = ["solve", "--method", "edf", "--generate", "small:3", "--out", str(out)]
+    assert main([*argv, *extra, "--no-progress"]) == 0
+    payload = json.loads(out.read_text())
+    assert payload["settings"]["rounds"] == rounds
+    assert len(payload["problems"]) == 3 * rounds
+    assert ("every round is the same problem" in capsys.readouterr().out) == (rounds == 1)
+
+
+def test_results_json_one_line_per_record(tmp_path):
+    out = tmp_path / "r.json"
+    argv = [
+        "solve",
+        "--method",
+        "edf",
+        "--generate",
+        "small:20",
+        "--rounds",
+        "2",
+        "--out",
+        str(out),
+    ]
+    assert main([*argv, "--no-progress"]) == 0
+    text = out.read_text()
+    payload = json.loads(text)
+    lines = text.splitlines()
+    # one line per record, plus the settings and summary keys and the brackets
+    assert len(lines) < len(payload["problems"]) + len(payload["settings"]) + 40
+    assert sum('"schedule": [[' in line for line in lines) == len(payload["problems"]) == 40
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["demo", "--count", "2", "--no-progress"],
+        [
+            "benchmark",
+            "--methods",
+            "edf",
+            "--generate",
+            "small:2",
+            "--rounds",
+            "1",
+            "--no-progress",
+        ],
+    ],
+)
+def test_commands_leave_their_arguments_alone(tmp_path, argv):
+    parser = build_parser()
+    args, _ = parser.parse_known_args([*argv, "--out", str(tmp_path)])
+    args.overrides = []
+    before = dict(vars(args))
+    assert args._run(args) == 0
+    assert vars(args) == before

@@ -11,6 +11,7 @@ import torch
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
+from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import adjusted_makespan
 from hybridnet_rl.problem import ProblemError, ProblemSpec, problem_batch
@@ -221,3 +222,14 @@ def test_gap_to_bound_and_outcome_counts():
     unknown = torch.tensor([False, False, False, True])
     counts = metrics.outcome_counts(feasible, optimal, unknown)
     assert counts == {"optimal": 1, "feasible": 1, "infeasible": 1, "unknown": 1}
+
+
+def test_deterministic_limit_stops_the_same_way_every_run():
+    """A search stopped by deterministic time (one worker) ends the same on every run."""
+    td = get_generator("large", seed=1, num_tasks=(40, 40), num_robots=4, num_humans=4)(1)
+    runs = [
+        get_solver("cpsat", time_limit=60.0, deterministic_limit=0.02)(td.clone()) for _ in range(2)
+    ]
+    assert int(runs[0]["solver_status"][0]) == SolverStatus.FEASIBLE  # the limit did stop it
+    assert torch.equal(runs[0]["action"], runs[1]["action"])
+    assert torch.equal(runs[0]["solver_bound"], runs[1]["solver_bound"])

@@ -7,24 +7,26 @@ import math
 import pytest
 import torch
 
-from hybridnet_rl import learning_benchmark
 from hybridnet_rl.checkpoints import read_checkpoint, save_policy, write_checkpoint
+from hybridnet_rl.constants import SCALES
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.generator import get_generator
-from hybridnet_rl.learning_benchmark import (
+from hybridnet_rl.paper import QUICK, PaperSettings, reproduce
+from hybridnet_rl.paper import learning as learning_benchmark
+from hybridnet_rl.paper import settings as paper_settings
+from hybridnet_rl.paper.document import paper_row_name
+from hybridnet_rl.paper.experiments import STOCHASTIC_SETTINGS, table_i, table_ii
+from hybridnet_rl.paper.learning import (
     BOUND,
     LearningSettings,
     executed_human_duration,
     learning_bound,
     run_learning_benchmark,
 )
-from hybridnet_rl.paper import QUICK, PaperSettings, reproduce
-from hybridnet_rl.paper import settings as paper_settings
-from hybridnet_rl.paper.experiments import STOCHASTIC_SETTINGS, table_i, table_ii
+from hybridnet_rl.paper.plots import shared_rows
 from hybridnet_rl.paper.runs import Runner, aggregate, clairvoyant_optimum
 from hybridnet_rl.paper.settings import (
     NOT_TRAINED,
-    SCALES,
     RunSpec,
     find_checkpoint,
     table_i_rows,
@@ -276,3 +278,32 @@ def test_learning_rows_put_the_aware_policy_beside_a_reference_trained_one(
     assert learning_benchmark.pick_policies("medium", {"hybridnet/gradual": "absent"}) == [
         (shipped, rows[1][1], False)
     ]
+
+
+@pytest.mark.parametrize(("objective", "marked"), [("self_imitation", True), ("reinforce", False)])
+def test_rows_say_when_training_ended_with_self_imitation(
+    no_shipped, untrained_checkpoint, tmp_path, objective, marked
+):
+    state = read_checkpoint(untrained_checkpoint)
+    config = {"trainer": {"baseline": "batch_mean", "objective": objective}}
+    path = write_checkpoint({**state, "train_config": config}, tmp_path / f"{objective}.pt")
+    rows = table_i_rows(TINY, {"hybridnet/small/batch_mean": str(path)})
+    row = next(r for r in rows if r.run is not None and r.run.checkpoint == str(path))
+    assert ("then self-imitation" in row.label) == marked
+    assert row.like_paper == (not marked)
+    assert paper_row_name(row.paper_key) == f"HybridNet Small (batch mean), K={TINY.ks[0]}"
+
+
+def test_plot_panels_share_one_row_set():
+    lines = [
+        Line("small only", ours={"small": {"feasibility_pct": (80.0, 1.0)}}),
+        Line(
+            "medium only", ours={"small": NOT_TRAINED, "medium": {"feasibility_pct": (70.0, None)}}
+        ),
+        Line("nowhere", ours={"small": NOT_TRAINED}),
+    ]
+    names, values = shared_rows(lines, ("small", "medium"), "feasibility_pct")
+    assert names == ["small only", "medium only"]
+    assert values["small"][0][:2] == (80.0, 1.0) and values["small"][1][3] == "not trained"
+    assert math.isnan(values["medium"][0][0]) and values["medium"][0][3] == "not run"
+    assert values["medium"][1][0] == 70.0 and values["medium"][1][3] == ""

@@ -9,7 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.cli import UserError
+from tensordict import TensorDict
+
 from hybridnet_rl.commands.common import (
     add_problem_arguments,
     add_run_arguments,
@@ -20,8 +21,10 @@ from hybridnet_rl.commands.common import (
     write_json,
 )
 from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult
-from hybridnet_rl.report import markdown_table, plot_summary
+from hybridnet_rl.paper.report import markdown_table, plot_summary
+from hybridnet_rl.paper.settings import QUICK_OUT_DIR
 
 CEILING_METHOD = "cpsat"
 
@@ -31,42 +34,58 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--preset", choices=["paper"], default=None, help="reproduce the paper's tables instead"
     )
-    parser.add_argument("--quick", action="store_true", help="with --preset: a few problems")
+    parser.add_argument(
+        "--quick", action="store_true", help=f"with --preset: a few problems, into {QUICK_OUT_DIR}"
+    )
     add_problem_arguments(parser, required=False)
     add_run_arguments(parser)
     parser.add_argument("--no-ceiling", action="store_true", help="do not run CP-SAT")
-    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--out", type=Path, default=None, help="output folder")
 
 
-def run_benchmark(
-    args: argparse.Namespace, methods: list[str], settings: RunSettings
+def solve_all(
+    methods: list[str],
+    problems: TensorDict,
+    args: argparse.Namespace,
+    settings: RunSettings,
+    ceiling: bool = True,
+    checkpoint: str | None = None,
 ) -> dict[str, RunResult]:
-    problems, names = load_problems(args)
+    """Every method (and CP-SAT, for the optimum, if ``ceiling``) on ``problems``."""
+    ordered = list(dict.fromkeys(methods + ([CEILING_METHOD] if ceiling else [])))
     results: dict[str, RunResult] = {}
-    ordered = list(dict.fromkeys(methods + ([] if args.no_ceiling else [CEILING_METHOD])))
     for name in ordered:
-        method = make_method(name, args, settings, warn_ignored=False)
+        method = make_method(name, args, settings, warn_ignored=False, checkpoint=checkpoint)
         results[name] = run_from_args(method, problems, settings, args, name)
-    args._names, args._problems = names, problems
     return results
+
+
+def summarize(results: dict[str, RunResult], ceiling: bool) -> dict[str, dict[str, float]]:
+    """Each method's metrics, with gaps to CP-SAT's optimum when it ran."""
+    optimum = results[CEILING_METHOD].optimum() if ceiling else None
+    return {name: r.summary(optimum) for name, r in results.items()}
 
 
 def run(args: argparse.Namespace) -> int:
     if args.preset == "paper":
         from hybridnet_rl.paper import reproduce
 
-        return reproduce(quick=args.quick, out=args.out)
+        out = args.out or (Path(QUICK_OUT_DIR) if args.quick else None)
+        if out is None:
+            raise UserError("--out is required (the folder of the tables)")
+        return reproduce(quick=args.quick, out=out)
+    if args.out is None:
+        raise UserError("--out is required (the folder of table.md, plot.png, results.json)")
     if not args.methods:
         raise UserError("--methods is required (or --preset paper)")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    problems, names, source = load_problems(args)
     settings = run_settings(args)
-    results = run_benchmark(args, methods, settings)
-    optimum = None if args.no_ceiling else results[CEILING_METHOD].optimum()
-    summaries = {name: r.summary(optimum) for name, r in results.items()}
+    results = solve_all(methods, problems, args, settings, ceiling=not args.no_ceiling)
+    summaries = summarize(results, ceiling=not args.no_ceiling)
     table = markdown_table(summaries)
-    source = args._source
     header = (
-        f"Benchmark on {source} ({len(args._names)} problems x {settings.rounds} rounds, "
+        f"Benchmark on {source} ({len(names)} problems x {settings.rounds} rounds, "
         f"{settings.semantics} semantics{', stochastic humans' if settings.stochastic else ''})"
     )
     gave_up = [note for r in results.values() if (note := r.gave_up_note())]
@@ -74,9 +93,8 @@ def run(args: argparse.Namespace) -> int:
         header += f"\n\n{'; '.join(gave_up)}: counted infeasible."
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "table.md").write_text(f"{header}\n\n{table}\n")
-    ceiling = None
-    optimum_makespan = None
-    if optimum is not None:
+    ceiling = optimum_makespan = None
+    if not args.no_ceiling:
         ceiling = summaries[CEILING_METHOD].get("feasibility_pct")
         optimum_makespan = summaries[CEILING_METHOD].get("adjusted_makespan")
     plot_summary(summaries, args.out / "plot.png", ceiling, optimum_makespan, title=header)
@@ -84,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         args.out / "results.json",
         {
             "summaries": summaries,
-            "problems": {name: r.records(args._names) for name, r in results.items()},
+            "problems": {name: r.records(names) for name, r in results.items()},
         },
     )
     print(f"{header}\n\n{table}\n\nwrote {args.out}/table.md, plot.png, results.json")

@@ -6,12 +6,13 @@ import argparse
 import json
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 from tensordict import TensorDict
 
-from hybridnet_rl.cli import UserError
 from hybridnet_rl.constants import DEFAULT_ROUNDS, SEMANTICS
 from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
 from hybridnet_rl.io import load_data
@@ -91,7 +92,13 @@ def generator_from_args(
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--semantics", choices=SEMANTICS, default="exact")
-    parser.add_argument("--rounds", type=int, default=DEFAULT_ROUNDS)
+    parser.add_argument(
+        "--rounds",
+        type=int,
+        default=None,
+        help=f"rounds per problem (default {DEFAULT_ROUNDS}; 1 where every round is the same "
+        "problem: reference semantics without stochastic humans or estimator noise)",
+    )
     parser.add_argument("--stochastic", action="store_true", help="stochastic human durations")
     parser.add_argument(
         "--estimator-noise", action="store_true", help="noisy Learning Curve Estimator"
@@ -117,38 +124,68 @@ def parse_generate(spec: str) -> tuple[str, int, int]:
     return parts[0], count, seed
 
 
-def load_problems(args: argparse.Namespace) -> tuple[TensorDict, list[str]]:
-    """The problem batch and problem names selected by ``--data`` / ``--generate``."""
+def identical_rounds(args: argparse.Namespace) -> bool:
+    """Whether every round poses the same problem: the reference semantics never lets humans
+    learn, and without stochastic durations or estimator noise nothing else changes."""
+    return args.semantics == "reference" and not (args.stochastic or args.estimator_noise)
+
+
+def rounds_of(args: argparse.Namespace) -> int:
+    """``--rounds``, or its default: 1 where :func:`identical_rounds`, else the paper's 4."""
+    if args.rounds is not None:
+        return args.rounds
+    return 1 if identical_rounds(args) else DEFAULT_ROUNDS
+
+
+class ProblemSet(NamedTuple):
+    """The problems a command runs on: the batch, the problem names and a line saying where
+    they came from (``paper:small``, ``generated small:20 (...)``)."""
+
+    batch: TensorDict
+    names: list[str]
+    source: str
+
+
+def generated_problems(
+    args: argparse.Namespace, scale: str, count: int, seed: int, limit: int | None = None
+) -> ProblemSet:
+    """``count`` problems of preset ``scale`` with the team flags of ``args``, named
+    ``<generator label>_<seed>_NNNN`` (the first ``limit`` of them)."""
+    generator = generator_from_args(args, scale, seed)
+    specs = generator.sample(count)[:limit]
+    for idx, spec in enumerate(specs, start=1):
+        spec.name = f"{generator.label}_{seed}_{idx:04d}"
+    source = f"generated {scale}:{count}:{seed} ({generator.describe()})"
+    return ProblemSet(problem_batch(specs), [s.name for s in specs], source)
+
+
+def load_problems(args: argparse.Namespace) -> ProblemSet:
+    """The problems selected by ``--data`` / ``--generate`` (and ``--limit``)."""
     if args.data is None and args.generate is None:
         raise UserError("one of --data or --generate is required")
-    if args.data is not None:
-        given = [f"--{flag}" for flag in _TEAM_FLAGS if getattr(args, flag) is not None]
-        if given:
-            raise UserError(f"{', '.join(given)}: only for --generate, not --data")
-        try:
-            specs = load_data(args.data, limit=args.limit)
-        except FileNotFoundError as err:
-            raise UserError(f"--data {err}") from None
-        args._source = str(args.data)
-    else:
-        scale, count, seed = parse_generate(args.generate)
-        generator = generator_from_args(args, scale, seed)
-        specs = generator.sample(count)[: args.limit]
-        for idx, spec in enumerate(specs, start=1):
-            spec.name = f"{generator.label}_{seed}_{idx:04d}"
-        args._source = f"generated {args.generate} ({generator.describe()})"
     if args.limit is not None and args.limit < 1:
         raise UserError("--limit must be at least 1")
-    return problem_batch(specs), [s.name for s in specs]
+    if args.data is None:
+        scale, count, seed = parse_generate(args.generate)
+        return generated_problems(args, scale, count, seed, args.limit)
+    given = [f"--{flag}" for flag in _TEAM_FLAGS if getattr(args, flag) is not None]
+    if given:
+        raise UserError(f"{', '.join(given)}: only for --generate, not --data")
+    try:
+        specs = load_data(args.data, limit=args.limit)
+    except FileNotFoundError as err:
+        raise UserError(f"--data {err}") from None
+    return ProblemSet(problem_batch(specs), [s.name for s in specs], str(args.data))
 
 
 def run_settings(args: argparse.Namespace) -> RunSettings:
     """The :class:`~hybridnet_rl.envs.RunSettings` of the command line (build it once)."""
-    if args.rounds < 1:
-        raise UserError(f"--rounds must be at least 1, got {args.rounds}")
+    rounds = rounds_of(args)
+    if rounds < 1:
+        raise UserError(f"--rounds must be at least 1, got {rounds}")
     try:
         return RunSettings(
-            rounds=args.rounds,
+            rounds=rounds,
             semantics=args.semantics,
             stochastic=args.stochastic,
             estimator_noise=args.estimator_noise,
@@ -159,9 +196,15 @@ def run_settings(args: argparse.Namespace) -> RunSettings:
 
 
 def make_method(
-    name: str, args: argparse.Namespace, settings: RunSettings, warn_ignored: bool = True
+    name: str,
+    args: argparse.Namespace,
+    settings: RunSettings,
+    warn_ignored: bool = True,
+    checkpoint: str | None = None,
 ):
-    """The method ``name`` for runs under ``settings``, with the command line's options."""
+    """The method ``name`` for runs under ``settings``, with the command line's options;
+    ``checkpoint`` (for policies) replaces ``--checkpoint``."""
+    checkpoint = checkpoint or args.checkpoint
     if args.samples < 1:
         raise UserError(f"--samples must be at least 1, got {args.samples}")
     try:
@@ -172,7 +215,7 @@ def make_method(
                 settings,
                 samples=args.samples,
                 # In a multi-method run the checkpoint is meant for the policies among them.
-                checkpoint=args.checkpoint if warn_ignored or name in POLICIES else None,
+                checkpoint=checkpoint if warn_ignored or name in POLICIES else None,
                 warn_ignored=warn_ignored,
                 time_limit=args.time_limit,
                 num_workers=args.workers,
@@ -182,12 +225,56 @@ def make_method(
 
 
 def run_from_args(
-    method, problems: TensorDict, settings: RunSettings, args: argparse.Namespace, name: str
+    method,
+    problems: TensorDict,
+    settings: RunSettings,
+    args: argparse.Namespace,
+    name: str,
+    progress: bool = True,
 ) -> RunResult:
-    """:func:`~hybridnet_rl.evaluation.run_method` with the command line's progress option."""
-    return run_method(method, problems, settings, name=name, progress=not args.no_progress)
+    """:func:`~hybridnet_rl.evaluation.run_method` with progress bars unless ``--no-progress``
+    or ``progress=False``."""
+    progress = progress and not args.no_progress
+    return run_method(method, problems, settings, name=name, progress=progress)
 
 
 def write_json(path: Path, payload: dict) -> None:
+    """Write ``payload`` as JSON that stays readable at hundreds of problems: one key per line
+    down to the lists, and one line per list item (a per-problem record, a schedule)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(payload, indent=1))
+    path.write_text(_json(payload, 0) + "\n")
+
+
+def _json(value, depth: int, in_list: bool = False) -> str:
+    pad, inner = " " * depth, " " * (depth + 1)
+    if isinstance(value, dict) and value and not _one_line(value, in_list):
+        items = [f"{inner}{json.dumps(str(k))}: {_json(v, depth + 1)}" for k, v in value.items()]
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(value, list) and value and any(isinstance(v, dict) for v in value):
+        items = [f"{inner}{_json(v, depth + 1, in_list=True)}" for v in value]
+        return "[\n" + ",\n".join(items) + f"\n{pad}]"
+    return json.dumps(_rounded(value))
+
+
+def _one_line(value: dict, in_list: bool) -> bool:
+    """A dict without nested dicts goes on one line when it is a list item (a record) or short."""
+    if any(_has_dict(v) for v in value.values()):
+        return False
+    return in_list or len(json.dumps(_rounded(value))) <= 100
+
+
+def _has_dict(value) -> bool:
+    if isinstance(value, dict):
+        return True
+    return isinstance(value, list) and any(_has_dict(v) for v in value)
+
+
+def _rounded(value):
+    """Floats to 7 significant digits (float32 results print as 224.88, not 224.8800048...)."""
+    if isinstance(value, float):
+        return float(f"{value:.7g}")
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_rounded(v) for v in value]
+    return value

@@ -1,6 +1,8 @@
 """``hybridnet-rl demo``: generate problems, solve them with every method, table + Gantt chart.
 
-Uses the shipped HybridNet checkpoint of the chosen scale when the package has one.
+Uses the shipped HybridNet checkpoint of the chosen scale when the package has one (or the one
+``--checkpoint`` names). The Gantt chart shows the first problem the first method scheduled
+feasibly, or says in its title that none was.
 """
 
 from __future__ import annotations
@@ -9,11 +11,17 @@ import argparse
 from pathlib import Path
 
 from hybridnet_rl.checkpoints import CHECKPOINT_DIR
-from hybridnet_rl.commands.benchmark import CEILING_METHOD, run_benchmark
-from hybridnet_rl.commands.common import add_run_arguments, add_team_arguments, run_settings
+from hybridnet_rl.commands.benchmark import solve_all, summarize
+from hybridnet_rl.commands.common import (
+    add_run_arguments,
+    add_team_arguments,
+    generated_problems,
+    run_settings,
+)
+from hybridnet_rl.errors import UserError
 from hybridnet_rl.gantt import draw_gantt
 from hybridnet_rl.generator import PRESETS
-from hybridnet_rl.report import markdown_table
+from hybridnet_rl.paper.report import markdown_table
 
 BASELINES = ["edf", "genetic"]
 
@@ -28,32 +36,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    checkpoint = CHECKPOINT_DIR / f"hybridnet-{args.scale}.pt"
+    if args.count < 1:
+        raise UserError("--count must be at least 1")
+    shipped = CHECKPOINT_DIR / f"hybridnet-{args.scale}.pt"
+    checkpoint = args.checkpoint or (str(shipped) if shipped.is_file() else None)
     methods = list(BASELINES)
-    if checkpoint.is_file():
+    if checkpoint is not None:
         methods.insert(0, "hybridnet")
-        args.checkpoint = str(checkpoint)
     else:
-        print(f"note: no shipped checkpoint {checkpoint.name}; running the baselines only")
-    args.data, args.limit, args.no_ceiling = None, None, False
-    args.generate = f"{args.scale}:{args.count}:{args.seed}"
+        print(f"note: no shipped checkpoint {shipped.name}; running the baselines only")
+    problems, names, source = generated_problems(args, args.scale, args.count, args.seed)
     settings = run_settings(args)
-    results = run_benchmark(args, methods, settings)
-    optimum = results[CEILING_METHOD].optimum()
-    summaries = {name: r.summary(optimum) for name, r in results.items()}
-    print(f"\n{args._source}, {settings.rounds} round(s)\n")
-    print(markdown_table(summaries))
+    results = solve_all(methods, problems, args, settings, checkpoint=checkpoint)
+    table = markdown_table(summarize(results, ceiling=True))
+    print(f"\n{source}, {settings.rounds} round(s)\n")
+    print(table)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "table.md").write_text(markdown_table(summaries) + "\n")
+    (args.out / "table.md").write_text(table + "\n")
     shown = methods[0]
+    last = settings.rounds - 1
+    feasible = results[shown].feasible[:, last].nonzero().flatten().tolist()
+    index = feasible[0] if feasible else 0
+    verdict = "" if feasible else f" (no problem was feasible for {shown})"
     gantt = args.out / "gantt.png"
     draw_gantt(
-        args._problems,
-        0,
-        results[shown].action[0, 0],
-        results[shown].round_result(0),
+        problems,
+        index,
+        results[shown].action[index, last],
+        results[shown].round_result(last),
         path=gantt,
-        title=f"{args._names[0]}: {shown}",
+        title=f"{names[index]}: {shown}, round {last + 1}{verdict}",
     )
-    print(f"\nwrote {args.out / 'table.md'} and {gantt}")
+    print(f"\nwrote {args.out / 'table.md'} and {gantt} ({names[index]}, {shown})")
     return 0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.cli import UserError
 from hybridnet_rl.commands.common import add_team_arguments, generator_from_args
+from hybridnet_rl.errors import UserError
 from hybridnet_rl.generator import LEARNING_SETTINGS, PRESETS
 from hybridnet_rl.io import save_folder
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.cli import UserError
 from hybridnet_rl.commands.common import (
     add_run_arguments,
     make_method,
     run_from_args,
     run_settings,
 )
+from hybridnet_rl.errors import UserError
 from hybridnet_rl.gantt import draw_gantt
 from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
@@ -38,13 +38,13 @@ def run(args: argparse.Namespace) -> int:
         )
     spec = specs[0]
     settings = run_settings(args)
-    r = settings.rounds - 1 if args.round is None else args.round
-    if not 0 <= r < settings.rounds:
-        raise UserError(f"--round must be in 0..{settings.rounds - 1}")
+    rounds = settings.rounds
+    r = rounds - 1 if args.round is None else args.round
+    if not 0 <= r < rounds:
+        raise UserError(f"--round must be in 0..{rounds - 1}")
     problems = problem_batch([spec])
-    args.no_progress = True
     method = make_method(args.method, args, settings)
-    result = run_from_args(method, problems, settings, args, args.method)
+    result = run_from_args(method, problems, settings, args, args.method, progress=False)
     title = f"{spec.name}: {args.method}, round {r} ({settings.semantics} semantics)"
     draw_gantt(problems, 0, result.action[0, r], result.round_result(r), path=args.out, title=title)
     print(f"wrote {args.out}")

@@ -1,4 +1,8 @@
-"""``hybridnet-rl solve``: run one method on a problem set and write results JSON."""
+"""``hybridnet-rl solve``: run one method on a problem set and write results JSON.
+
+Under reference semantics with deterministic humans every round is the same problem (the
+reference never lets humans learn), so ``--rounds`` defaults to 1 there instead of 4.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,7 @@ from pathlib import Path
 from hybridnet_rl.commands.common import (
     add_problem_arguments,
     add_run_arguments,
+    identical_rounds,
     load_problems,
     make_method,
     run_from_args,
@@ -24,18 +29,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    problems, names = load_problems(args)
+    problems, names, _ = load_problems(args)
     settings = run_settings(args)
     method = make_method(args.method, args, settings)
+    if args.rounds is None and identical_rounds(args):
+        print(
+            "note: reference semantics with deterministic humans: every round is the same "
+            "problem, so 1 round is solved (--rounds R repeats it, e.g. to average a policy's "
+            "sampling)"
+        )
     result = run_from_args(method, problems, settings, args, args.method)
     summary = result.summary()
+    recorded = {
+        key: (str(v) if isinstance(v, Path) else v)
+        for key, v in vars(args).items()
+        if not key.startswith("_") and key not in ("overrides", "command")
+    }
+    recorded["rounds"] = settings.rounds
     payload = {
         "method": args.method,
-        "settings": {
-            key: (str(v) if isinstance(v, Path) else v)
-            for key, v in vars(args).items()
-            if not key.startswith("_") and key not in ("overrides", "command")
-        },
+        "settings": recorded,
         "summary": summary,
         "problems": result.records(names),
     }

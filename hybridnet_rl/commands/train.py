@@ -22,8 +22,8 @@ from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from hybridnet_rl.checkpoints import CheckpointError, load_training_state
-from hybridnet_rl.cli import UserError
 from hybridnet_rl.configs import GROUPS
+from hybridnet_rl.errors import UserError
 from hybridnet_rl.trainers.build import build_trainer, compose_config, run_name
 
 RUNS_DIR = Path("runs")

@@ -11,6 +11,6 @@ sizes, checkpoint mapping), :mod:`~hybridnet_rl.paper.runs` (execution, repeats,
 """
 
 from hybridnet_rl.paper.reproduce import reproduce
-from hybridnet_rl.paper.settings import DEFAULT_CHECKPOINTS, QUICK, PaperSettings
+from hybridnet_rl.paper.settings import DEFAULT_CHECKPOINTS, QUICK, QUICK_OUT_DIR, PaperSettings
 
-__all__ = ["DEFAULT_CHECKPOINTS", "QUICK", "PaperSettings", "reproduce"]
+__all__ = ["DEFAULT_CHECKPOINTS", "QUICK", "QUICK_OUT_DIR", "PaperSettings", "reproduce"]

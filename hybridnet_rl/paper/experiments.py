@@ -15,24 +15,26 @@ from dataclasses import dataclass, field
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.constants import SCALES
 from hybridnet_rl.evaluation import RunResult
-from hybridnet_rl.paper.published import TABLE_I, TABLE_II
-from hybridnet_rl.paper.runs import Runner, aggregate, clairvoyant_optimum, fingerprint
+from hybridnet_rl.paper.published import TABLE_I, TABLE_II, Table
+from hybridnet_rl.paper.runs import Runner, Stat, aggregate, clairvoyant_optimum, fingerprint
 from hybridnet_rl.paper.settings import (
     NOT_TRAINED,
-    SCALES,
+    PAPER_SETTINGS,
     PaperSettings,
     Row,
+    RunSpec,
     cpsat_spec,
 )
 from hybridnet_rl.paper.tables import Line
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 
-#: Table I's setting (the paper-compatible one); Table II adds stochastic humans and noise.
-PAPER_SETTINGS = RunSettings(semantics="reference")
+#: Table II's setting: Table I's (the paper-compatible one) with stochastic humans and noise.
 STOCHASTIC_SETTINGS = PAPER_SETTINGS.replace(stochastic=True, estimator_noise=True)
 Log = Callable[[str], None]
+#: Our numbers of one row on one scale: ``measure(row, scale, spec) -> {metric: Stat}``.
+Measure = Callable[[Row, str, RunSpec], dict[str, Stat]]
 
 
 @dataclass
@@ -40,7 +42,7 @@ class TableResult:
     """A built table: its lines, the optimum per scale, and per-scale notes."""
 
     lines: list[Line]
-    optimum: dict[str, dict[str, tuple[float, float | None]]]
+    optimum: dict[str, dict[str, Stat]]
     notes: dict[str, str] = field(default_factory=dict)
     cpsat: dict[str, RunResult] = field(default_factory=dict)
 
@@ -66,10 +68,27 @@ def _cpsat_note(result: RunResult) -> str:
     return note
 
 
-def optimum_stats(result: RunResult) -> dict[str, tuple[float, float | None]]:
+def optimum_stats(result: RunResult) -> dict[str, Stat]:
     """The CP-SAT run's feasibility (the ceiling) and adjusted makespan, as table cells."""
     s = result.summary()
     return {key: (s[key], None) for key in ("feasibility_pct", "adjusted_makespan")}
+
+
+def table_lines(rows: list[Row], published: Table, measure: Measure) -> list[Line]:
+    """One :class:`Line` per row: ``measure`` on every scale the row is defined for, the
+    paper's numbers beside, :data:`NOT_TRAINED` where a policy row has no checkpoint."""
+    lines = []
+    for row in rows:
+        line = Line(row.label, paper=published.get(row.paper_key or "", {}))
+        for scale in row.scales:
+            spec = row.spec(scale)
+            if spec is None:
+                line.ours[scale] = NOT_TRAINED
+                continue
+            line.ours[scale] = measure(row, scale, spec)
+            line.runs[scale] = spec.describe()
+        lines.append(line)
+    return lines
 
 
 def table_i(
@@ -80,24 +99,19 @@ def table_i(
     optimum: dict[str, torch.Tensor] = {}
     for scale in SCALES:
         log(f"Table I: CP-SAT optimum on {scale}")
-        cpsat[scale] = runner.run(cpsat_spec(settings.cpsat_time_limit), sets[scale])[0]
+        spec = cpsat_spec(settings.cpsat_time_limit, settings.cpsat_deterministic)
+        cpsat[scale] = runner.run(spec, sets[scale])[0]
         optimum[scale] = cpsat[scale].optimum()
-    lines = []
-    for row in rows:
-        line = Line(row.label, paper=TABLE_I.get(row.paper_key or "", {}))
-        for scale in row.scales:
-            spec = row.spec(scale)
-            if spec is None:
-                line.ours[scale] = NOT_TRAINED
-                continue
-            log(f"Table I: {row.label} on {scale} ({spec.describe()})")
-            results = runner.run(spec, sets[scale], PAPER_SETTINGS)
-            stats = aggregate([r.summary(optimum[scale]) for r in results])
-            if row.exclude_stalls and "adjusted_makespan_excluding_stalls" in stats:
-                stats["adjusted_makespan"] = stats["adjusted_makespan_excluding_stalls"]
-            line.ours[scale] = stats
-            line.runs[scale] = spec.describe()
-        lines.append(line)
+
+    def measure(row: Row, scale: str, spec: RunSpec) -> dict[str, Stat]:
+        log(f"Table I: {row.label} on {scale} ({spec.describe()})")
+        results = runner.run(spec, sets[scale], PAPER_SETTINGS)
+        stats = aggregate([r.summary(optimum[scale]) for r in results])
+        if row.exclude_stalls and "adjusted_makespan_excluding_stalls" in stats:
+            stats["adjusted_makespan"] = stats["adjusted_makespan_excluding_stalls"]
+        return stats
+
+    lines = table_lines(rows, TABLE_I, measure)
     notes = {scale: _cpsat_note(cpsat[scale]) for scale in SCALES}
     opt = {scale: optimum_stats(cpsat[scale]) for scale in SCALES}
     return TableResult(lines, opt, notes, cpsat)
@@ -111,9 +125,12 @@ class Clairvoyant:
     (seed, round) is shared by all rows; it is looked up by the realized durations' content.
     """
 
-    def __init__(self, problems: TensorDict, time_limit: float, runner: Runner) -> None:
+    def __init__(
+        self, problems: TensorDict, time_limit: float, runner: Runner, deterministic: bool = False
+    ) -> None:
         self.problems = problems
         self.time_limit = time_limit
+        self.deterministic = deterministic
         self.runner = runner
         self.by_draw: dict[str, RunResult] = {}
 
@@ -121,7 +138,12 @@ class Clairvoyant:
         key = fingerprint(realized)
         if key not in self.by_draw:
             self.by_draw[key] = clairvoyant_optimum(
-                self.problems, realized, self.time_limit, PAPER_SETTINGS, self.runner
+                self.problems,
+                realized,
+                self.time_limit,
+                PAPER_SETTINGS,
+                self.runner,
+                deterministic=self.deterministic,
             )
         return self.by_draw[key]
 
@@ -136,24 +158,16 @@ def table_ii(
     sets: dict[str, TensorDict], rows: list[Row], settings: PaperSettings, runner: Runner, log: Log
 ) -> TableResult:
     """Stochastic human proficiency with the noisy estimator; clairvoyant optimum per draw."""
-    lines = []
-    bounds = {
-        scale: Clairvoyant(sets[scale], settings.clairvoyant_time_limit, runner) for scale in SCALES
-    }
-    for row in rows:
-        line = Line(row.label, paper=TABLE_II.get(row.paper_key or "", {}))
-        for scale in row.scales:
-            spec = row.spec(scale)
-            if spec is None:
-                line.ours[scale] = NOT_TRAINED
-                continue
-            log(f"Table II: {row.label} on {scale} ({spec.describe()})")
-            results = runner.run(spec, sets[scale], STOCHASTIC_SETTINGS)
-            log(f"Table II: clairvoyant CP-SAT for {row.label} on {scale}")
-            summaries = [r.summary(bounds[scale].optimum(r)) for r in results]
-            line.ours[scale] = aggregate(summaries)
-            line.runs[scale] = spec.describe()
-        lines.append(line)
+    limit, deterministic = settings.clairvoyant_time_limit, settings.cpsat_deterministic
+    bounds = {scale: Clairvoyant(sets[scale], limit, runner, deterministic) for scale in SCALES}
+
+    def measure(row: Row, scale: str, spec: RunSpec) -> dict[str, Stat]:
+        log(f"Table II: {row.label} on {scale} ({spec.describe()})")
+        results = runner.run(spec, sets[scale], STOCHASTIC_SETTINGS)
+        log(f"Table II: clairvoyant CP-SAT for {row.label} on {scale}")
+        return aggregate([r.summary(bounds[scale].optimum(r)) for r in results])
+
+    lines = table_lines(rows, TABLE_II, measure)
     optimum, notes = {}, {}
     for scale, clair in bounds.items():
         draws = list(clair.by_draw.values())

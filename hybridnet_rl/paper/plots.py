@@ -6,7 +6,8 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from hybridnet_rl.paper.tables import Line
+from hybridnet_rl.paper.settings import NOT_TRAINED
+from hybridnet_rl.paper.tables import Line, Stat
 
 PANELS: tuple[tuple[str, str], ...] = (
     ("feasibility_pct", "feasibility (%)"),
@@ -31,42 +32,63 @@ def _save(fig, path: str | Path) -> Path:
     return path
 
 
+def shared_rows(
+    lines: Sequence[Line], scales: Sequence[str], metric: str
+) -> tuple[list[str], dict[str, list[tuple[float, float, float, str]]]]:
+    """One row set for every scale's panel of ``metric``: the methods with a number on some
+    scale, and per scale ``(ours, std, paper, gap)`` per row; ``ours`` is ``nan`` where that
+    scale has no number and ``gap`` says why (so a bar always sits beside its own label)."""
+    kept = [line for line in lines if any(_number(line.value(s, metric)) for s in scales)]
+    values = {}
+    for scale in scales:
+        column = []
+        for line in kept:
+            value = line.value(scale, metric)
+            ours, std = value if _number(value) else (math.nan, None)
+            gap = "" if _number(value) else ("not trained" if value == NOT_TRAINED else "not run")
+            ref = line.paper.get(scale, {}).get(metric)
+            column.append((ours, std or 0.0, ref[0] if ref else math.nan, gap))
+        values[scale] = column
+    return [line.label for line in kept], values
+
+
+def _number(value) -> bool:
+    return isinstance(value, tuple) and not math.isnan(value[0])
+
+
 def plot_groups(
     lines: Sequence[Line],
     scales: Sequence[str],
-    optimum: Mapping[str, Mapping[str, tuple[float, float | None]]],
+    optimum: Mapping[str, Mapping[str, Stat]],
     path: str | Path,
     title: str,
     optimum_label: str = "CP-SAT optimum",
 ) -> Path:
     """Metric x scale grid: our value per method (bars, std whiskers), the paper's (black
-    diamonds) and the optimum (dashed red line). Methods without a number are left out."""
+    diamonds) and the optimum (dashed red line). All panels share one row set, labelled on the
+    left; a method without a number on a scale has a gap there, marked with the reason."""
     plt = _pyplot()
+    height = max(len(shared_rows(lines, scales, m)[0]) for m, _ in PANELS)
     fig, axes = plt.subplots(
-        len(PANELS), len(scales), figsize=(5.2 * len(scales), 0.32 * len(lines) * 2 + 3)
+        len(PANELS), len(scales), figsize=(5.2 * len(scales), 0.32 * height * 2 + 3), squeeze=False
     )
     for i, (metric, label) in enumerate(PANELS):
+        names, values = shared_rows(lines, scales, metric)
+        pos = list(range(len(names)))
         for j, scale in enumerate(scales):
             ax = axes[i][j]
-            names, ours, errs, paper = [], [], [], []
-            for line in lines:
-                value = line.value(scale, metric)
-                if not isinstance(value, tuple):
-                    continue
-                names.append(line.label)
-                ours.append(value[0])
-                errs.append(value[1] or 0.0)
-                ref = line.paper.get(scale, {}).get(metric)
-                paper.append(ref[0] if ref else math.nan)
-            pos = list(range(len(names)))
+            ours, errs, paper, gaps = zip(*values[scale], strict=True) if names else [()] * 4
             ax.barh(pos, ours, xerr=errs, color="tab:blue", label="ours")
             ax.scatter(paper, pos, marker="D", color="black", zorder=3, label="paper")
+            for p, gap in zip(pos, gaps, strict=True):
+                if gap:
+                    ax.text(0, p, f" {gap}", va="center", fontsize=6, color="0.4")
             opt = optimum.get(scale, {}).get(metric)
             if opt is not None and math.isfinite(opt[0]):
                 ax.axvline(opt[0], color="tab:red", linestyle="--", label=optimum_label)
             ax.set_yticks(pos)
             ax.set_yticklabels(names if j == 0 else [""] * len(names), fontsize=7)
-            ax.invert_yaxis()
+            ax.set_ylim(len(names) - 0.5, -0.5)  # first row on top, the same rows in every panel
             ax.set_xlabel(label)
             ax.set_title(f"{scale}: {label}", fontsize=9)
             if i == 0 and j == len(scales) - 1:
@@ -77,8 +99,8 @@ def plot_groups(
 
 
 def plot_times(
-    ours: Mapping[str, Mapping[str, tuple[float, float | None]]],
-    paper: Mapping[str, Mapping[str, tuple[float, float | None]]],
+    ours: Mapping[str, Mapping[str, Stat]],
+    paper: Mapping[str, Mapping[str, Stat]],
     scales: Sequence[str],
     path: str | Path,
     title: str,

@@ -8,11 +8,11 @@ indicate the scale. Every entry is ``(mean, std)``; ``std`` is ``None`` where no
 
 from __future__ import annotations
 
-Stat = tuple[float, float | None]
+from hybridnet_rl.constants import SCALES
+from hybridnet_rl.paper.tables import Stat
+
 #: ``{row key: {scale: {"feasibility_pct": Stat, "adjusted_makespan": Stat}}}``.
 Table = dict[str, dict[str, dict[str, Stat]]]
-
-SCALES: tuple[str, ...] = ("small", "medium", "large")
 
 
 def _row(*cells: tuple[Stat, Stat] | None) -> dict[str, dict[str, Stat]]:

@@ -23,7 +23,8 @@ from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import build_method
-from hybridnet_rl.paper.settings import PaperSettings, RunSpec
+from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings, RunSpec, cpsat_spec
+from hybridnet_rl.paper.tables import Stat
 from hybridnet_rl.problem import problem_batch
 
 #: Metrics aggregated over repeats (keys of :meth:`RunResult.summary`).
@@ -35,7 +36,6 @@ METRICS: tuple[str, ...] = (
     "feasibility_vs_ceiling_pct",
     "runtime_per_problem_s",
 )
-Stat = tuple[float, float | None]
 
 
 def load_sets(settings: PaperSettings, data_dir: str | Path | None = None) -> dict[str, TensorDict]:
@@ -84,7 +84,7 @@ class Runner:
     ) -> list[RunResult]:
         """One :class:`RunResult` per repeat: ``settings`` (default: reference semantics) with
         ``spec.rounds`` rounds and seed ``i`` for repeat ``i``."""
-        settings = RunSettings(semantics="reference") if settings is None else settings
+        settings = PAPER_SETTINGS if settings is None else settings
         key = self._key(spec, problems, settings)
         if key in self._memory:
             return self._memory[key]
@@ -164,6 +164,7 @@ def clairvoyant_optimum(
     time_limit: float,
     settings: RunSettings | None = None,
     runner: Runner | None = None,
+    deterministic: bool = False,
 ) -> RunResult:
     """CP-SAT on durations known after the fact: every problem with ``realized`` ``[P, N, M]``.
 
@@ -171,12 +172,13 @@ def clairvoyant_optimum(
     the run is deterministic (``settings``' stochastic draws and estimator noise are turned
     off; default: reference semantics), so CP-SAT plans with exactly what was executed and the
     evaluator checks its schedule with it: the result's :meth:`RunResult.optimum` bounds every
-    method that executed under these draws.
+    method that executed under these draws. ``time_limit`` and
+    ``deterministic``: see :func:`~hybridnet_rl.paper.settings.cpsat_spec`.
     """
-    settings = RunSettings(semantics="reference") if settings is None else settings
+    settings = PAPER_SETTINGS if settings is None else settings
     known_settings = settings.replace(stochastic=False, estimator_noise=False)
     known = problems.clone()
     known["durations"] = realized.to(known["durations"].dtype).clone()
     known["estimated_durations"] = known["durations"].clone()
-    spec = RunSpec("cpsat", options=(("time_limit", float(time_limit)),))
+    spec = cpsat_spec(time_limit, deterministic)
     return (runner or Runner()).run(spec, known, known_settings)[0]

@@ -12,10 +12,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from hybridnet_rl.checkpoints import CHECKPOINT_DIR, resolve_checkpoint, training_baseline
-from hybridnet_rl.constants import DEFAULT_ROUNDS
+from hybridnet_rl.checkpoints import (
+    CHECKPOINT_DIR,
+    read_policy_state,
+    resolve_checkpoint,
+    training_baseline,
+)
+from hybridnet_rl.constants import DEFAULT_ROUNDS, REFERENCE, SCALES
+from hybridnet_rl.envs import RunSettings
 
-SCALES: tuple[str, ...] = ("small", "medium", "large")
+#: The run setting of Tables I-III: the reference's prefix rule, as the paper's numbers were
+#: made (Table II adds stochastic humans, Table III sets its rounds).
+PAPER_SETTINGS = RunSettings(semantics=REFERENCE)
 BASELINE_NAMES: dict[str, str] = {"batch_mean": "batch mean", "greedy_rollout": "greedy rollout"}
 #: Checkpoint key -> shipped checkpoint name (``hybridnet_rl/data/checkpoints``) or path; every
 #: default names a shipped file. A key whose entry does not exist falls back to the generic
@@ -31,6 +39,11 @@ DEFAULT_CHECKPOINTS: dict[str, str] = {
     "hybridnet/gradual": "hybridnet-medium-gradual",
 }
 NOT_TRAINED = "not trained (no checkpoint)"
+#: Where quick (CI) runs write unless told otherwise: scratch, ignored by git, so that they
+#: never overwrite the committed full results in ``benchmarks/results``.
+QUICK_OUT_DIR = "runs/paper-quick"
+#: ``trainer.objective`` of a phase that fits the best of K samples (not in the paper).
+SELF_IMITATION = "self_imitation"
 
 
 @dataclass(frozen=True)
@@ -44,7 +57,11 @@ class PaperSettings:
             (small, medium, large; fewer on large, where one GA repeat takes ~1.5 min).
         policy_rounds: rounds per problem of the policies (paper: 4).
         ks: best-of-K sample counts (paper: 8 and 16).
-        cpsat_time_limit: CP-SAT seconds per problem for the optimum.
+        cpsat_time_limit: CP-SAT seconds per problem for the optimum (and for the clairvoyant
+            bound, ``clairvoyant_time_limit``).
+        cpsat_deterministic: read both limits as CP-SAT deterministic time instead of seconds,
+            so CP-SAT's numbers are the same on every run even where the limit stops it (the
+            quick mode's large problems); the full run's limits are rarely reached.
         hetgat_repeats: Table I repeats of the step-based HetGAT per scale (it re-encodes the
             graph after every pick: ~20x slower than HybridNet on CPU).
         hetgat_rounds: its rounds per problem (rounds are identical under reference semantics).
@@ -67,6 +84,7 @@ class PaperSettings:
     policy_rounds: int = DEFAULT_ROUNDS
     ks: tuple[int, ...] = (8, 16)
     cpsat_time_limit: float = 20.0
+    cpsat_deterministic: bool = False
     hetgat_repeats: tuple[int, int, int] = (3, 1, 1)
     hetgat_rounds: int = 1
     stochastic_repeats: tuple[int, int, int] = (5, 5, 2)
@@ -85,11 +103,12 @@ QUICK = PaperSettings(
     large_count=5,
     repeats=(2, 2, 2),
     ks=(2, 4),
-    cpsat_time_limit=2.0,
+    cpsat_time_limit=1.0,
+    cpsat_deterministic=True,
     hetgat_repeats=(1, 1, 1),
     stochastic_repeats=(2, 2, 2),
     stochastic_k=2,
-    clairvoyant_time_limit=2.0,
+    clairvoyant_time_limit=1.0,
     timing_problems=2,
     timing_ks=(8,),
     train_steps=1,
@@ -129,6 +148,8 @@ class Row:
     """One table line: a label, the run it reads, and where its paper number comes from.
 
     ``run is None`` means a policy row without a checkpoint (printed as :data:`NOT_TRAINED`).
+    ``like_paper`` marks a policy row trained as the paper's row it sits beside (REINFORCE
+    to the end, no self-imitation phase).
     """
 
     label: str
@@ -138,6 +159,7 @@ class Row:
     exclude_stalls: bool = False
     note: str = ""
     scale_repeats: dict[str, int] = field(default_factory=dict)
+    like_paper: bool = False
 
     def spec(self, scale: str) -> RunSpec | None:
         """The run of this row on ``scale`` (repeats may depend on the scale)."""
@@ -152,6 +174,14 @@ def per_scale(values: tuple[int, ...]) -> dict[str, int]:
 
 
 # -- checkpoints --------------------------------------------------------------------------------
+
+
+def checkpoint_objective(path: str | Path) -> str:
+    """The objective of a checkpoint's last training phase (``trainer.objective`` of its
+    ``train_config``): ``reinforce`` (the paper's, also when not recorded) or
+    ``self_imitation`` (fitting the best of K samples, which the paper does not do)."""
+    config = read_policy_state(path).get("train_config") or {}
+    return str((config.get("trainer") or {}).get("objective") or "reinforce")
 
 
 def find_checkpoint(key: str, mapping: dict[str, str] | None = None) -> tuple[Path | None, str]:
@@ -183,20 +213,30 @@ def find_checkpoint(key: str, mapping: dict[str, str] | None = None) -> tuple[Pa
 # -- rows ---------------------------------------------------------------------------------------
 
 
+def training_label(baseline: str, path: Path | None) -> str:
+    """``batch mean``, or ``batch mean, then self-imitation`` when the checkpoint's last phase
+    was self-imitation: then it is not the paper's REINFORCE row of that baseline."""
+    label = BASELINE_NAMES[baseline]
+    if path is not None and checkpoint_objective(path) == SELF_IMITATION:
+        label += ", then self-imitation"
+    return label
+
+
 def _policy_row(
     policy: str, scale: str, baseline: str, k: int, s: PaperSettings, mapping, scales
 ) -> Row:
     key = f"{policy}/{scale}/{baseline}"
     path, how = find_checkpoint(key, mapping)
     name = "HetGAT" if policy == "hetgat" else "HybridNet"
-    label = f"{name} {scale.capitalize()} ({BASELINE_NAMES[baseline]}), K={k}"
+    label = f"{name} {scale.capitalize()} ({training_label(baseline, path)}), K={k}"
     hetgat = policy == "hetgat"
     run = None
     if path is not None:
         rounds = s.hetgat_rounds if hetgat else s.policy_rounds
         run = RunSpec(policy, rounds=rounds, samples=k, checkpoint=str(path))
     repeats = per_scale(s.hetgat_repeats if hetgat else s.repeats)
-    return Row(label, run, f"{key}/{k}", scales, note=how, scale_repeats=repeats)
+    like = path is not None and checkpoint_objective(path) != SELF_IMITATION
+    return Row(label, run, f"{key}/{k}", scales, note=how, scale_repeats=repeats, like_paper=like)
 
 
 def table_i_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> list[Row]:
@@ -218,12 +258,24 @@ def table_i_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> lis
         scales = SCALES if scale == "small" else SCALES[1:]
         for baseline in BASELINE_NAMES:
             rows += [_policy_row("hybridnet", scale, baseline, k, s, mapping, scales) for k in s.ks]
-    rows.append(Row("CP-SAT (optimum)", cpsat_spec(s.cpsat_time_limit), None))
+    cpsat = cpsat_spec(s.cpsat_time_limit, s.cpsat_deterministic)
+    rows.append(Row("CP-SAT (optimum)", cpsat, None))
     return rows
 
 
-def cpsat_spec(time_limit: float) -> RunSpec:
-    return RunSpec("cpsat", options=(("time_limit", float(time_limit)),))
+#: Wall-clock safety stop (s) of a CP-SAT run limited by deterministic time.
+DETERMINISTIC_WALL_STOP = 3600.0
+
+
+def cpsat_spec(limit: float, deterministic: bool = False) -> RunSpec:
+    """CP-SAT for an optimum: ``limit`` wall seconds per problem, or with ``deterministic``
+    ``limit`` units of CP-SAT's deterministic time, so that a search the limit stops ends the
+    same on every run (one worker; the wall clock only stops it after an hour)."""
+    if deterministic:
+        options = (("time_limit", DETERMINISTIC_WALL_STOP), ("deterministic_limit", float(limit)))
+    else:
+        options = (("time_limit", float(limit)),)
+    return RunSpec("cpsat", options=options)
 
 
 def table_ii_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> list[Row]:
@@ -244,11 +296,13 @@ def table_ii_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> li
         label = f"HybridNet {scale.capitalize()}, deterministic training"
         run = None
         if path is not None:
-            label += f" ({BASELINE_NAMES[baseline]})"
+            label += f" ({training_label(baseline, path)})"
             run = RunSpec("hybridnet", rounds=r, samples=k, checkpoint=str(path))
         scales = SCALES if scale == "small" else SCALES[1:]
+        like = path is not None and checkpoint_objective(path) != SELF_IMITATION
+        key = f"hybridnet/{scale}"
         rows.append(
-            Row(f"{label}, K={k}", run, f"hybridnet/{scale}", scales, note=how, scale_repeats=n)
+            Row(f"{label}, K={k}", run, key, scales, note=how, scale_repeats=n, like_paper=like)
         )
     path, how = find_checkpoint("hybridnet/medium-stochastic", mapping)
     run = None

@@ -11,6 +11,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+#: A table cell's number: ``(mean, population std over repeats)``, std ``None`` for one run.
 Stat = tuple[float, float | None]
 #: Cell of a scale with no result: the method was not evaluated there.
 NOT_RUN = "–"

@@ -18,22 +18,22 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.checkpoints import load_policy
-from hybridnet_rl.constants import DEFAULT_ROUNDS
-from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
+from hybridnet_rl.constants import DEFAULT_ROUNDS, SCALES
+from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.methods import build_method
-from hybridnet_rl.paper.settings import SCALES, PaperSettings
+from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings
+from hybridnet_rl.paper.tables import Stat
 from hybridnet_rl.policies import get_policy
 
-Stat = tuple[float, float | None]
 #: Policies of Table III.
 TIMED: tuple[str, ...] = ("hetgat", "hybridnet")
 #: K of a training step (the paper's batch of 8 rollouts).
 TRAIN_SAMPLES = 8
 #: Evaluation: one round (as the reference timed it); training: the paper's 4-round episodes.
-EVAL_SETTINGS = RunSettings(rounds=1, semantics="reference")
-TRAIN_SETTINGS = RunSettings(rounds=DEFAULT_ROUNDS, semantics="reference")
+EVAL_SETTINGS = PAPER_SETTINGS.replace(rounds=1)
+TRAIN_SETTINGS = PAPER_SETTINGS.replace(rounds=DEFAULT_ROUNDS)
 
 
 def _stat(values: torch.Tensor) -> Stat:

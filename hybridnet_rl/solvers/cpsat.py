@@ -96,6 +96,7 @@ def solve_cpsat(
     seed: int = 0,
     time_scale: float = 1.0,
     hint: tuple[np.ndarray, np.ndarray] | None = None,
+    deterministic_limit: float | None = None,
 ) -> CPSATResult:
     """Solve one problem to optimality (or until ``time_limit``) with CP-SAT.
 
@@ -115,11 +116,15 @@ def solve_cpsat(
         waits: ``(i, j, w)``: task ``i`` starts at least ``w`` after task ``j`` finishes.
         horizon: latest allowed finish.
         time_limit: seconds per problem.
-        num_workers: CP-SAT search workers (1 is deterministic for a given ``seed``).
+        num_workers: CP-SAT search workers (1 is deterministic for a given ``seed`` as long as
+            the wall-clock ``time_limit`` does not stop it).
         seed: CP-SAT random seed.
         time_scale: multiplier applied to every time before rounding.
         hint: ``(agent [N], start [N])`` of a known schedule, given to CP-SAT as a solution hint
             (``nan`` starts are left unhinted). It need not be feasible.
+        deterministic_limit: also stop after this much CP-SAT *deterministic time* (work in
+            machine-independent units, not seconds): with one worker, a search stopped by it
+            ends in the same state on every run, unlike one stopped by the clock.
 
     Raises:
         ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT
@@ -127,13 +132,24 @@ def solve_cpsat(
     """
     try:
         return _solve(
-            dur, deadline, waits, horizon, time_limit, num_workers, seed, time_scale, hint
+            dur,
+            deadline,
+            waits,
+            horizon,
+            time_limit,
+            num_workers,
+            seed,
+            time_scale,
+            hint,
+            deterministic_limit,
         )
     except (OverflowError, TypeError) as err:  # OR-Tools' own range and type checks
         raise ProblemError(f"CP-SAT cannot represent this problem: {err}") from None
 
 
-def _solve(dur, deadline, waits, horizon, time_limit, num_workers, seed, time_scale, hint):
+def _solve(
+    dur, deadline, waits, horizon, time_limit, num_workers, seed, time_scale, hint, det_limit
+):
     tic = time.perf_counter()
     n, m = dur.shape
     _scaled(dur * time_scale, "durations")
@@ -179,6 +195,8 @@ def _solve(dur, deadline, waits, horizon, time_limit, num_workers, seed, time_sc
     solver.parameters.max_time_in_seconds = float(time_limit)
     solver.parameters.num_workers = int(num_workers)
     solver.parameters.random_seed = int(seed)
+    if det_limit is not None:
+        solver.parameters.max_deterministic_time = float(det_limit)
     incumbents = _Incumbents(tic, time_scale)
     code = solver.solve(model, incumbents)
     if code == cp_model.MODEL_INVALID:
@@ -253,6 +271,7 @@ class CPSATSolver(Solver):
         num_workers: CP-SAT search workers.
         time_scale: see :func:`solve_cpsat` (1 is exact for integer data).
         max_order_states: cap on the reference-order search per problem.
+        deterministic_limit: see :func:`solve_cpsat` (``None``: the wall-clock limit only).
         duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
     """
 
@@ -262,6 +281,7 @@ class CPSATSolver(Solver):
         num_workers: int = 1,
         time_scale: float = 1.0,
         max_order_states: int = DEFAULT_MAX_STATES,
+        deterministic_limit: float | None = None,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
@@ -273,6 +293,7 @@ class CPSATSolver(Solver):
         self.num_workers = num_workers
         self.time_scale = time_scale
         self.max_order_states = max_order_states
+        self.deterministic_limit = deterministic_limit
 
     def solve(self, td: TensorDict, hint: torch.Tensor | None = None) -> TensorDict:
         """Solve every problem of ``td``; ``hint`` is an optional ``[B, N, 2]`` schedule."""
@@ -303,6 +324,7 @@ class CPSATSolver(Solver):
                     seed=self.seed,
                     time_scale=self.time_scale,
                     hint=one_hint,
+                    deterministic_limit=self.deterministic_limit,
                 )
             except ProblemError as err:
                 raise ProblemError(f"problem {idx}: {err}") from None

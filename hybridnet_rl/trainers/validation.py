@@ -119,10 +119,6 @@ class Validator:
             return None
         import matplotlib.pyplot as plt
 
-        first = {
-            key: getattr(result, key)[:, 0]
-            for key in ("start_time", "finish_time", "feasible", "failure", "makespan")
-        }
         label = "final" if step is None else f"{step:07d}"
         path = self.gantt_dir / f"gantt_{result.method}_{label}.png"
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -130,7 +126,7 @@ class Validator:
             self.problems,
             0,
             result.action[0, 0],
-            first,
+            result.round_result(0),
             path=path,
             title=f"validation problem 0, {result.method}, step {label}",
         )

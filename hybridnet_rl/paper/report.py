@@ -1,4 +1,4 @@
-"""Markdown tables and summary plots of benchmark results."""
+"""The ``benchmark`` and ``demo`` commands' outputs: a markdown table and summary bar charts."""
 
 from __future__ import annotations
 
@@ -6,35 +6,29 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-#: (summary key, column title, format) of the benchmark table.
-COLUMNS: tuple[tuple[str, str, str], ...] = (
-    ("feasibility_pct", "feasibility %", "{:.2f}"),
-    ("adjusted_makespan", "adjusted makespan", "{:.2f}"),
-    ("adjusted_makespan_excluding_stalls", "adj. makespan, stalls excluded", "{:.2f}"),
-    ("feasible_makespan", "feasible-only makespan", "{:.2f}"),
-    ("gap_to_optimum_pct", "gap to optimum %", "{:.2f}"),
-    ("feasibility_vs_ceiling_pct", "feasibility / ceiling %", "{:.2f}"),
-    ("runtime_per_problem_s", "runtime / problem (s)", "{:.4f}"),
+from hybridnet_rl.paper.tables import simple_table, stat_cell
+
+#: (summary key, column title, decimals) of the benchmark table.
+COLUMNS: tuple[tuple[str, str, int], ...] = (
+    ("feasibility_pct", "feasibility %", 2),
+    ("adjusted_makespan", "adjusted makespan", 2),
+    ("adjusted_makespan_excluding_stalls", "adj. makespan, stalls excluded", 2),
+    ("feasible_makespan", "feasible-only makespan", 2),
+    ("gap_to_optimum_pct", "gap to optimum %", 2),
+    ("feasibility_vs_ceiling_pct", "feasibility / ceiling %", 2),
+    ("runtime_per_problem_s", "runtime / problem (s)", 4),
 )
-
-
-def _cell(value, fmt: str) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "–"
-    return fmt.format(value)
 
 
 def markdown_table(summaries: dict[str, dict[str, float]]) -> str:
     """One row per method; columns that no method reports are left out."""
     cols = [c for c in COLUMNS if any(c[0] in s for s in summaries.values())]
-    lines = [
-        "| method | " + " | ".join(title for _, title, _ in cols) + " |",
-        "|---|" + "---|" * len(cols),
+    head = ["method"] + [title for _, title, _ in cols]
+    rows = [
+        [method] + [stat_cell(summary.get(key), digits) for key, _, digits in cols]
+        for method, summary in summaries.items()
     ]
-    for method, summary in summaries.items():
-        cells = [_cell(summary.get(key), fmt) for key, _, fmt in cols]
-        lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return simple_table(head, rows)
 
 
 def plot_summary(
