@@ -3,9 +3,11 @@
 Splits ``policy(td, decode="best_of_k", num_samples=K)`` into its three parts, each timed as the
 median of ``--repeats`` runs: the encoder (STN shortest paths + HetGAT, once per problem), the
 decoding of the ``K`` samples (``N`` steps of the shared decode loop) and the evaluator ranking
-them. Problems are ``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team;
-the policy is untrained with the paper's architecture (8 heads): the weights do not change the
-cost. ``--profile`` adds the operators that dominate the decoding at the largest ``N``.
+them; "total" is the whole call, timed on its own. Problems are
+``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team; the policy is
+untrained with the paper's architecture (8 heads): the weights do not change the cost. Times are
+process CPU time, robust to other jobs on a shared machine. ``--profile`` adds the operators
+that dominate the decoding at the largest ``N``.
 
     python benchmarks/decode_speed.py [--sizes 25,50,100,200] [--k 16] [--out FILE] [--profile]
 """
@@ -19,6 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
+from _tables import add_row, emit
 
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import get_policy
@@ -26,11 +29,13 @@ from hybridnet_rl.policies.decoding import best_of
 
 
 def median_ms(fn: Callable[[], object], repeats: int) -> float:
+    """Median process CPU milliseconds of ``fn`` (robust to other jobs on a shared machine;
+    on one thread of an idle machine it equals the wall time)."""
     times = []
     for _ in range(repeats):
-        tic = time.perf_counter()
+        tic = time.process_time()
         fn()
-        times.append(time.perf_counter() - tic)
+        times.append(time.process_time() - tic)
     return 1000 * statistics.median(times)
 
 
@@ -49,7 +54,7 @@ def main() -> None:
     k = args.k
     lines = [
         f"Decode speed, HybridNet best-of-{k}, one problem, {torch.get_num_threads()} torch "
-        f"thread, {args.heads} heads, untrained weights; median of {args.repeats} runs (ms).",
+        f"thread, {args.heads} heads, untrained weights; median CPU ms of {args.repeats} runs.",
         "",
         "| N | encode | decode K samples | rank K samples | total | decode / step |",
         "|---|---|---|---|---|---|",
@@ -74,11 +79,11 @@ def main() -> None:
                 lambda td=td, g=gen: policy(td, decode="best_of_k", num_samples=k, generator=g),
                 args.repeats,
             )
-            lines.append(
+            add_row(
+                lines,
                 f"| {n} | {t_enc:.1f} | {t_dec:.1f} | {t_rank:.1f} | {t_all:.1f} "
-                f"| {t_dec / n:.2f} |"
+                f"| {t_dec / n:.2f} |",
             )
-            print(lines[-1], flush=True)
         if args.profile:
             from torch.profiler import ProfilerActivity, profile
 
@@ -86,10 +91,7 @@ def main() -> None:
                 policy.decode(rows, rows_enc, "sample", generator=gen)
             table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15)
             lines += ["", f"Operators of one decode at N = {sizes[-1]}, K = {k}:", "", table]
-    text = "\n".join(lines)
-    print("\n" + text)
-    if args.out:
-        args.out.write_text(text + "\n")
+    emit(lines, args.out)
 
 
 if __name__ == "__main__":

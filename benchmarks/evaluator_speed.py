@@ -9,20 +9,18 @@ checker from the tests (``tests/stn_oracle.py``), measured in the same run on a 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 import time
 from functools import partial
 from pathlib import Path
 
 import torch
+from _tables import add_row, emit
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from hybridnet_rl.generator import get_generator  # noqa: E402
-from hybridnet_rl.problem import problem_spec  # noqa: E402
-from hybridnet_rl.schedule import evaluate_schedule  # noqa: E402
-from tests.stn_oracle import check  # noqa: E402
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.problem import problem_spec
+from hybridnet_rl.schedule import evaluate_schedule
 
 SCALES = {
     "small": {},
@@ -43,7 +41,18 @@ def random_actions(td, seed: int) -> torch.Tensor:
     return torch.stack([torch.where(valid, order, -1), torch.where(valid, agents, -1)], -1)
 
 
-def run_oracle(specs, pairs, semantics: str) -> None:
+def load_oracle():
+    """``check`` of the test suite's straightforward STN checker, loaded from its file (the
+    tests are not part of the installed package)."""
+    path = Path(__file__).resolve().parents[1] / "tests" / "stn_oracle.py"
+    spec = importlib.util.spec_from_file_location("stn_oracle", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.check
+
+
+def run_oracle(check, specs, pairs, semantics: str) -> None:
     for spec, p in zip(specs, pairs, strict=False):
         check(spec, p, semantics)
 
@@ -67,6 +76,7 @@ def main() -> None:
     parser.add_argument("--scales", default=",".join(SCALES), help="comma-separated subset")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    check = load_oracle()
     torch.manual_seed(0)
     lines = [
         f"Evaluator throughput, batch {args.batch}, {torch.get_num_threads()} torch threads "
@@ -88,15 +98,13 @@ def main() -> None:
                 partial(evaluate_schedule, td, action, semantics), args.batch, args.repeats
             )
             oracle_n = args.oracle_count if semantics == "exact" or "xl" not in scale else 4
-            oracle = best_rate(partial(run_oracle, specs[:oracle_n], pairs, semantics), oracle_n, 1)
-            lines.append(
-                f"| {scale} | {semantics} | {rate:,.0f} | {oracle:,.1f} | {rate / oracle:,.0f}x |"
+            run = partial(run_oracle, check, specs[:oracle_n], pairs, semantics)
+            oracle = best_rate(run, oracle_n, 1)
+            add_row(
+                lines,
+                f"| {scale} | {semantics} | {rate:,.0f} | {oracle:,.1f} | {rate / oracle:,.0f}x |",
             )
-            print(lines[-1], flush=True)
-    text = "\n".join(lines)
-    print("\n" + text)
-    if args.out:
-        args.out.write_text(text + "\n")
+    emit(lines, args.out)
 
 
 if __name__ == "__main__":

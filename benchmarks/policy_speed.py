@@ -21,24 +21,21 @@ On a shared machine use ``--threads 1``: oversubscribed intra-op threads wait on
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import torch
+from _tables import add_row, emit
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from hybridnet_rl.constants import DEFAULT_ROUNDS  # noqa: E402
-from hybridnet_rl.data import PAPER_SETS  # noqa: E402
-from hybridnet_rl.envs import RunSettings  # noqa: E402
-from hybridnet_rl.evaluation import run_method  # noqa: E402
-from hybridnet_rl.generator import get_generator  # noqa: E402
-from hybridnet_rl.io import load_data  # noqa: E402
-from hybridnet_rl.methods import PolicyMethod  # noqa: E402
-from hybridnet_rl.policies import get_policy  # noqa: E402
-from hybridnet_rl.problem import problem_batch  # noqa: E402
+from hybridnet_rl.constants import DEFAULT_ROUNDS
+from hybridnet_rl.data import PAPER_SETS
+from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.evaluation import run_method
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.io import load_data
+from hybridnet_rl.methods import PolicyMethod
+from hybridnet_rl.policies import get_policy
+from hybridnet_rl.problem import problem_batch
 
 
 def load_scale(scale: str, count: int):
@@ -100,13 +97,13 @@ def main() -> None:
                     t_g / runs_g,
                     c_g / runs_g,
                 )
-                lines.append(
+                add_row(
+                    lines,
                     f"| {scale} | {k} | {p} x {args.rounds} | {runs_h * k / t_h:,.0f} "
                     f"| {wall_h:.4f} | {cpu_h:.4f} | {q} x 1 | {runs_g * k / t_g:,.0f} "
                     f"| {wall_g:.4f} | {cpu_g:.4f} "
-                    f"| {wall_g / wall_h:.1f}x, {cpu_g / cpu_h:.1f}x |"
+                    f"| {wall_g / wall_h:.1f}x, {cpu_g / cpu_h:.1f}x |",
                 )
-                print(lines[-1], flush=True)
         small = load_scale("small", args.problems)
         settings = RunSettings(rounds=args.rounds, seed=0)
         method = PolicyMethod(hybridnet, settings, decode="best_of_k", samples=16)
@@ -118,10 +115,7 @@ def main() -> None:
         f"Whole small test set through the environment: {small.batch_size[0]} problems x "
         f"{args.rounds} rounds x K = 16 in {wall:.1f} s wall, {cpu:.1f} s CPU (target < 20 s).",
     ]
-    text = "\n".join(lines)
-    print("\n" + text)
-    if args.out:
-        args.out.write_text(text + "\n")
+    emit(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -14,18 +14,15 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from pathlib import Path
 
 import torch
+from _tables import add_row, emit
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from hybridnet_rl.constants import SCALES  # noqa: E402
-from hybridnet_rl.generator import get_generator  # noqa: E402
-from hybridnet_rl.solvers.base import SolverStatus, get_solver  # noqa: E402
+from hybridnet_rl.constants import SCALES
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.solvers.base import SolverStatus, get_solver
 
 SOLVERS = ("random", "edf", "edf-reference", "genetic", "cpsat")
 
@@ -65,8 +62,7 @@ def main() -> None:
         for scale in SCALES:
             mean, worst, _ = per_problem_seconds(name, problems[scale])
             cells += [f"{mean:.4f}", "–" if worst is None else f"{worst:.4f}"]
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-        print(lines[-1], flush=True)
+        add_row(lines, f"| {name} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "CP-SAT time limit (problems with 100 tasks, 4 robots + 4 humans, that do not finish):",
@@ -81,14 +77,10 @@ def main() -> None:
             ((status != SolverStatus.OPTIMAL) & (status != SolverStatus.INFEASIBLE)).sum()
         )
         ratio = worst / limit if limit > 0 else math.nan
-        lines.append(
-            f"| {limit:g} | {hard.batch_size[0]} | {stopped} | {worst:.3f} | {ratio:.3f} |"
+        add_row(
+            lines, f"| {limit:g} | {hard.batch_size[0]} | {stopped} | {worst:.3f} | {ratio:.3f} |"
         )
-        print(lines[-1], flush=True)
-    text = "\n".join(lines)
-    print("\n" + text)
-    if args.out:
-        args.out.write_text(text + "\n")
+    emit(lines, args.out)
 
 
 if __name__ == "__main__":

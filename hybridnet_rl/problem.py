@@ -27,8 +27,23 @@ class ProblemError(ValueError):
     """A problem's data is malformed; the message names the problem and what is wrong."""
 
 
+class DurationShape:
+    """``num_tasks`` and ``num_agents`` of a one-problem record with a ``durations`` ``[N, M]``
+    array (:class:`ProblemSpec` and the reference EDF's per-problem data)."""
+
+    durations: np.ndarray
+
+    @property
+    def num_tasks(self) -> int:
+        return self.durations.shape[0]
+
+    @property
+    def num_agents(self) -> int:
+        return self.durations.shape[1]
+
+
 @dataclass
-class ProblemSpec:
+class ProblemSpec(DurationShape):
     """One scheduling problem, 0-based task and agent ids.
 
     Attributes:
@@ -81,14 +96,6 @@ class ProblemSpec:
         }
         if (self.lc["lc_beta"] < 0).any() or any((self.lc[k] < 0).any() for k in LC_KEYS[1::2]):
             self._fail("learning-curve beta and standard deviations must be non-negative")
-
-    @property
-    def num_tasks(self) -> int:
-        return self.durations.shape[0]
-
-    @property
-    def num_agents(self) -> int:
-        return self.durations.shape[1]
 
     def _fail(self, what: str) -> None:
         raise ProblemError(f"{self.name}: {what}")

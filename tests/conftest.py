@@ -52,3 +52,17 @@ def random_spec(rng: np.random.Generator, n: int, m: int, name: str = "random") 
         file_durations=file_durations,
         name=name,
     )
+
+
+def policy_specs(sizes, seed: int = 0, agents: int = 4) -> list[ProblemSpec]:
+    """Problems of the given task counts for the policy tests: deadlines on a quarter of the
+    tasks, about one wait of 5 per problem, the second half of the agents human."""
+    rng = np.random.default_rng(seed)
+    specs = []
+    for n in sizes:
+        dur = rng.integers(15, 101, size=(n, agents)).astype(float)
+        deadline = np.where(rng.random(n) < 0.25, rng.integers(30, 30 + 20 * n, size=n), np.inf)
+        waits = [(i, j, 5) for i in range(n) for j in range(i) if rng.random() < 0.5 / n]
+        human = np.arange(agents) >= agents // 2
+        specs.append(ProblemSpec(dur, deadline, np.array(waits).reshape(-1, 3), human))
+    return specs

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 from tensordict.nn import TensorDictModule
@@ -13,22 +12,11 @@ from hybridnet_rl.io import load_data
 from hybridnet_rl.policies import HetGATScheduler, get_policy
 from hybridnet_rl.policies.graph import build_graph
 from hybridnet_rl.policies.stn import finish_node, floyd_warshall, start_node, stn_weights
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem import problem_batch
 from hybridnet_rl.schedule import validate_action
+from tests.conftest import policy_specs
 
 SMALL_NET = dict(hidden_dim=16, num_heads=2, embed_dim=8, selector_hidden=8)
-
-
-def random_specs(sizes, seed=0, agents=4):
-    rng = np.random.default_rng(seed)
-    specs = []
-    for n in sizes:
-        dur = rng.integers(15, 101, size=(n, agents)).astype(float)
-        deadline = np.where(rng.random(n) < 0.25, rng.integers(30, 30 + 20 * n, size=n), np.inf)
-        waits = [(i, j, 5) for i in range(n) for j in range(i) if rng.random() < 0.5 / n]
-        human = np.arange(agents) >= agents // 2
-        specs.append(ProblemSpec(dur, deadline, np.array(waits).reshape(-1, 3), human))
-    return specs
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +28,7 @@ def policy():
 @pytest.mark.parametrize("scale", ["small", "medium", "large"])
 def test_untrained_scheduler_gives_valid_schedules(policy, scale):
     if scale == "large":
-        td = problem_batch(random_specs([40, 37], seed=1))
+        td = problem_batch(policy_specs([40, 37], seed=1))
     else:
         td = problem_batch(load_data(f"paper:{scale}", limit=2))
     with torch.no_grad():
@@ -54,7 +42,7 @@ def test_untrained_scheduler_gives_valid_schedules(policy, scale):
 
 
 def test_graph_rebuilt_from_partial_schedule(policy):
-    td = problem_batch(random_specs([6, 4], seed=2))
+    td = problem_batch(policy_specs([6, 4], seed=2))
     graphs = []
     handle = policy.encoder.register_forward_pre_hook(lambda mod, args: graphs.append(args[0]))
     try:
@@ -92,7 +80,7 @@ def test_graph_rebuilt_from_partial_schedule(policy):
 
 
 def test_teacher_forcing_and_variable_size_batching(policy):
-    specs = random_specs([5, 8, 3], seed=3)
+    specs = policy_specs([5, 8, 3], seed=3)
     td = problem_batch(specs)
     obs = policy.observe(td)
     enc = policy.encode(obs)
@@ -108,7 +96,7 @@ def test_teacher_forcing_and_variable_size_batching(policy):
 
 
 def test_actor_ppo_and_checkpoint(policy, tmp_path):
-    td = problem_batch(random_specs([5, 7], seed=4))
+    td = problem_batch(policy_specs([5, 7], seed=4))
     td["durations"] = torch.full_like(td["durations"], float("nan"))  # never read
     actor = policy.make_actor()
     with torch.no_grad():

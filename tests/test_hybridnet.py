@@ -13,25 +13,14 @@ from hybridnet_rl.io import load_data
 from hybridnet_rl.policies import HybridNetPolicy, get_policy
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule, validate_action
+from tests.conftest import policy_specs
 
 SMALL_NET = dict(hidden_dim=16, num_heads=2, lstm_dim=8, selector_hidden=16)
 
 
-def random_specs(sizes, seed=0, agents=4):
-    rng = np.random.default_rng(seed)
-    specs = []
-    for n in sizes:
-        dur = rng.integers(15, 101, size=(n, agents)).astype(float)
-        deadline = np.where(rng.random(n) < 0.25, rng.integers(30, 30 + 20 * n, size=n), np.inf)
-        waits = [(i, j, 5) for i in range(n) for j in range(i) if rng.random() < 0.25 / n * 2]
-        human = np.arange(agents) >= agents // 2
-        specs.append(ProblemSpec(dur, deadline, np.array(waits).reshape(-1, 3), human))
-    return specs
-
-
 def scale_batch(scale):
     if scale == "large":
-        return problem_batch(random_specs([40, 36], seed=4))
+        return problem_batch(policy_specs([40, 36], seed=4))
     return problem_batch(load_data(f"paper:{scale}", limit=3))
 
 
@@ -68,7 +57,7 @@ def test_default_paper_config_runs():
 
 
 def test_padded_agents_never_chosen(policy):
-    specs = random_specs([6], seed=1, agents=4) + random_specs([9], seed=2, agents=3)
+    specs = policy_specs([6], seed=1, agents=4) + policy_specs([9], seed=2, agents=3)
     td = problem_batch(specs)
     assert not td["agent_mask"][1, 3]
     rows = policy.rollout(td, "sample", num_samples=32)
@@ -111,7 +100,7 @@ def test_deadline_mask_avoids_predictable_misses():
 
 @pytest.mark.parametrize("mode", ["sample", "greedy"])
 def test_teacher_forcing_reproduces_log_prob(policy, mode):
-    td = problem_batch(random_specs([7, 12, 4], seed=3))
+    td = problem_batch(policy_specs([7, 12, 4], seed=3))
     obs = policy.observe(td)
     enc = policy.encode(obs)
     drawn = policy.decode(obs, enc, mode)
@@ -123,7 +112,7 @@ def test_teacher_forcing_reproduces_log_prob(policy, mode):
 
 
 def test_variable_size_batch_matches_problems_alone(policy):
-    specs = random_specs([5, 12, 8], seed=5)
+    specs = policy_specs([5, 12, 8], seed=5)
     together = policy(problem_batch(specs), decode="greedy")
     for b, spec in enumerate(specs):
         alone = policy(problem_batch([spec]), decode="greedy")
@@ -134,7 +123,7 @@ def test_variable_size_batch_matches_problems_alone(policy):
 
 
 def test_agent_lstm_state_carries_over(policy):
-    td = problem_batch(random_specs([10], seed=6, agents=2))
+    td = problem_batch(policy_specs([10], seed=6, agents=2))
     calls = []
     cell = policy.agent_lstm
 
@@ -180,7 +169,7 @@ def test_best_of_k_keeps_best_estimated_sample_without_true_durations(policy):
 
 
 def test_probabilistic_actor_and_clip_ppo_loss(policy):
-    td = problem_batch(random_specs([6, 9], seed=8))
+    td = problem_batch(policy_specs([6, 9], seed=8))
     actor = policy.make_actor()
     assert {id(p) for p in actor.parameters()} == {id(p) for p in policy.parameters()}
     with torch.no_grad():
@@ -214,7 +203,7 @@ def test_registry_and_checkpoint_round_trip(policy, tmp_path):
     raw = torch.load(path, weights_only=True)
     assert raw["policy"] == "hybridnet" and raw["config"]["num_heads"] == 2
     loaded = load_policy(path, policy="hybridnet")
-    td = problem_batch(random_specs([7], seed=9))
+    td = problem_batch(policy_specs([7], seed=9))
     a, b = policy(td.clone(), decode="greedy"), loaded(td.clone(), decode="greedy")
     assert a["action"].tolist() == b["action"].tolist()
     torch.testing.assert_close(a["sample_log_prob"], b["sample_log_prob"])
@@ -232,7 +221,7 @@ def test_registry_and_checkpoint_round_trip(policy, tmp_path):
 def test_chunked_decoding_matches_one_pass():
     torch.manual_seed(2)
     pol = HybridNetPolicy(**SMALL_NET)
-    td = problem_batch(random_specs([5, 9, 7, 6], seed=10))
+    td = problem_batch(policy_specs([5, 9, 7, 6], seed=10))
     obs = pol.observe(td)
     enc = pol.encode(obs)
     whole = pol.decode(obs, enc, "greedy")
@@ -242,3 +231,18 @@ def test_chunked_decoding_matches_one_pass():
     assert torch.equal(whole.action, chunked.action)
     torch.testing.assert_close(chunked.log_prob, whole.log_prob)
     torch.testing.assert_close(scored.log_prob, whole.log_prob)
+
+
+@pytest.mark.parametrize(
+    ("name", "size", "selector_default"),
+    [("hybridnet", "lstm_dim", 64), ("hetgat", "embed_dim", 32)],
+)
+def test_config_records_every_constructor_argument(name, size, selector_default):
+    """The checkpoint config is the constructor's arguments, defaults of every level included."""
+    policy = get_policy(name, num_heads=2, **{size: 8})
+    own = {size: 8, "selector_hidden": selector_default}
+    common = dict(hidden_dim=64, num_heads=2, num_layers=3, deadline_mask=False)
+    assert policy.config == {**own, **common, "num_samples": 16}
+    assert get_policy(name, **policy.config).config == policy.config
+    with pytest.raises(TypeError, match="hiden_dim"):
+        get_policy(name, hiden_dim=3)

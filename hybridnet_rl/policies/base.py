@@ -158,11 +158,11 @@ class SchedulingPolicy(nn.Module, abc.ABC):
                 enc_part = {k: v[part] for k, v in enc.items()}
                 parts.append(self.decode(obs_part, enc_part, mode, chunk, generator))
             return Decoded.cat(parts)
-        state = decode_state(obs)
+        state = decode_state(obs, timed=self.deadline_mask)
         forced = check_forced(action, state) if mode == "teacher" else None
         limit = deadline_limit(obs) if self.deadline_mask else None
         carry = self.start_decoding(obs, enc, state)
-        lp_a = lp_t = ent = state.durations.new_zeros(rows)
+        lp_a = lp_t = ent = obs["estimated_durations"].new_zeros(rows)
         for step in range(state.task_mask.shape[1]):
             active = state.active
             agent_ok, task_ok = decode_masks(state, limit)

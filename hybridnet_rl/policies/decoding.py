@@ -85,9 +85,11 @@ def pick(
     Returns the chosen index, its log-probability (``-inf`` if a forced choice is masked) and
     the entropy. Every row's mask must allow at least one choice.
     """
-    logp = torch.log_softmax(logits.masked_fill(~mask, float("-inf")), dim=-1)
+    masked = ~mask
+    logp = torch.log_softmax(logits.masked_fill(masked, float("-inf")), dim=-1)
+    probs = logp.exp()
     if mode == "sample":
-        choice = torch.multinomial(logp.exp(), 1, generator=generator).squeeze(-1)
+        choice = torch.multinomial(probs, 1, generator=generator).squeeze(-1)
     elif mode == "greedy":
         choice = logp.argmax(-1)
     elif mode == "teacher":
@@ -96,18 +98,16 @@ def pick(
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     chosen = logp.gather(1, choice.unsqueeze(-1)).squeeze(-1)
     # masked entries have p = 0 and log p = -inf; zero the log first so no inf reaches a gradient
-    entropy = -(logp.exp() * logp.masked_fill(~mask, 0.0)).sum(-1)
+    entropy = -(probs * logp.masked_fill(masked, 0.0)).sum(-1)
     return choice, chosen, entropy
 
 
-def decode_state(obs: dict[str, torch.Tensor]) -> PartialSchedule:
-    """The empty partial schedules of the rows of ``obs``, timed with the estimated durations."""
+def decode_state(obs: dict[str, torch.Tensor], timed: bool = False) -> PartialSchedule:
+    """The empty partial schedules of the rows of ``obs``; ``timed``: track start and finish
+    times under the estimated durations (the deadline-aware mask needs them)."""
+    durations = obs["estimated_durations"] if timed else None
     return PartialSchedule(
-        obs["task_mask"],
-        obs["agent_mask"],
-        obs["wait"],
-        obs["wait_mask"],
-        obs["estimated_durations"],
+        obs["task_mask"], obs["agent_mask"], obs["wait"], obs["wait_mask"], durations
     )
 
 

@@ -59,5 +59,5 @@ class HetGATScheduler(SchedulingPolicy):
         rows = state.rows
         previous = state.last_task[rows, agent]
         placed = torch.where(state.active, task, -1)
-        duration = state.durations[rows, task, agent]
+        duration = carry["obs"]["estimated_durations"][rows, task, agent]
         carry["dist"] = schedule_pair(carry["dist"], placed, duration, previous, carry["lower"])

@@ -21,11 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hybridnet_rl.problem import DurationShape
+
 NO_EDGE = -np.inf
 
 
 @dataclass(frozen=True)
-class StaticProblem:
+class StaticProblem(DurationShape):
     """One problem's data, padding removed.
 
     Attributes:
@@ -41,14 +43,6 @@ class StaticProblem:
     deadline: np.ndarray
     wait: np.ndarray
     horizon: float
-
-    @property
-    def num_tasks(self) -> int:
-        return self.durations.shape[0]
-
-    @property
-    def num_agents(self) -> int:
-        return self.durations.shape[1]
 
 
 def longest_starts(gap: np.ndarray) -> np.ndarray | None:
