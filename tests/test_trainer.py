@@ -345,3 +345,34 @@ def test_self_imitation_sets_up_and_refreshes_no_baseline(tmp_path):
     assert not [k for row in result.history for k in row if k.startswith("baseline/")]
     reinforce = tiny_trainer(tmp_path / "r", steps=2, baseline="greedy_rollout").fit()
     assert "baseline/updated" in reinforce.history[-1]  # the same baseline refreshes here
+
+
+class _Killed(Exception):
+    """Stands in for kill -9: the loop stops with no final checkpoint."""
+
+
+def _kill_at(step: int):
+    def callback(trainer, current, values):
+        if current == step:
+            raise _Killed
+
+    return callback
+
+
+def test_resume_after_a_kill_between_checkpoints_logs_each_step_once(tmp_path):
+    def logged(run) -> list[tuple[int, str]]:
+        rows = (run / "csv" / "scalars" / "train" / "loss.csv").read_text().splitlines()
+        return [(int(step), value) for step, value in (row.split(",") for row in rows)]
+
+    full = tmp_path / "full"
+    tiny_trainer(full, steps=5, logger=TrainingLogger(["csv"], full, "full")).fit()
+    cut = tmp_path / "cut"
+    first = tiny_trainer(cut, steps=5, logger=TrainingLogger(["csv"], cut, "cut"))
+    first.callbacks.append(_kill_at(3))  # last.pt holds step 2, the log already step 3
+    with pytest.raises(_Killed):
+        first.fit()
+    assert [step for step, _ in logged(cut)] == [1, 2, 3]
+    second = tiny_trainer(cut, steps=5, logger=TrainingLogger(["csv"], cut, "cut"))
+    second.restore(cut)
+    second.fit()
+    assert logged(cut) == logged(full)  # steps 1..5 once each, the replayed 3 bit-equal

@@ -15,16 +15,20 @@ validation adjusted makespan), both usable as ``solve --checkpoint``.
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
 from pathlib import Path
 
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from hybridnet_rl.checkpoints import CheckpointError, load_training_state
+from hybridnet_rl.checkpoints import load_training_state
 from hybridnet_rl.configs import GROUPS
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.trainers.build import build_trainer, compose_config, run_name
+from hybridnet_rl.trainers.schema import ConfigError, check_config, check_targets
 
 RUNS_DIR = Path("runs")
 INTERRUPTED_EXIT = 130
@@ -43,48 +47,112 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--print-config", action="store_true", help="print the composed config and exit"
     )
+    parser.add_argument("--seed", type=int, default=None, help="seed of the run (config: seed)")
+    parser.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar (config: trainer.progress=false)",
+    )
 
 
-def _resumed_config(path: Path, overrides: list[str]):
+def _one_line(text: str) -> str:
+    """Hydra's multi-line message as one line (its hints and option lists kept)."""
+    out: list[str] = []
+    listing = False  # inside a tab-indented list of options
+    for raw in text.split("Config search path:")[0].splitlines():
+        line = raw.strip()
+        if not line or line.startswith("See https://hydra.cc"):
+            continue
+        if raw.startswith("\t") and out:
+            out[-1] += (", " if listing else " ") + line
+            listing = True
+        else:
+            out.append(line)
+            listing = False
+    return "; ".join(line.rstrip(".") for line in out)
+
+
+def _check_syntax(overrides: list[str]) -> None:
+    parser = OverridesParser.create()
+    for item in overrides:
+        if item.startswith("-"):
+            raise UserError(f"{item}: unknown option of train (see hybridnet-rl train --help)")
+        try:
+            parser.parse_override(item)
+        except HydraException as err:
+            raise UserError(f"{item}: not a Hydra override ({_one_line(str(err))})") from None
+
+
+def _resumed_config(path: Path, overrides: list[str]) -> tuple[DictConfig, str | None]:
     state = load_training_state(path)
+    try:  # a checkpoint is data: refuse what it names before anything is built from it
+        check_targets(state["train_config"])
+    except ConfigError as err:
+        raise UserError(f"{path}: the stored config is refused: {err}") from None
     cfg = OmegaConf.create(state["train_config"])
     groups = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") in GROUPS]
     if groups:
         raise UserError(f"--resume takes key=value overrides only, not config groups: {groups}")
-    cfg.merge_with(OmegaConf.from_dotlist(overrides))
+    deletions = [o for o in overrides if o.startswith("~")]
+    if deletions:
+        raise UserError(f"--resume cannot delete keys: {deletions}")
+    cfg.merge_with(OmegaConf.from_dotlist([o.lstrip("+") for o in overrides]))
     return cfg, state.get("wandb_id")
+
+
+def _compose(args: argparse.Namespace, overrides: list[str]) -> tuple[DictConfig, str | None]:
+    wandb_id = None
+    if args.resume is not None:
+        cfg, wandb_id = _resumed_config(args.resume, overrides)
+        run_dir = args.resume if args.resume.is_dir() else args.resume.parent
+        cfg.out_dir = str(run_dir)
+    else:
+        cfg = compose_config(overrides)
+    if args.seed is not None:
+        cfg.seed = args.seed
+    if args.no_progress:
+        cfg.trainer.progress = False
+    return cfg, wandb_id
+
+
+def _save_yaml(cfg: DictConfig, path: Path) -> None:
+    """Write ``config.yaml`` atomically (a kill leaves the previous one)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    OmegaConf.save(cfg, tmp, resolve=True)
+    os.replace(tmp, path)
 
 
 def run(args: argparse.Namespace) -> int:
     overrides = list(getattr(args, "overrides", []) or [])
-    wandb_id = None
+    if args.seed is not None and args.seed < 0:
+        raise UserError(f"--seed {args.seed}: must be >= 0")
+    _check_syntax(overrides)
     try:
-        if args.resume is not None:
-            cfg, wandb_id = _resumed_config(args.resume, overrides)
-            run_dir = args.resume if args.resume.is_dir() else args.resume.parent
-            cfg.out_dir = str(run_dir)
-        else:
-            cfg = compose_config(overrides)
+        cfg, wandb_id = _compose(args, overrides)
+        check_config(OmegaConf.to_container(cfg, resolve=True))
+        if args.resume is None:  # after the check: the name describes the generator
             cfg.name = run_name(cfg)
             cfg.out_dir = cfg.out_dir or str(RUNS_DIR / cfg.name)
-    except (HydraException, OmegaConfBaseException, CheckpointError) as err:
-        raise UserError(str(err).strip().splitlines()[0]) from None
-    except ValueError as err:  # a bad env.generator team (run_name checks it before any work)
-        raise UserError(str(err)) from None
+    except (HydraException, OmegaConfBaseException) as err:
+        raise UserError(_one_line(str(err))) from None
+    except ValueError as err:  # ConfigError, CheckpointError, a bad env.generator team
+        raise UserError(" ".join(str(err).split())) from None
     if args.print_config:
         print(OmegaConf.to_yaml(cfg), end="")
         return 0
     out_dir = Path(cfg.out_dir)
     if args.resume is None and (out_dir / "last.pt").exists():
         raise UserError(f"{out_dir} already holds a run; pass --resume {out_dir} to continue it")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(cfg, out_dir / "config.yaml", resolve=True)
     try:
         trainer = build_trainer(cfg, out_dir, wandb_id=wandb_id)
         if args.resume is not None:
             trainer.restore(args.resume)
-    except (CheckpointError, OmegaConfBaseException, ValueError) as err:  # bad config values
-        raise UserError(str(err)) from None
+    except ValueError as err:  # ConfigError, CheckpointError
+        raise UserError(" ".join(str(err).split())) from None
+    # only now: a resume refused above leaves the run folder as it was
+    _save_yaml(cfg, out_dir / "config.yaml")
     print(f"training {cfg.name}: {trainer.steps} steps -> {out_dir}")
     result = trainer.fit()
     if result.validation:

@@ -1,4 +1,9 @@
-"""From a Hydra config (``hybridnet_rl/configs``) to a ready :class:`Trainer`."""
+"""From a Hydra config (``hybridnet_rl/configs``) to a ready :class:`Trainer`.
+
+The config is checked against :mod:`~hybridnet_rl.trainers.schema` first and built from the
+project's own classes only (never by importing what a ``_target_`` string names), so a config
+read back from a checkpoint cannot run code.
+"""
 
 from __future__ import annotations
 
@@ -7,15 +12,15 @@ from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
-from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from hybridnet_rl.configs import CONFIG_DIR, CONFIG_NAME
-from hybridnet_rl.envs import env_from_config
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
 from hybridnet_rl.trainers.loggers import TrainingLogger
+from hybridnet_rl.trainers.schema import ConfigError, build_env, build_node, check_config
 from hybridnet_rl.trainers.trainer import Trainer
 from hybridnet_rl.trainers.validation import Validator
 
@@ -54,28 +59,43 @@ def validation_problems(cfg: DictConfig):
     val = cfg.trainer.validation
     if val.data:
         return problem_batch(load_data(str(val.data), limit=val.num_problems))
-    generator = instantiate(cfg.env.generator, seed=val.seed)
+    generator = build_node(
+        OmegaConf.to_container(cfg.env.generator), "env.generator", seed=val.seed
+    )
     return generator(val.num_problems)
 
 
 def build_trainer(
     cfg: DictConfig, out_dir: str | Path, wandb_id: str | None = None, callbacks=None
 ) -> Trainer:
-    """Instantiate the env, policy, validator, logger and trainer that ``cfg`` describes."""
+    """Build the env, policy, validator, logger and trainer that ``cfg`` describes.
+
+    Raises:
+        ConfigError: ``cfg`` breaks the schema (checked before anything is built) or a class
+            rejects its options.
+    """
     out_dir = Path(out_dir)
+    try:
+        config = OmegaConf.to_container(cfg, resolve=True)
+    except OmegaConfBaseException as err:
+        raise ConfigError(" ".join(str(err).split())) from None
+    check_config(config)
     torch.manual_seed(cfg.seed)  # the policy's initial weights
-    env = env_from_config(cfg.env)
-    policy = instantiate(cfg.policy)
+    env = build_env(config["env"])
+    policy = build_node(config["policy"], "policy")
     tcfg = cfg.trainer
     val = tcfg.validation
-    validator = Validator(
-        validation_problems(cfg),
-        env.settings.replace(rounds=val.rounds, seed=val.seed),
-        decodes=list(val.decodes),
-        samples=val.samples,
-        optimum=val.optimum,
-        gantt_dir=out_dir / "gantt" if val.gantt else None,
-    )
+    try:
+        validator = Validator(
+            validation_problems(cfg),
+            env.settings.replace(rounds=val.rounds, seed=val.seed),
+            decodes=list(val.decodes),
+            samples=val.samples,
+            optimum=val.optimum,
+            gantt_dir=out_dir / "gantt" if val.gantt else None,
+        )
+    except ValueError as err:
+        raise ConfigError(f"trainer.validation: {err}") from None
     logger = TrainingLogger(
         list(cfg.logger.backends),
         out_dir,
@@ -84,19 +104,21 @@ def build_trainer(
         offline=cfg.logger.offline,
         wandb_id=wandb_id,
     )
-    config = OmegaConf.to_container(cfg, resolve=True)
     logger.log_hparams(config)
-    options = {k: v for k, v in OmegaConf.to_container(tcfg).items() if k not in _NOT_TRAINER_ARGS}
-    baseline_options = dict(tcfg.baselines.get(tcfg.baseline, None) or {})
-    return Trainer(
-        policy,
-        env,
-        **options,
-        baseline_options=baseline_options,
-        seed=cfg.seed,
-        validator=validator,
-        out_dir=out_dir,
-        logger=logger,
-        config=config,
-        callbacks=callbacks,
-    )
+    options = {k: v for k, v in config["trainer"].items() if k not in _NOT_TRAINER_ARGS}
+    baseline_options = dict((config["trainer"].get("baselines") or {}).get(tcfg.baseline) or {})
+    try:
+        return Trainer(
+            policy,
+            env,
+            **options,
+            baseline_options=baseline_options,
+            seed=cfg.seed,
+            validator=validator,
+            out_dir=out_dir,
+            logger=logger,
+            config=config,
+            callbacks=callbacks,
+        )
+    except ValueError as err:  # CheckpointError included
+        raise ConfigError(f"trainer: {err}") from None

@@ -1,0 +1,321 @@
+"""The training config's schema: what ``hybridnet-rl train`` accepts, checked before any work.
+
+A config is data, also when it comes out of a checkpoint (``--resume``): it may name only the
+project's own classes as ``_target_`` (:data:`TARGETS`, at the places listed there), and it is
+built by :func:`build_node` from those, never by importing whatever a string names. Every other
+key must be an argument of the class it configures, of that argument's type, within its range
+(:data:`RULES`). :func:`check_config` raises :class:`ConfigError` with one line naming the key,
+its value and the cause.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+from hybridnet_rl.checkpoints import CheckpointError, read_policy_state, resolve_checkpoint
+from hybridnet_rl.envs import (
+    RETIRED_ENV_OPTIONS,
+    MultiRoundSchedulingEnv,
+    RunSettings,
+    settings_from_config,
+)
+from hybridnet_rl.generator import ProblemGenerator, get_generator
+from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
+from hybridnet_rl.trainers.baselines import BASELINES
+from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
+from hybridnet_rl.trainers.objectives import OBJECTIVES
+from hybridnet_rl.trainers.trainer import Trainer
+from hybridnet_rl.trainers.validation import Validator
+
+
+class ConfigError(ValueError):
+    """A training config that cannot be run (one line: the key, its value, the cause)."""
+
+
+def _names(*objects: Callable) -> dict[str, Callable]:
+    out = {}
+    for obj in objects:
+        out[f"{obj.__module__}.{obj.__qualname__}"] = obj
+        public = obj.__module__.split(".")
+        for depth in range(2, len(public)):  # the package that re-exports it
+            out[".".join(public[:depth]) + f".{obj.__qualname__}"] = obj
+    return out
+
+
+#: Config node -> the ``_target_`` names it may hold -> what they build.
+TARGETS: dict[str, dict[str, Callable]] = {
+    "env": _names(MultiRoundSchedulingEnv),
+    "env.generator": _names(get_generator),
+    "policy": _names(*POLICIES.values()),
+}
+#: Hydra's other instantiation keys: never accepted (they change what gets called and how).
+_HYDRA_KEYS = ("_target_", "_args_", "_partial_", "_recursive_", "_convert_")
+TOP_LEVEL = ("env", "policy", "trainer", "logger", "name", "out_dir", "seed")
+#: Trainer arguments that ``build_trainer`` supplies itself (not config keys).
+_BUILT = ("policy", "env", "baseline_options", "seed", "validator", "out_dir", "logger")
+_BUILT += ("config", "callbacks")
+VALIDATION_KEYS = ("num_problems", "seed", "data", "rounds", "decodes", "samples", "optimum")
+VALIDATION_KEYS += ("gantt",)
+LOGGER_KEYS = ("backends", "project", "offline")
+
+
+def _at_least(low: float, integer: bool = True) -> Callable:
+    def check(value) -> str | None:
+        if integer and not _is_int(value):
+            return "must be an integer"
+        if not integer and not _is_number(value):
+            return "must be a number"
+        if not value >= low or (not integer and math.isinf(value)):
+            return f"must be >= {low}" if integer else f"must be a finite number >= {low}"
+        return None
+
+    return check
+
+
+def _above(low: float) -> Callable:
+    def check(value) -> str | None:
+        if not _is_number(value):
+            return "must be a number"
+        if not low < value < math.inf:
+            return f"must be a finite number > {low}"
+        return None
+
+    return check
+
+
+def _within(low: float, high: float) -> Callable:
+    def check(value) -> str | None:
+        if not _is_number(value) or not low <= value <= high:
+            return f"must be a number in [{low}, {high}]"
+        return None
+
+    return check
+
+
+def _one_of(choices) -> Callable:
+    return lambda value: None if value in choices else f"must be one of {sorted(choices)}"
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value) -> bool:
+    return _is_int(value) or isinstance(value, float)
+
+
+#: Value rules of keys whose constructors would reject them late, unclearly or not at all.
+RULES: dict[str, Callable] = {
+    "seed": _at_least(0),
+    "env.rounds": _at_least(1),
+    "trainer.steps": _at_least(0),
+    "trainer.num_problems": _at_least(1),
+    "trainer.num_samples": _at_least(1),
+    "trainer.checkpoint_every": _at_least(1),
+    "trainer.val_every": _at_least(0),
+    "trainer.lr_decay_every": _at_least(1),
+    "trainer.heldout_size": _at_least(1),
+    "trainer.lr": _above(0.0),
+    "trainer.lr_decay": _above(0.0),
+    "trainer.grad_clip": _above(0.0),
+    "trainer.weight_decay": _at_least(0.0, integer=False),
+    "trainer.entropy_coef": _at_least(0.0, integer=False),
+    "trainer.gamma": _within(0.0, 1.0),
+    "trainer.baseline": _one_of(BASELINES),
+    "trainer.objective": _one_of(OBJECTIVES),
+    "policy.hidden_dim": _at_least(1),
+    "policy.num_heads": _at_least(1),
+    "policy.num_layers": _at_least(1),
+    "policy.lstm_dim": _at_least(1),
+    "policy.embed_dim": _at_least(1),
+    "policy.selector_hidden": _at_least(0),  # 0: linear selectors
+    "policy.num_samples": _at_least(1),
+    "trainer.validation.num_problems": _at_least(1),
+    "trainer.validation.samples": _at_least(1),
+    "trainer.validation.rounds": _at_least(1),
+    "logger.backends": lambda v: (
+        None
+        if isinstance(v, list) and set(v) <= set(LOGGER_BACKENDS)
+        else f"must be a list of {list(LOGGER_BACKENDS)}"
+    ),
+}
+
+
+def _parameters(fn: Callable) -> dict[str, inspect.Parameter]:
+    """Keyword arguments of ``fn`` (a class: its ``__init__``, through ``**kwargs`` passed on
+    to base classes)."""
+    chain = (
+        [k.__init__ for k in fn.__mro__ if "__init__" in vars(k)] if inspect.isclass(fn) else [fn]
+    )
+    out: dict[str, inspect.Parameter] = {}
+    for init in chain:
+        params = inspect.signature(init).parameters
+        out.update({k: p for k, p in params.items() if k not in out and k != "self"})
+        if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
+            break
+    return {k: p for k, p in out.items() if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
+
+
+def _type_error(value, default) -> str | None:
+    """The type rule a constructor default implies (``None`` and containers: no rule)."""
+    if isinstance(default, bool):
+        return None if isinstance(value, bool) else "must be true or false"
+    if isinstance(default, int):
+        return None if _is_int(value) else "must be an integer"
+    if isinstance(default, float):
+        return None if _is_number(value) else "must be a number"
+    if isinstance(default, str):
+        return None if isinstance(value, str) else "must be a string"
+    return None
+
+
+def _fail(key: str, value, cause: str) -> ConfigError:
+    return ConfigError(f"{key}={_show(value)}: {cause}")
+
+
+def _show(value) -> str:
+    return "null" if value is None else str(value)
+
+
+def _check_keys(
+    node: Mapping,
+    prefix: str,
+    allowed: dict[str, inspect.Parameter | None],
+    nullable: bool = False,
+) -> None:
+    """Unknown keys, and values against :data:`RULES` or their default's type (``nullable``:
+    ``None`` means "the default" and is always accepted)."""
+    for key, value in node.items():
+        name = f"{prefix}{key}"
+        if key not in allowed:
+            group = prefix.rstrip(".") or "the config"
+            raise _fail(name, value, f"unknown option; {group} takes {sorted(allowed)}")
+        param = allowed[key]
+        if nullable and value is None:
+            cause = None
+        elif name in RULES:
+            cause = RULES[name](value)
+        elif param is not None and param.default is not param.empty:
+            cause = _type_error(value, param.default)
+        else:
+            cause = None
+        if cause is not None:
+            raise _fail(name, value, cause)
+
+
+def check_targets(tree, path: str = "") -> None:
+    """Refuse any Hydra instantiation key but a ``_target_`` of :data:`TARGETS` at its place."""
+    if isinstance(tree, Mapping):
+        for key, value in tree.items():
+            where = f"{path}.{key}" if path else str(key)
+            if key in _HYDRA_KEYS and (key != "_target_" or path not in TARGETS):
+                raise _fail(
+                    where,
+                    value,
+                    "not allowed here; a config may only name the "
+                    "project's own classes as env, env.generator and policy targets",
+                )
+            if key == "_target_" and value not in TARGETS[path]:
+                raise _fail(
+                    where,
+                    value,
+                    f"not one of the project's classes ({', '.join(sorted(set(TARGETS[path])))})",
+                )
+            check_targets(value, where)
+    elif isinstance(tree, list):
+        for i, value in enumerate(tree):
+            check_targets(value, f"{path}[{i}]")
+
+
+def _need_node(config: Mapping, key: str) -> Mapping:
+    node = config.get(key)
+    if not isinstance(node, Mapping):
+        raise _fail(key, node, "must be a config group (a mapping)")
+    return node
+
+
+def check_config(config: Mapping) -> None:
+    """Check a resolved training config (plain dicts) against the schema.
+
+    Raises:
+        ConfigError: the first problem found, naming its key and value.
+    """
+    check_targets(config)
+    _check_keys(config, "", dict.fromkeys(TOP_LEVEL))
+    env, policy = _need_node(config, "env"), _need_node(config, "policy")
+    trainer, logger = _need_node(config, "trainer"), _need_node(config, "logger")
+    for key, node in (("env", env), ("env.generator", env.get("generator")), ("policy", policy)):
+        if not isinstance(node, Mapping) or "_target_" not in node:
+            raise _fail(key, node, "needs a _target_ naming one of the project's classes")
+    env_keys = {f.name: None for f in dataclasses.fields(RunSettings)}
+    _check_keys(
+        env,
+        "env.",
+        {"_target_": None, "generator": None, **env_keys, **dict.fromkeys(RETIRED_ENV_OPTIONS)},
+    )
+    try:
+        settings_from_config(env)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    generator_keys = {"_target_": None, "name": None, **_parameters(ProblemGenerator)}
+    _check_keys(env["generator"], "env.generator.", generator_keys, nullable=True)
+    policy_cls = TARGETS["policy"][policy["_target_"]]
+    policy_params = _parameters(policy_cls)
+    retired = dict.fromkeys(RETIRED_CONFIG_KEYS)  # recorded by older runs, ignored
+    _check_keys(policy, "policy.", {"_target_": None, **retired, **policy_params})
+    trainer_params = {k: p for k, p in _parameters(Trainer).items() if k not in _BUILT}
+    _check_keys(trainer, "trainer.", {**trainer_params, "baselines": None, "validation": None})
+    _check_keys(
+        _need_node(trainer, "validation"),
+        "trainer.validation.",
+        {k: _parameters(Validator).get(k) for k in VALIDATION_KEYS},
+    )
+    baselines = trainer.get("baselines") or {}
+    for name, options in baselines.items():
+        if name not in BASELINES:
+            raise _fail(
+                f"trainer.baselines.{name}",
+                options,
+                f"unknown baseline; choose from {sorted(BASELINES)}",
+            )
+        _check_keys(options or {}, f"trainer.baselines.{name}.", _parameters(BASELINES[name]))
+    _check_keys(logger, "logger.", dict.fromkeys(LOGGER_KEYS))
+    _check_init_checkpoint(trainer.get("init_checkpoint"))
+
+
+def _check_init_checkpoint(value) -> None:
+    if value is None:
+        return
+    try:
+        read_policy_state(resolve_checkpoint(str(value)))
+    except (FileNotFoundError, CheckpointError) as err:
+        cause = str(err).removeprefix(f"{value}: ").removeprefix(f"{Path(str(value))}: ")
+        raise _fail("trainer.init_checkpoint", value, cause) from None
+
+
+def build_env(node: Mapping) -> MultiRoundSchedulingEnv:
+    """The environment of a checked ``env`` node: its generator and its :class:`RunSettings`."""
+    generator = build_node(node["generator"], "env.generator")
+    try:
+        return MultiRoundSchedulingEnv(generator=generator, settings=settings_from_config(node))
+    except ValueError as err:
+        raise ConfigError(f"env: {err}") from None
+
+
+def build_node(node: Mapping, where: str, **extra):
+    """Build config node ``where`` (``env.generator``, ``policy``) from its checked ``_target_``;
+    :class:`ConfigError` if the class rejects its options."""
+    target = TARGETS[where].get(node.get("_target_"))
+    if target is None:
+        raise _fail(f"{where}._target_", node.get("_target_"), "not one of the project's classes")
+    kwargs = {k: v for k, v in node.items() if k != "_target_"}
+    if where == "policy":
+        kwargs = current_config(kwargs)
+    try:
+        return target(**kwargs, **extra)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{where}: {err}") from None
