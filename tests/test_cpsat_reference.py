@@ -88,10 +88,13 @@ def test_reference_solver_statuses(hard):
 
 def test_search_cap_is_reported(hard):
     td, _ = hard
-    out = get_solver("cpsat", semantics="reference", max_order_states=1)(td[:1].clone())
+    solver = get_solver("cpsat", semantics="reference", max_order_states=1, order_retries=0)
+    out = solver(td[:1].clone())
     assert out["solver_status"].tolist() == [int(SolverStatus.ORDER_CAP)]
     with pytest.raises(ValueError, match="max_order_states"):
         get_solver("cpsat", max_order_states=0)
+    with pytest.raises(ValueError, match="order_retries"):
+        get_solver("cpsat", order_retries=-1)
 
 
 def test_orders_that_pass_are_kept(small_specs):
@@ -100,3 +103,26 @@ def test_orders_that_pass_are_kept(small_specs):
     ref = get_solver("cpsat", semantics="reference")(td.clone())
     assert torch.equal(exact["action"], ref["action"])
     assert torch.equal(exact["solver_status"], ref["solver_status"])
+
+
+def paper_or_large(name: str):
+    if name == "large":  # the paper tables' generated large set
+        from hybridnet_rl.generator import get_generator
+
+        return problem_batch(get_generator("large", seed=0).sample(200))
+    from hybridnet_rl.io import load_data
+
+    return problem_batch(load_data(f"paper:{name}"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["small", "medium", "large"])
+def test_reference_feasibility_equals_exact(name):
+    """Under reference semantics CP-SAT is feasible exactly where it is under exact semantics."""
+    td = paper_or_large(name)
+    exact = get_solver("cpsat", time_limit=20.0)(td.clone())
+    ref = get_solver("cpsat", time_limit=20.0, semantics="reference")(td.clone())
+    ex_ok = evaluate_schedule(td, exact["action"])["feasible"] & (exact["solver_status"] <= 2)
+    ref_ok = evaluate_schedule(td, ref["action"], "reference")["feasible"]
+    assert torch.equal(ref_ok, ex_ok & (ref["solver_status"] <= 2))
+    assert torch.equal(ref_ok, ex_ok), f"fails the prefix rule: {(ex_ok & ~ref_ok).nonzero()}"

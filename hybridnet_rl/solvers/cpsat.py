@@ -96,6 +96,7 @@ def solve_cpsat(
     seed: int = 0,
     time_scale: float = 1.0,
     hint: tuple[np.ndarray, np.ndarray] | None = None,
+    max_makespan: float | None = None,
     deterministic_limit: float | None = None,
 ) -> CPSATResult:
     """Solve one problem to optimality (or until ``time_limit``) with CP-SAT.
@@ -122,6 +123,7 @@ def solve_cpsat(
         time_scale: multiplier applied to every time before rounding.
         hint: ``(agent [N], start [N])`` of a known schedule, given to CP-SAT as a solution hint
             (``nan`` starts are left unhinted). It need not be feasible.
+        max_makespan: if given, only schedules with at most this makespan count.
         deterministic_limit: also stop after this much CP-SAT *deterministic time* (work in
             machine-independent units, not seconds): with one worker, a search stopped by it
             ends in the same state on every run, unlike one stopped by the clock.
@@ -141,6 +143,7 @@ def solve_cpsat(
             seed,
             time_scale,
             hint,
+            max_makespan,
             deterministic_limit,
         )
     except (OverflowError, TypeError) as err:  # OR-Tools' own range and type checks
@@ -148,7 +151,17 @@ def solve_cpsat(
 
 
 def _solve(
-    dur, deadline, waits, horizon, time_limit, num_workers, seed, time_scale, hint, det_limit
+    dur,
+    deadline,
+    waits,
+    horizon,
+    time_limit,
+    num_workers,
+    seed,
+    time_scale,
+    hint,
+    max_makespan,
+    det_limit,
 ):
     tic = time.perf_counter()
     n, m = dur.shape
@@ -158,6 +171,8 @@ def _solve(
     _scaled(np.array([w for *_, w in waits], dtype=np.float64) * time_scale, "waits")
     size = np.maximum(np.rint(dur * time_scale), 1).astype(np.int64)
     ub = int(math.floor(horizon * time_scale + _EPS))
+    if max_makespan is not None:
+        ub = min(ub, int(math.floor(max_makespan * time_scale + _EPS)))
     if ub < 0:
         raise ProblemError(f"horizon must be non-negative, got {horizon}")
     model = cp_model.CpModel()
@@ -271,6 +286,8 @@ class CPSATSolver(Solver):
         num_workers: CP-SAT search workers.
         time_scale: see :func:`solve_cpsat` (1 is exact for integer data).
         max_order_states: cap on the reference-order search per problem.
+        order_retries: CP-SAT re-solves (other seeds, makespan capped at the first schedule's)
+            when no order of a schedule passes the reference rule.
         deterministic_limit: see :func:`solve_cpsat` (``None``: the wall-clock limit only).
         duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
     """
@@ -281,10 +298,13 @@ class CPSATSolver(Solver):
         num_workers: int = 1,
         time_scale: float = 1.0,
         max_order_states: int = DEFAULT_MAX_STATES,
+        order_retries: int = 2,
         deterministic_limit: float | None = None,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
+        if order_retries < 0:
+            raise ValueError(f"order_retries must be >= 0, got {order_retries}")
         if time_limit <= 0 or num_workers < 1 or time_scale <= 0 or max_order_states < 1:
             raise ValueError(
                 "time_limit and time_scale must be positive, num_workers and max_order_states >= 1"
@@ -293,6 +313,7 @@ class CPSATSolver(Solver):
         self.num_workers = num_workers
         self.time_scale = time_scale
         self.max_order_states = max_order_states
+        self.order_retries = order_retries
         self.deterministic_limit = deterministic_limit
 
     def solve(self, td: TensorDict, hint: torch.Tensor | None = None) -> TensorDict:
@@ -306,46 +327,24 @@ class CPSATSolver(Solver):
         wall = torch.zeros(b)
         logs = []
         for idx in range(b):
-            tasks = td["task_mask"][idx].nonzero().squeeze(1)
-            agents = td["agent_mask"][idx].nonzero().squeeze(1)
-            sub = dur[idx][tasks][:, agents].double().numpy()
-            wait_idx = td["wait_mask"][idx][tasks][:, tasks].nonzero().tolist()
-            wait_val = td["wait"][idx][tasks][:, tasks]
-            waits = [(i, j, float(wait_val[i, j])) for i, j in wait_idx]
-            one_hint = None if hint_times is None else _local_hint(hint_times, idx, tasks, agents)
-            try:
-                res = solve_cpsat(
-                    sub,
-                    td["deadline"][idx][tasks].double().numpy(),
-                    waits,
-                    float(td["horizon"][idx]),
-                    time_limit=self.time_limit,
-                    num_workers=self.num_workers,
-                    seed=self.seed,
-                    time_scale=self.time_scale,
-                    hint=one_hint,
-                    deterministic_limit=self.deterministic_limit,
-                )
-            except ProblemError as err:
-                raise ProblemError(f"problem {idx}: {err}") from None
+            one_hint = None
+            if hint_times is not None:
+                one_hint = _local_hint(hint_times, idx, *_real(td, idx))
+            res, rows = self._solve_one(td, dur, idx, self.seed, one_hint)
             status[idx], bound[idx], wall[idx] = int(res.status), res.bound, res.wall_time
             logs.append(res.incumbents)
-            if res.pairs:
-                rows = torch.tensor([[int(tasks[i]), int(agents[a])] for i, a in res.pairs])
-                action[idx] = -1
-                action[idx, : len(rows)] = rows
+            if rows is not None:
+                action[idx] = rows
         found = found_schedule(status)
         if found.any():
             action[found] = _by_earliest_start(td[found], action[found], dur[found])
-        if self.semantics == "reference" and found.any():
-            tic = time.perf_counter()
-            ordered, passes, capped = reference_order(
-                td[found], action[found], dur[found], self.max_order_states
-            )
-            action[found] = ordered
-            failed = torch.where(capped, int(SolverStatus.ORDER_CAP), int(SolverStatus.NO_ORDER))
-            status[found] = torch.where(passes, status[found], failed)
-            wall[found] += (time.perf_counter() - tic) / int(found.sum())
+        if self.semantics == "reference":
+            for idx in found.nonzero().flatten().tolist():
+                tic = time.perf_counter()
+                action[idx], status[idx], bound[idx] = self._reference_order(
+                    td, dur, idx, action[idx], status[idx], bound[idx]
+                )
+                wall[idx] += time.perf_counter() - tic
         return TensorDict(
             {
                 "action": action,
@@ -357,6 +356,74 @@ class CPSATSolver(Solver):
             batch_size=td.batch_size,
         )
 
+    def _solve_one(
+        self,
+        td: TensorDict,
+        dur: torch.Tensor,
+        idx: int,
+        seed: int,
+        hint: tuple[np.ndarray, np.ndarray] | None = None,
+        max_makespan: float | None = None,
+    ) -> tuple[CPSATResult, torch.Tensor | None]:
+        """CP-SAT on problem ``idx``: its result and its ``[N, 2]`` schedule (``None``: none)."""
+        tasks, agents = _real(td, idx)
+        wait_idx = td["wait_mask"][idx][tasks][:, tasks].nonzero().tolist()
+        wait_val = td["wait"][idx][tasks][:, tasks]
+        try:
+            res = solve_cpsat(
+                dur[idx][tasks][:, agents].double().numpy(),
+                td["deadline"][idx][tasks].double().numpy(),
+                [(i, j, float(wait_val[i, j])) for i, j in wait_idx],
+                float(td["horizon"][idx]),
+                time_limit=self.time_limit,
+                num_workers=self.num_workers,
+                seed=seed,
+                time_scale=self.time_scale,
+                hint=hint,
+                max_makespan=max_makespan,
+                deterministic_limit=self.deterministic_limit,
+            )
+        except ProblemError as err:
+            raise ProblemError(f"problem {idx}: {err}") from None
+        if not res.pairs:
+            return res, None
+        rows = torch.full((td["task_mask"].shape[1], 2), -1, dtype=torch.int64)
+        rows[: len(res.pairs)] = torch.tensor(
+            [[int(tasks[i]), int(agents[a])] for i, a in res.pairs]
+        )
+        return res, rows
+
+    def _reference_order(self, td, dur, idx, action, status, bound):
+        """An order of problem ``idx``'s schedule passing the prefix rule, re-solving if needed.
+
+        When no order of CP-SAT's schedule passes, CP-SAT is run again with other seeds (up to
+        ``order_retries`` times), its makespan capped at the first objective, for another
+        schedule as good whose order may pass.
+        """
+        one, one_dur = td[idx : idx + 1], dur[idx : idx + 1]
+        first = evaluate_schedule(one, action[None], durations=one_dur, validate=False)
+        cap = float(first["makespan"][0])
+        for retry in range(self.order_retries + 1):
+            if retry:
+                res, rows = self._solve_one(td, dur, idx, self.seed + retry, max_makespan=cap)
+                if rows is None:
+                    continue
+                action = _by_earliest_start(one, rows[None], one_dur)[0]
+                status = torch.tensor(int(res.status))
+                # the cap keeps the optimum in the model, so both runs' bounds hold
+                best = float(np.nanmax([float(bound), res.bound, -math.inf]))
+                bound = torch.tensor(best if math.isfinite(best) else math.nan)
+            ordered, passes, capped = reference_order(
+                one, action[None], one_dur, self.max_order_states
+            )
+            if passes[0]:
+                done = evaluate_schedule(one, ordered, durations=one_dur, validate=False)
+                if float(bound) >= float(done["makespan"][0]):
+                    status = torch.tensor(int(SolverStatus.OPTIMAL))  # proven by either run
+                return ordered[0], status, bound
+        failed = SolverStatus.ORDER_CAP if capped[0] else SolverStatus.NO_ORDER
+        return action, torch.tensor(int(failed)), bound
+
     def _hint_times(self, td: TensorDict, hint: torch.Tensor, dur: torch.Tensor) -> torch.Tensor:
         """``[B, N, 2]`` per task: hinted agent (``-1`` unlisted) and earliest start time."""
         res = evaluate_schedule(td, hint, "exact", durations=dur)
@@ -364,6 +431,11 @@ class CPSATSolver(Solver):
         agent = torch.full(task.shape, -1, dtype=torch.int64)
         agent.scatter_(1, task.clamp(min=0), torch.where(task >= 0, hint[..., 1].long(), -1))
         return torch.stack((agent.double(), res["start_time"].double()), -1)
+
+
+def _real(td: TensorDict, idx: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Problem ``idx``'s real task and agent ids."""
+    return td["task_mask"][idx].nonzero().squeeze(1), td["agent_mask"][idx].nonzero().squeeze(1)
 
 
 def _local_hint(hint_times, idx, tasks, agents) -> tuple[np.ndarray, np.ndarray]:
