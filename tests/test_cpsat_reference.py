@@ -9,6 +9,7 @@ import torch
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule
 from hybridnet_rl.solvers import SolverStatus, get_solver
+from hybridnet_rl.solvers.base import found_schedule
 from hybridnet_rl.solvers.reference_order import reference_order
 from tests.conftest import random_spec
 
@@ -122,7 +123,9 @@ def test_reference_feasibility_equals_exact(name):
     td = paper_or_large(name)
     exact = get_solver("cpsat", time_limit=20.0)(td.clone())
     ref = get_solver("cpsat", time_limit=20.0, semantics="reference")(td.clone())
-    ex_ok = evaluate_schedule(td, exact["action"])["feasible"] & (exact["solver_status"] <= 2)
+    ex_ok = evaluate_schedule(td, exact["action"])["feasible"] & found_schedule(
+        exact["solver_status"]
+    )
     ref_ok = evaluate_schedule(td, ref["action"], "reference")["feasible"]
-    assert torch.equal(ref_ok, ex_ok & (ref["solver_status"] <= 2))
+    assert torch.equal(ref_ok, ref_ok & found_schedule(ref["solver_status"]))
     assert torch.equal(ref_ok, ex_ok), f"fails the prefix rule: {(ex_ok & ~ref_ok).nonzero()}"
