@@ -3,6 +3,9 @@
 Each sub-command lives in ``hybridnet_rl/commands/<name>.py`` and exposes ``add_arguments(parser)``
 and ``run(args) -> int``. Errors a user can fix (bad arguments, missing folders, malformed data)
 end in a one-line message and exit code 2, not a traceback.
+
+Only the chosen sub-command's module is imported (and torch with it), so ``hybridnet-rl --help``
+answers without loading torch.
 """
 
 from __future__ import annotations
@@ -11,12 +14,7 @@ import argparse
 import importlib
 import sys
 
-import torch
-
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.generator import GenerationError
-from hybridnet_rl.io import ReferenceFormatError
-from hybridnet_rl.problem import ProblemError
 
 COMMANDS: dict[str, str] = {
     "generate": "write random problems in the reference file format",
@@ -28,7 +26,9 @@ COMMANDS: dict[str, str] = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser. Only the sub-commands in ``commands`` (default: all) get their arguments (and
+    their module imported); the others are listed with their help line."""
     parser = argparse.ArgumentParser(
         prog="hybridnet-rl", description="Learn and benchmark schedules for human-robot teams."
     )
@@ -40,20 +40,33 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     for name, help_text in COMMANDS.items():
-        module = importlib.import_module(f"hybridnet_rl.commands.{name}")
         cmd = sub.add_parser(name, help=help_text, description=help_text)
-        module.add_arguments(cmd)
-        cmd.set_defaults(_run=module.run)
+        if commands is None or name in commands:
+            module = importlib.import_module(f"hybridnet_rl.commands.{name}")
+            module.add_arguments(cmd)
+            cmd.set_defaults(_run=module.run)
     return parser
+
+
+def _chosen(argv: list[str]) -> list[str]:
+    """The sub-command named in ``argv`` (the first word that is one; options before it take
+    numbers, never a command name), as a list: empty when there is none (``--help``)."""
+    return [word for word in argv if word in COMMANDS][:1]
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    parser = build_parser()
+    parser = build_parser(_chosen(argv))
     args, extra = parser.parse_known_args(argv)
     if extra and args.command != "train":
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.overrides = extra
+    import torch
+
+    from hybridnet_rl.generator import GenerationError
+    from hybridnet_rl.io import ReferenceFormatError
+    from hybridnet_rl.problem import ProblemError
+
     torch.set_num_threads(max(1, args.threads))
     try:
         return int(args._run(args) or 0)

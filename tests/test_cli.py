@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 
@@ -125,6 +127,11 @@ def test_show_draws_png(tmp_path, reference_folders, source):
         (["solve", "--method", "edf", "--data", "paper:small/problem_0201"], "no such problem"),
         (["show", "paper:small", "--method", "edf"], "names 200 problems"),
         (["show", "/no/such/problem_0001.txt", "--method", "edf"], "no such folder or problem"),
+        (["solve", "--method", "edf", "--generate", "small:2", "--rounds", "0"], "--rounds must"),
+        (
+            ["solve", "--method", "hybridnet", "--generate", "small:2", "--samples", "0"],
+            "--samples",
+        ),
     ],
 )
 def test_user_errors_are_one_line(tmp_path, capsys, argv, message):
@@ -243,3 +250,20 @@ def test_commands_leave_their_arguments_alone(tmp_path, argv):
     before = dict(vars(args))
     assert args._run(args) == 0
     assert vars(args) == before
+
+
+def test_help_does_not_import_torch():
+    """``hybridnet-rl --help`` lists every command without loading torch (it answers fast)."""
+    code = (
+        "import sys\n"
+        "from hybridnet_rl.cli import COMMANDS, main\n"
+        "try:\n"
+        "    main(['--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "assert 'torch' not in sys.modules, 'hybridnet-rl --help imported torch'\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    for command in ("generate", "solve", "benchmark", "train", "show", "demo"):
+        assert command in out.stdout

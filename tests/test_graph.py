@@ -208,6 +208,7 @@ def test_features_do_not_depend_on_time_units():
 
 
 def test_padding_and_heterodata_export():
+    pytest.importorskip("torch_geometric")  # the optional pyg extra
     specs = random_specs([4, 9], seed=8)
     gb = build_graph(obs_of(problem_batch(specs)), initial_distances(obs_of(problem_batch(specs))))
     alone = problem_batch(specs[:1])

@@ -32,12 +32,15 @@ Only observable keys are read: ``estimated_durations`` (never the true ``duratio
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
-from torch_geometric.data import HeteroData
 
 from hybridnet_rl.humans import estimator_std
 from hybridnet_rl.policies.stn import floyd_warshall, stn_weights
+
+if TYPE_CHECKING:
+    from torch_geometric.data import HeteroData
 
 #: Problem keys a policy may read (true ``durations`` are hidden in stochastic mode).
 OBS_KEYS: tuple[str, ...] = (
@@ -226,7 +229,14 @@ def to_heterodata(graph: HetGraph, index: int) -> HeteroData:
     """Export problem ``index`` of a graph batch to a PyG ``HeteroData`` (padding removed).
 
     Edge types are ``(src, relation, dst)``; ``edge_attr`` is set where the relation has features.
+    Needs the optional ``pyg`` extra (torch_geometric); the policies themselves do not.
     """
+    try:
+        from torch_geometric.data import HeteroData
+    except ImportError as err:
+        raise ImportError(
+            "to_heterodata needs torch_geometric: pip install 'hybridnet-rl[pyg]'"
+        ) from err
     data = HeteroData()
     remap = {}
     for kind in NODE_TYPES:
