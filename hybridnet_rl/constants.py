@@ -23,3 +23,7 @@ WAIT_PROB: float = 0.25
 MAX_WAIT: int = 10
 #: The gymnasium id of :class:`~hybridnet_rl.envs.gym_env.GymSchedulingEnv`.
 GYM_ENV_ID: str = "hybridnet_rl/MultiRoundScheduling-v0"
+#: Largest time the evaluator holds exactly: durations, deadlines, waits, the horizon and every
+#: sum of durations and waits along a path (so every start, finish and makespan) must stay within
+#: it, because times are float32, whose 24-bit significand holds every integer up to 2**24.
+EXACT_TIME_LIMIT: int = 2**24

@@ -8,10 +8,17 @@ learn.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from hybridnet_rl.constants import ESTIMATOR_DECAY, ESTIMATOR_STD0, MAX_DURATION, MIN_DURATION
+from hybridnet_rl.constants import (
+    ESTIMATOR_DECAY,
+    ESTIMATOR_STD0,
+    EXACT_TIME_LIMIT,
+    MAX_DURATION,
+    MIN_DURATION,
+)
 
 
 def learning_curve(
@@ -22,6 +29,48 @@ def learning_curve(
     Integer durations keep makespans integral, which the exact CP-SAT model relies on.
     """
     return torch.trunc(c + k * torch.exp(-beta * repetitions.to(c.dtype)))
+
+
+def curve_range(c, k, beta) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest duration :func:`learning_curve` gives over every number of repetitions.
+
+    ``c + k * exp(-beta * n)`` moves monotonically from ``c + k`` (``n = 0``) towards ``c`` (when
+    ``beta > 0``), so its extremes are those two ends. They are computed in float32, the dtype the
+    environment evaluates the curve in, where rounding is monotone too, so no round's truncated
+    duration lies outside ``[low, high]``. Validation uses this to refuse curves that would give a
+    zero or negative duration in some later round.
+
+    Args:
+        c, k, beta: array-likes of one shape (learning-curve parameters).
+
+    Returns:
+        ``(low, high)`` float64 arrays of truncated durations.
+    """
+    c32, k32, beta32 = (np.asarray(x, dtype=np.float32) for x in (c, k, beta))
+    with np.errstate(over="ignore", invalid="ignore"):  # inf/NaN are reported by the callers
+        first = np.trunc(c32 + k32)
+    last = np.where(beta32 > 0, np.trunc(c32), first)
+    return np.minimum(first, last).astype(np.float64), np.maximum(first, last).astype(np.float64)
+
+
+def curve_fault(
+    c: np.ndarray, k: np.ndarray, beta: np.ndarray, mask: np.ndarray | bool = True
+) -> tuple[tuple[int, ...], str] | None:
+    """The first curve (where ``mask``) leaving ``1..EXACT_TIME_LIMIT`` in some round, or ``None``.
+
+    Returns:
+        ``(index, cause)``: the cell's index into the arrays and a description for an error.
+    """
+    low, high = curve_range(c, k, beta)
+    bad = ~((low >= 1) & (high <= EXACT_TIME_LIMIT)) & mask
+    if not bad.any():
+        return None
+    idx = tuple(int(i) for i in np.argwhere(bad)[0])
+    return idx, (
+        f"learning curve (c = {c[idx]:.12g}, k = {k[idx]:.12g}, beta = {beta[idx]:.12g}) gives "
+        f"durations from {low[idx]:.12g} to {high[idx]:.12g} over the rounds; every round's "
+        f"must be in 1..{EXACT_TIME_LIMIT}"
+    )
 
 
 def human_cells(td: TensorDictBase) -> torch.Tensor:

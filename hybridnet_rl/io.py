@@ -7,6 +7,11 @@ and the executed durations (robots from the file, humans ``int(c + k)`` from ``_
 :func:`load_data` resolves a data spec, the one way every command, config and script names
 problems: ``paper:small`` / ``paper:medium`` (the sets bundled in :mod:`hybridnet_rl.data`),
 ``paper:small/problem_0001`` (one bundled problem), a set folder or a ``problem_NNNN.txt`` file.
+
+Loading refuses, with ``file:line: cause``, anything that would not give exact results: times
+(durations, deadlines, waits, counts) must be integers, within
+:data:`~hybridnet_rl.constants.EXACT_TIME_LIMIT` together (see :class:`ProblemSpec`), and every
+human learning curve must give a duration of at least 1 in every round.
 """
 
 from __future__ import annotations
@@ -18,94 +23,199 @@ from pathlib import Path, PurePath
 import numpy as np
 import torch
 
+from hybridnet_rl.constants import EXACT_TIME_LIMIT
 from hybridnet_rl.data import paper_set_files
-from hybridnet_rl.humans import learning_curve
-from hybridnet_rl.problem import ProblemError, ProblemSpec
+from hybridnet_rl.humans import curve_fault, learning_curve
+from hybridnet_rl.problem import LC_KEYS, ProblemError, ProblemSpec
 
 HEADER_DEFAULTS = (5, 15, 100, 0.25, 0.25)  # map_width min_dur max_dur prob_deadline prob_wait
 _STEM = re.compile(r"^problem_(\d+)\.txt$")
+_SET_FILE = re.compile(r"^problem_\d+(?:_(?:dur|ddl|wait|human|loc))?\.txt$")
 PAPER_PREFIX = "paper:"
-#: Reads the file at a path (a label for bundled files): its text, or ``None`` when missing.
-TextReader = Callable[[str], str | None]
+#: Reads the file at a path (a label for bundled files): its bytes, or ``None`` when missing.
+DataReader = Callable[[str], bytes | None]
 
 
 class ReferenceFormatError(ValueError):
     """A reference file is malformed; the message names the file and line."""
 
 
-def _read_rows(path: str, text: str | None, width: int | None) -> np.ndarray:
-    if text is None:
+# An ASCII decimal number as the reference writes them; Python's float() would also take "nan",
+# "inf", "1_000", non-ASCII digits and other spellings no reference file holds.
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+Rows = list[tuple[int, list[float]]]  # (1-based line number, values) of the non-blank lines
+
+
+def _read_file(path: str) -> bytes | None:
+    file = Path(path)
+    if not file.exists():
+        return None
+    if not file.is_file():
+        raise ReferenceFormatError(f"{path}: not a regular file")
+    try:
+        return file.read_bytes()
+    except OSError as err:
+        raise ReferenceFormatError(f"{path}: cannot read: {err.strerror or err}") from None
+
+
+def _decode(path: str, data: bytes | None) -> str:
+    if data is None:
         raise ReferenceFormatError(f"{path}: file is missing")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        raise ReferenceFormatError(
+            f"{path}:{line}: not UTF-8 text (byte 0x{data[err.start]:02x}); a binary file?"
+        ) from None
+
+
+def _number(path: str, lineno: int, token: str) -> float:
+    shown = token if len(token) <= 40 else token[:37] + "..."
+    if _NUMBER.fullmatch(token):
+        value = float(token)
+        if np.isfinite(value):
+            return value
+        raise ReferenceFormatError(f"{path}:{lineno}: {shown} is too large for a number")
+    if _NON_FINITE.fullmatch(token):
+        raise ReferenceFormatError(f"{path}:{lineno}: {shown!r} is not a finite number")
+    raise ReferenceFormatError(f"{path}:{lineno}: non-numeric value {shown!r}")
+
+
+def _read_rows(path: str, data: bytes | None, width: int) -> Rows:
     rows = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
+    # split("\n"), not splitlines(): line numbers must match what an editor shows.
+    for lineno, line in enumerate(_decode(path, data).split("\n"), start=1):
+        tokens = line.split()
+        if not tokens:
             continue
-        try:
-            values = [float(tok) for tok in line.split()]
-        except ValueError:
-            raise ReferenceFormatError(f"{path}:{lineno}: non-numeric value in {line!r}") from None
-        if width is not None and len(values) != width:
+        if len(tokens) != width:
             raise ReferenceFormatError(
-                f"{path}:{lineno}: expected {width} values, got {len(values)}"
+                f"{path}:{lineno}: expected {width} values, got {len(tokens)}"
             )
-        rows.append(values)
-    return np.array(rows, dtype=np.float64).reshape(-1, width if width is not None else 0)
+        rows.append((lineno, [_number(path, lineno, tok) for tok in tokens]))
+    return rows
+
+
+def _show(value: float) -> str:
+    return str(int(value)) if value.is_integer() else repr(value)
+
+
+def _integer(path: str, lineno: int, what: str, value: float, low: int, high: int) -> int:
+    if not value.is_integer():
+        raise ReferenceFormatError(f"{path}:{lineno}: {what} {_show(value)} is not an integer")
+    if not low <= value <= high:
+        raise ReferenceFormatError(f"{path}:{lineno}: {what} {_show(value)} not in {low}..{high}")
+    return int(value)
 
 
 def _task_id(path: str, lineno: int, value: float, n: int) -> int:
-    if not value.is_integer() or not 1 <= value <= n:
-        raise ReferenceFormatError(f"{path}:{lineno}: task id {value:g} is not in 1..{n}")
-    return int(value) - 1
+    return _integer(path, lineno, "task id", value, 1, n) - 1
 
 
-def _read_file(path: str) -> str | None:
-    return Path(path).read_text() if Path(path).is_file() else None
+def _read_header(path: str, data: bytes | None) -> tuple[int, int, int]:
+    header = _read_rows(path, data, 8)
+    if len(header) != 1:
+        raise ReferenceFormatError(f"{path}:1: expected one header line, got {len(header)}")
+    lineno, values = header[0]
+    n = _integer(path, lineno, "task count N", values[0], 1, EXACT_TIME_LIMIT)
+    r = _integer(path, lineno, "robot count R", values[1], 0, EXACT_TIME_LIMIT)
+    h = _integer(path, lineno, "human count H", values[2], 0, EXACT_TIME_LIMIT)
+    if r + h < 1:
+        raise ReferenceFormatError(f"{path}:{lineno}: no agents (R = {r}, H = {h})")
+    return n, r, h
+
+
+def _read_durations(path: str, data: bytes | None, n: int, m: int) -> np.ndarray:
+    rows = _read_rows(path, data, m)
+    if len(rows) != n:
+        raise ReferenceFormatError(f"{path}: expected {n} rows, got {len(rows)}")
+    for lineno, values in rows:
+        for value in values:
+            _integer(path, lineno, "duration", value, 1, EXACT_TIME_LIMIT)
+    return np.array([values for _, values in rows], dtype=np.float64).reshape(n, m)
+
+
+def _read_deadlines(path: str, data: bytes | None, n: int) -> np.ndarray:
+    deadline = np.full(n, np.inf)
+    seen: dict[int, int] = {}
+    for lineno, (task, value) in _read_rows(path, data, 2):
+        i = _task_id(path, lineno, task, n)
+        if i in seen:
+            raise ReferenceFormatError(
+                f"{path}:{lineno}: a second deadline for task {i + 1} (first on line {seen[i]})"
+            )
+        seen[i] = lineno
+        deadline[i] = _integer(path, lineno, "deadline", value, 1, EXACT_TIME_LIMIT)
+    return deadline
+
+
+def _read_waits(path: str, data: bytes | None, n: int) -> np.ndarray:
+    waits = []
+    seen: dict[tuple[int, int], int] = {}
+    for lineno, (ti, tj, value) in _read_rows(path, data, 3):
+        i, j = _task_id(path, lineno, ti, n), _task_id(path, lineno, tj, n)
+        if i == j:
+            raise ReferenceFormatError(f"{path}:{lineno}: a wait relates task {i + 1} to itself")
+        if (i, j) in seen:
+            raise ReferenceFormatError(
+                f"{path}:{lineno}: a second wait for tasks ({i + 1}, {j + 1}) (first on line "
+                f"{seen[i, j]})"
+            )
+        seen[i, j] = lineno
+        waits.append((i, j, _integer(path, lineno, "wait", value, 0, EXACT_TIME_LIMIT)))
+    return np.array(waits, dtype=np.float64).reshape(-1, 3)
+
+
+def _read_humans(path: str, data: bytes | None, n: int, h: int) -> np.ndarray:
+    """``[n, h, 6]`` learning-curve parameters ``c, c_std, k, k_std, beta, beta_std``."""
+    rows = _read_rows(path, data, 6 * h)
+    if len(rows) != n:
+        raise ReferenceFormatError(f"{path}: expected {n} rows, got {len(rows)}")
+    params = np.array([values for _, values in rows], dtype=np.float64).reshape(n, h, 6)
+    for (lineno, _), row in zip(rows, params, strict=True):
+        if (row[:, [1, 3, 4, 5]] < 0).any():
+            raise ReferenceFormatError(
+                f"{path}:{lineno}: beta and the standard deviations must be non-negative"
+            )
+        fault = curve_fault(row[:, 0], row[:, 2], row[:, 4])
+        if fault is not None:
+            (human,), cause = fault
+            raise ReferenceFormatError(f"{path}:{lineno}: human {human + 1}'s {cause}")
+    return params
 
 
 def read_problem(path: str | Path) -> ProblemSpec:
-    """Read one problem given the path of its ``problem_NNNN.txt`` header file."""
+    """Read one problem given the path of its ``problem_NNNN.txt`` header file.
+
+    Raises:
+        ReferenceFormatError: naming the file and line of the first fault found.
+    """
     return parse_problem(str(Path(path).with_suffix("")), _read_file)
 
 
-def parse_problem(stem: str, read: TextReader) -> ProblemSpec:
-    """One problem from its files' texts: ``read(path)`` of ``{stem}.txt``, ``{stem}_dur.txt``, …"""
+def parse_problem(stem: str, read: DataReader) -> ProblemSpec:
+    """One problem from its files: ``read(path)`` of ``{stem}.txt``, ``{stem}_dur.txt``, …
 
-    def rows(path: str, width: int | None) -> np.ndarray:
-        return _read_rows(path, read(path), width)
-
+    Raises:
+        ReferenceFormatError: naming the file and line of the first fault found.
+    """
     header_path = f"{stem}.txt"
-    header = rows(header_path, 8)
-    if len(header) != 1:
-        raise ReferenceFormatError(f"{header_path}:1: expected one header line")
-    n, r, h = (int(v) for v in header[0, :3])
-    if n < 1 or r < 0 or h < 0 or r + h < 1:
-        raise ReferenceFormatError(f"{header_path}:1: bad counts N={n} R={r} H={h}")
-    dur_path = f"{stem}_dur.txt"
-    file_dur = rows(dur_path, r + h)
-    if len(file_dur) != n:
-        raise ReferenceFormatError(f"{dur_path}: expected {n} rows, got {len(file_dur)}")
+    n, r, h = _read_header(header_path, read(header_path))
+    path = f"{stem}_dur.txt"
+    file_dur = _read_durations(path, read(path), n, r + h)
+    path = f"{stem}_ddl.txt"
+    deadline = _read_deadlines(path, read(path), n)
+    path = f"{stem}_wait.txt"
+    waits = _read_waits(path, read(path), n)
 
-    deadline = np.full(n, np.inf)
-    ddl_path = f"{stem}_ddl.txt"
-    for lineno, (task, dd) in enumerate(rows(ddl_path, 2), start=1):
-        deadline[_task_id(ddl_path, lineno, task, n)] = dd
-    wait_path = f"{stem}_wait.txt"
-    waits = [
-        (_task_id(wait_path, ln, i, n), _task_id(wait_path, ln, j, n), w)
-        for ln, (i, j, w) in enumerate(rows(wait_path, 3), start=1)
-    ]
-
-    human_path = f"{stem}_human.txt"
-    lc = {key: np.zeros((n, r + h)) for key in ("lc_c", "lc_c_std", "lc_k", "lc_k_std")}
-    lc |= {key: np.zeros((n, r + h)) for key in ("lc_beta", "lc_beta_std")}
+    lc = {key: np.zeros((n, r + h)) for key in LC_KEYS}
     if h:
-        params = rows(human_path, 6 * h)
-        if len(params) != n:
-            raise ReferenceFormatError(f"{human_path}: expected {n} rows, got {len(params)}")
-        params = params.reshape(n, h, 6)
-        for col, key in enumerate(("lc_c", "lc_c_std", "lc_k", "lc_k_std", "lc_beta")):
+        path = f"{stem}_human.txt"
+        params = _read_humans(path, read(path), n, h)
+        for col, key in enumerate(LC_KEYS):
             lc[key][:, r:] = params[:, :, col]
-        lc["lc_beta_std"][:, r:] = params[:, :, 5]
     durations = file_dur.copy()
     human_dur = learning_curve(
         *(torch.from_numpy(lc[key][:, r:]) for key in ("lc_c", "lc_k", "lc_beta")),
@@ -116,7 +226,7 @@ def parse_problem(stem: str, read: TextReader) -> ProblemSpec:
         return ProblemSpec(
             durations=durations,
             deadline=deadline,
-            waits=np.array(waits, dtype=np.float64).reshape(-1, 3),
+            waits=waits,
             is_human=np.array([False] * r + [True] * h),
             file_durations=file_dur,
             lc=lc,
@@ -151,6 +261,12 @@ def write_problem(spec: ProblemSpec, folder: str | Path, index: int) -> Path:
     ).numpy()
     if not np.array_equal(expected, spec.durations[:, r:]):
         raise ProblemError(f"{spec.name}: human durations are not int(c + k) of the curve")
+    deadlines = spec.deadline[np.isfinite(spec.deadline)]
+    times = np.concatenate([spec.durations.ravel(), spec.file_durations.ravel(), deadlines])
+    if not (np.all(times % 1 == 0) and np.all(spec.waits[:, 2] % 1 == 0)):
+        raise ProblemError(f"{spec.name}: the reference format stores integer times only")
+    if (deadlines < 1).any():
+        raise ProblemError(f"{spec.name}: the reference format stores deadlines of at least 1")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     stem = folder / f"problem_{index:04d}"
@@ -161,8 +277,7 @@ def write_problem(spec: ProblemSpec, folder: str | Path, index: int) -> Path:
     finite = np.flatnonzero(np.isfinite(spec.deadline))
     _write_rows(Path(f"{stem}_ddl.txt"), [(i + 1, spec.deadline[i]) for i in finite])
     _write_rows(Path(f"{stem}_wait.txt"), [(i + 1, j + 1, w) for i, j, w in spec.waits])
-    keys = ("lc_c", "lc_c_std", "lc_k", "lc_k_std", "lc_beta", "lc_beta_std")
-    human = np.stack([spec.lc[key][:, r:] for key in keys], axis=-1).reshape(spec.num_tasks, -1)
+    human = np.stack([spec.lc[key][:, r:] for key in LC_KEYS], axis=-1).reshape(spec.num_tasks, -1)
     _write_rows(Path(f"{stem}_human.txt"), human)
     return Path(f"{stem}.txt")
 
@@ -180,6 +295,11 @@ def problem_files(folder: str | Path) -> list[Path]:
         if found:
             return found
     raise FileNotFoundError(f"{folder}: no problem_NNNN.txt files found")
+
+
+def problem_set_files(folder: str | Path) -> list[Path]:
+    """Every file of the reference format directly in ``folder`` (headers and their companions)."""
+    return sorted(p for p in Path(folder).iterdir() if _SET_FILE.match(p.name) and p.is_file())
 
 
 def load_folder(folder: str | Path, limit: int | None = None) -> list[ProblemSpec]:
@@ -202,9 +322,8 @@ def _load_paper(name: str, limit: int | None) -> list[ProblemSpec]:
     files = paper_set_files(set_name)  # FileNotFoundError for an unknown set
     headers = sorted((n for n in files if _header_number(n) is not None), key=_header_number)
 
-    def read(path: str) -> str | None:
-        data = files.get(path.rpartition("/")[2])
-        return None if data is None else data.decode("ascii")
+    def read(path: str) -> bytes | None:
+        return files.get(path.rpartition("/")[2])
 
     if problem:
         header = problem if problem.endswith(".txt") else f"{problem}.txt"

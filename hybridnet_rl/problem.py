@@ -20,6 +20,9 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.constants import EXACT_TIME_LIMIT
+from hybridnet_rl.humans import curve_fault, curve_range
+
 LC_KEYS: tuple[str, ...] = ("lc_c", "lc_c_std", "lc_k", "lc_k_std", "lc_beta", "lc_beta_std")
 
 
@@ -79,23 +82,22 @@ class ProblemSpec(DurationShape):
             self._fail(f"needs at least one task and one agent, got shape {self.durations.shape}")
         self._check_durations("durations", self.durations)
         self.deadline = self._array("deadline", self.deadline, (n,), np.inf)
-        if np.isnan(self.deadline).any():
-            self._fail("deadline contains NaN")
+        self._check_deadline(self.deadline)
         self.is_human = self._array("is_human", self.is_human, (m,), False).astype(bool)
         self.file_durations = self._array("file_durations", self.file_durations, (n, m), None)
         self._check_durations("file_durations", self.file_durations)
         self.waits = self._check_waits(self.waits, n)
-        if self.horizon is None:
-            self.horizon = float(self.file_durations.sum(axis=0).max())
-        if not np.isfinite(self.horizon) or self.horizon <= 0:
-            self._fail(f"horizon must be positive and finite, got {self.horizon}")
         defaults = {"lc_c": self.durations * self.is_human, "lc_beta": np.zeros((n, m))}
         self.lc = {
             key: self._array(key, self.lc.get(key), (n, m), defaults.get(key, 0.0))
             for key in LC_KEYS
         }
-        if (self.lc["lc_beta"] < 0).any() or any((self.lc[k] < 0).any() for k in LC_KEYS[1::2]):
-            self._fail("learning-curve beta and standard deviations must be non-negative")
+        self._check_learning_curves()
+        self._check_exact_range()
+        if self.horizon is None:
+            self.horizon = float(self.file_durations.sum(axis=0).max())
+        if not 0 < self.horizon <= EXACT_TIME_LIMIT:
+            self._fail(f"horizon must be in (0, {EXACT_TIME_LIMIT}], got {self.horizon}")
 
     def _fail(self, what: str) -> None:
         raise ProblemError(f"{self.name}: {what}")
@@ -111,11 +113,53 @@ class ProblemSpec(DurationShape):
         return arr
 
     def _check_durations(self, key: str, arr: np.ndarray) -> None:
-        bad = ~(arr > 0)  # catches NaN as well as non-positive values
+        bad = ~((arr > 0) & (arr <= EXACT_TIME_LIMIT))  # catches NaN and inf as well
         if bad.any():
             task, agent = map(int, np.argwhere(bad)[0])
             value = arr[task, agent]
-            self._fail(f"{key}[task {task}, agent {agent}] = {value} (must be positive, not NaN)")
+            self._fail(
+                f"{key}[task {task}, agent {agent}] = {value} (must be positive, not NaN, and "
+                f"at most {EXACT_TIME_LIMIT})"
+            )
+
+    def _check_deadline(self, deadline: np.ndarray) -> None:
+        bad = ~((np.abs(deadline) <= EXACT_TIME_LIMIT) | (deadline == np.inf))
+        if bad.any():
+            task = int(np.argmax(bad))
+            self._fail(
+                f"deadline[task {task}] = {deadline[task]} (must be inf for none, or a number of "
+                f"magnitude at most {EXACT_TIME_LIMIT})"
+            )
+
+    def _check_learning_curves(self) -> None:
+        for key in LC_KEYS:
+            if not np.isfinite(self.lc[key]).all():
+                self._fail(f"{key} holds a non-finite value (NaN or inf)")
+        if (self.lc["lc_beta"] < 0).any() or any((self.lc[k] < 0).any() for k in LC_KEYS[1::2]):
+            self._fail("learning-curve beta and standard deviations must be non-negative")
+        fault = curve_fault(self.lc["lc_c"], self.lc["lc_k"], self.lc["lc_beta"], self.is_human)
+        if fault is not None:
+            (task, agent), cause = fault
+            self._fail(f"task {task} on human {agent}: {cause}")
+
+    def _check_exact_range(self) -> None:
+        """Refuse problems whose times could leave the range float32 holds exactly.
+
+        Every start and finish time is a sum of durations and waits along one path of the
+        precedence graph, which visits each task and each wait at most once; so each task's
+        longest duration (either duration set, any round) summed, plus every wait, bounds them
+        all.
+        """
+        _, human_high = curve_range(self.lc["lc_c"], self.lc["lc_k"], self.lc["lc_beta"])
+        longest = np.maximum(self.durations, self.file_durations)
+        longest = np.where(self.is_human, np.maximum(longest, human_high), longest)
+        total = float(longest.max(axis=1).sum() + self.waits[:, 2].sum())
+        if total > EXACT_TIME_LIMIT:
+            self._fail(
+                f"times can reach {total:.0f} (each task's longest duration plus every wait), "
+                f"beyond {EXACT_TIME_LIMIT} = 2**24, the largest integer the float32 evaluator "
+                "holds exactly"
+            )
 
     def _check_waits(self, waits, n: int) -> np.ndarray:
         if waits is None:
@@ -130,8 +174,11 @@ class ProblemSpec(DurationShape):
                 self._fail(f"wait ({int(i)}, {int(j)}, {w}) refers to a missing task (N = {n})")
             if i == j:
                 self._fail(f"wait ({int(i)}, {int(j)}, {w}) relates a task to itself")
-            if not w >= 0:
-                self._fail(f"wait ({int(i)}, {int(j)}, {w}) is negative or NaN")
+            if not 0 <= w <= EXACT_TIME_LIMIT:
+                self._fail(
+                    f"wait ({int(i)}, {int(j)}, {w}) must be in 0..{EXACT_TIME_LIMIT} (negative, "
+                    "NaN or too large)"
+                )
         pairs = {(int(i), int(j)) for i, j, _ in arr}
         if len(pairs) != len(arr):
             self._fail("more than one wait for the same ordered task pair")

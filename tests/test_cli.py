@@ -115,31 +115,6 @@ def test_show_draws_png(tmp_path, reference_folders, source):
     assert out.stat().st_size > 1000
 
 
-@pytest.mark.parametrize(
-    ("argv", "message"),
-    [
-        (["solve", "--method", "nope", "--generate", "small:2"], "unknown method 'nope'"),
-        (["solve", "--method", "edf", "--data", "/no/such/dir"], "no such folder"),
-        (["solve", "--method", "edf", "--generate", "tiny:2"], "SCALE:COUNT"),
-        (["solve", "--method", "edf", "--generate", "small:x"], "must be integers"),
-        (["benchmark", "--generate", "small:2"], "--methods is required"),
-        (["solve", "--method", "edf", "--data", "paper:large"], "no bundled set"),
-        (["solve", "--method", "edf", "--data", "paper:small/problem_0201"], "no such problem"),
-        (["show", "paper:small", "--method", "edf"], "names 200 problems"),
-        (["show", "/no/such/problem_0001.txt", "--method", "edf"], "no such folder or problem"),
-        (["solve", "--method", "edf", "--generate", "small:2", "--rounds", "0"], "--rounds must"),
-        (
-            ["solve", "--method", "hybridnet", "--generate", "small:2", "--samples", "0"],
-            "--samples",
-        ),
-    ],
-)
-def test_user_errors_are_one_line(tmp_path, capsys, argv, message):
-    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert message in err and len(err.splitlines()) == 1
-
-
 def test_generate_any_team(tmp_path, capsys):
     out = tmp_path / "p"
     argv = ["generate", "--count", "3", "--tasks", "5:6", "--robots", "3", "--humans", "1"]

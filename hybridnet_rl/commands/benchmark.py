@@ -7,6 +7,7 @@ feasibility ceiling beside it.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 from tensordict import TensorDict
@@ -14,6 +15,7 @@ from tensordict import TensorDict
 from hybridnet_rl.commands.common import (
     add_problem_arguments,
     add_run_arguments,
+    check_out_folder,
     load_problems,
     make_method,
     run_from_args,
@@ -27,6 +29,8 @@ from hybridnet_rl.paper.report import markdown_table, plot_summary
 from hybridnet_rl.paper.settings import QUICK_OUT_DIR
 
 CEILING_METHOD = "cpsat"
+#: A built method: a solver or policy that writes ``action`` into a problem batch.
+Method = Callable[[TensorDict], TensorDict]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,21 +47,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None, help="output folder")
 
 
-def solve_all(
+def build_methods(
     methods: list[str],
-    problems: TensorDict,
     args: argparse.Namespace,
     settings: RunSettings,
     ceiling: bool = True,
     checkpoint: str | None = None,
-) -> dict[str, RunResult]:
-    """Every method (and CP-SAT, for the optimum, if ``ceiling``) on ``problems``."""
+) -> dict[str, Method]:
+    """Every method (and CP-SAT, for the optimum, if ``ceiling``), built but not run yet."""
     ordered = list(dict.fromkeys(methods + ([CEILING_METHOD] if ceiling else [])))
-    results: dict[str, RunResult] = {}
-    for name in ordered:
-        method = make_method(name, args, settings, warn_ignored=False, checkpoint=checkpoint)
-        results[name] = run_from_args(method, problems, settings, args, name)
-    return results
+    return {
+        name: make_method(name, args, settings, warn_ignored=False, checkpoint=checkpoint)
+        for name in ordered
+    }
+
+
+def solve_all(
+    methods: dict[str, Method],
+    problems: TensorDict,
+    args: argparse.Namespace,
+    settings: RunSettings,
+) -> dict[str, RunResult]:
+    """Run each of :func:`build_methods`' methods on ``problems``."""
+    return {
+        name: run_from_args(method, problems, settings, args, name)
+        for name, method in methods.items()
+    }
 
 
 def summarize(results: dict[str, RunResult], ceiling: bool) -> dict[str, dict[str, float]]:
@@ -73,15 +88,21 @@ def run(args: argparse.Namespace) -> int:
         out = args.out or (Path(QUICK_OUT_DIR) if args.quick else None)
         if out is None:
             raise UserError("--out is required (the folder of the tables)")
+        check_out_folder(out)
         return reproduce(quick=args.quick, out=out)
     if args.out is None:
         raise UserError("--out is required (the folder of table.md, plot.png, results.json)")
+    check_out_folder(args.out)
     if not args.methods:
         raise UserError("--methods is required (or --preset paper)")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    problems, names, source = load_problems(args)
+    if not methods:
+        raise UserError(f"--methods {args.methods!r}: names no method")
     settings = run_settings(args)
-    results = solve_all(methods, problems, args, settings, ceiling=not args.no_ceiling)
+    # Every method is built first, so that a bad name fails before any problem is made or solved.
+    built = build_methods(methods, args, settings, ceiling=not args.no_ceiling)
+    problems, names, source = load_problems(args)
+    results = solve_all(built, problems, args, settings)
     summaries = summarize(results, ceiling=not args.no_ceiling)
     table = markdown_table(summaries)
     header = (

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import warnings
 from pathlib import Path
 from typing import NamedTuple
@@ -111,6 +112,49 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
 
+def check_seed(seed: int, flag: str = "--seed") -> None:
+    # numpy's generators refuse negative seeds deep inside the run.
+    if seed < 0:
+        raise UserError(f"{flag} {seed}: a seed must be a non-negative integer")
+
+
+def _file_above(path: Path) -> Path | None:
+    """The nearest existing ancestor of ``path`` when it is a file (so ``path`` cannot be made)."""
+    for parent in path.parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
+def check_out_file(path: Path, flag: str = "--out") -> None:
+    """Refuse an output file path that cannot be written, before any work starts."""
+    if path.is_dir():
+        raise UserError(f"{flag} {path}: is a folder; give a file name")
+    blocker = _file_above(path)
+    if blocker is not None:
+        raise UserError(f"{flag} {path}: {blocker} is a file, not a folder")
+
+
+def check_out_folder(path: Path, flag: str = "--out") -> None:
+    """Refuse an output folder path that cannot be made, before any work starts."""
+    if path.exists() and not path.is_dir():
+        raise UserError(f"{flag} {path}: is a file, not a folder")
+    blocker = _file_above(path)
+    if blocker is not None:
+        raise UserError(f"{flag} {path}: {blocker} is a file, not a folder")
+
+
+def check_run_arguments(args: argparse.Namespace) -> None:
+    """Check the arguments of :func:`add_run_arguments` that :class:`RunSettings` does not."""
+    if args.samples < 1:
+        raise UserError(f"--samples must be at least 1, got {args.samples}")
+    check_seed(args.seed)
+    if args.time_limit is not None and not (0 < args.time_limit < math.inf):
+        raise UserError(f"--time-limit {args.time_limit}: must be a positive, finite number")
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers {args.workers}: must be at least 1")
+
+
 def parse_generate(spec: str) -> tuple[str, int, int]:
     parts = spec.split(":")
     if len(parts) not in (2, 3) or parts[0] not in PRESETS:
@@ -121,6 +165,7 @@ def parse_generate(spec: str) -> tuple[str, int, int]:
         raise UserError(f"--generate {spec!r}: COUNT and SEED must be integers") from None
     if count < 1:
         raise UserError(f"--generate {spec!r}: COUNT must be at least 1")
+    check_seed(seed, flag=f"--generate {spec}: SEED")
     return parts[0], count, seed
 
 
@@ -179,7 +224,11 @@ def load_problems(args: argparse.Namespace) -> ProblemSet:
 
 
 def run_settings(args: argparse.Namespace) -> RunSettings:
-    """The :class:`~hybridnet_rl.envs.RunSettings` of the command line (build it once)."""
+    """The :class:`~hybridnet_rl.envs.RunSettings` of the command line (build it once, first).
+
+    The other run arguments are checked here too, so that a command refuses them before any work.
+    """
+    check_run_arguments(args)
     rounds = rounds_of(args)
     if rounds < 1:
         raise UserError(f"--rounds must be at least 1, got {rounds}")
@@ -205,8 +254,6 @@ def make_method(
     """The method ``name`` for runs under ``settings``, with the command line's options;
     ``checkpoint`` (for policies) replaces ``--checkpoint``."""
     checkpoint = checkpoint or args.checkpoint
-    if args.samples < 1:
-        raise UserError(f"--samples must be at least 1, got {args.samples}")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always")

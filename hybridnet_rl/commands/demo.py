@@ -11,10 +11,11 @@ import argparse
 from pathlib import Path
 
 from hybridnet_rl.checkpoints import CHECKPOINT_DIR
-from hybridnet_rl.commands.benchmark import solve_all, summarize
+from hybridnet_rl.commands.benchmark import build_methods, solve_all, summarize
 from hybridnet_rl.commands.common import (
     add_run_arguments,
     add_team_arguments,
+    check_out_folder,
     generated_problems,
     run_settings,
 )
@@ -38,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.count < 1:
         raise UserError("--count must be at least 1")
+    check_out_folder(args.out)
+    settings = run_settings(args)
     shipped = CHECKPOINT_DIR / f"hybridnet-{args.scale}.pt"
     checkpoint = args.checkpoint or (str(shipped) if shipped.is_file() else None)
     methods = list(BASELINES)
@@ -46,8 +49,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"note: no shipped checkpoint {shipped.name}; running the baselines only")
     problems, names, source = generated_problems(args, args.scale, args.count, args.seed)
-    settings = run_settings(args)
-    results = solve_all(methods, problems, args, settings, checkpoint=checkpoint)
+    built = build_methods(methods, args, settings, checkpoint=checkpoint)
+    results = solve_all(built, problems, args, settings)
     table = markdown_table(summarize(results, ceiling=True))
     print(f"\n{source}, {settings.rounds} round(s)\n")
     print(table)

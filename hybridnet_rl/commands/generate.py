@@ -1,14 +1,23 @@
-"""``hybridnet-rl generate``: write random problems in the reference file format."""
+"""``hybridnet-rl generate``: write random problems in the reference file format.
+
+A folder that already holds problems is refused unless ``--overwrite`` is given; then its old
+problem files are removed first, so no problem of an earlier run is left beside the new ones.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.commands.common import add_team_arguments, generator_from_args
+from hybridnet_rl.commands.common import (
+    add_team_arguments,
+    check_out_folder,
+    check_seed,
+    generator_from_args,
+)
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.generator import LEARNING_SETTINGS, PRESETS
-from hybridnet_rl.io import save_folder
+from hybridnet_rl.io import problem_set_files, save_folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,12 +27,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--learning", choices=LEARNING_SETTINGS, default="reference")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     add_team_arguments(parser)
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the problems of a folder that already holds some (all of them are removed)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     if args.count < 1:
         raise UserError("--count must be at least 1")
+    check_seed(args.seed)
+    check_out_folder(args.out)
+    old = problem_set_files(args.out) if args.out.is_dir() else []
+    if old and not args.overwrite:
+        raise UserError(
+            f"--out {args.out}: already holds problems ({len(old)} files); pass --overwrite to "
+            "replace them or choose another folder"
+        )
     generator = generator_from_args(args, args.scale, args.seed, learning=args.learning)
-    paths = save_folder(generator.sample(args.count), args.out)
-    print(f"wrote {len(paths)} {generator.label} problems ({generator.describe()}) to {args.out}")
+    specs = generator.sample(args.count)
+    for path in old:
+        path.unlink()
+    paths = save_folder(specs, args.out)
+    replaced = f" (replaced {len(old)} old problem files)" if old else ""
+    print(
+        f"wrote {len(paths)} {generator.label} problems ({generator.describe()}) to {args.out}"
+        f"{replaced}"
+    )
     return 0

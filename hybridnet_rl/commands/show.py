@@ -7,6 +7,7 @@ from pathlib import Path
 
 from hybridnet_rl.commands.common import (
     add_run_arguments,
+    check_out_file,
     make_method,
     run_from_args,
     run_settings,
@@ -26,10 +27,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_run_arguments(parser)
     parser.set_defaults(rounds=1)
     parser.add_argument("--round", type=int, default=None, help="round to draw (default: last)")
-    parser.add_argument("--out", type=Path, required=True, help="PNG file")
+    parser.add_argument(
+        "--out", type=Path, required=True, help="image file; its extension picks the format (.png)"
+    )
+
+
+def check_image_path(path: Path) -> None:
+    """Refuse an ``--out`` matplotlib cannot write (it would append ``.png`` or fail at the end)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    check_out_file(path)
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix[1:].lower() not in formats:
+        raise UserError(
+            f"--out {path}: give an image file name ending in one of "
+            f"{', '.join('.' + f for f in sorted(formats))}"
+        )
 
 
 def run(args: argparse.Namespace) -> int:
+    check_image_path(args.out)
+    settings = run_settings(args)
+    r = settings.rounds - 1 if args.round is None else args.round
+    if not 0 <= r < settings.rounds:
+        raise UserError(f"--round must be in 0..{settings.rounds - 1}")
     specs = load_data(args.problem)
     if len(specs) != 1:
         raise UserError(
@@ -37,11 +58,6 @@ def run(args: argparse.Namespace) -> int:
             "(e.g. paper:small/problem_0001)"
         )
     spec = specs[0]
-    settings = run_settings(args)
-    rounds = settings.rounds
-    r = rounds - 1 if args.round is None else args.round
-    if not 0 <= r < rounds:
-        raise UserError(f"--round must be in 0..{rounds - 1}")
     problems = problem_batch([spec])
     method = make_method(args.method, args, settings)
     result = run_from_args(method, problems, settings, args, args.method, progress=False)

@@ -12,6 +12,7 @@ from pathlib import Path
 from hybridnet_rl.commands.common import (
     add_problem_arguments,
     add_run_arguments,
+    check_out_file,
     identical_rounds,
     load_problems,
     make_method,
@@ -29,9 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    problems, names, _ = load_problems(args)
+    check_out_file(args.out)
     settings = run_settings(args)
-    method = make_method(args.method, args, settings)
+    method = make_method(args.method, args, settings)  # a bad name fails before problems are made
+    problems, names, _ = load_problems(args)
     if args.rounds is None and identical_rounds(args):
         print(
             "note: reference semantics with deterministic humans: every round is the same "
