@@ -308,11 +308,7 @@ BAD: list[Case] = [
         r"--samples must be at least 1, got 0$",
     ),
     Case("limit_zero", [*SOLVE_GEN, "--limit", "0", *_out("r.json")], r"--limit must be at least"),
-    Case(
-        "rounds_zero",
-        [*SOLVE_GEN[:-1], "0", *_out("r.json")],
-        r"--rounds must be at least 1",
-    ),
+    Case("rounds_zero", [*SOLVE_GEN[:-1], "0", *_out("r.json")], r"--rounds must be at least 1"),
     # Section 4.
     Case(
         "generate_into_folder_with_problems",

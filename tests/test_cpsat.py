@@ -173,7 +173,16 @@ def test_malformed_hint_is_rejected():
     ],
 )
 def test_too_large_times_raise_a_problem_error(overrides, what):
-    td = problem_batch([ProblemSpec(**overrides), TWIN])[[1, 0]]
+    # ProblemSpec (and so the loader) refuses times beyond 2**24 already; a batch edited by hand
+    # can still hold them, and CP-SAT then refuses them in one line too.
+    with pytest.raises(ProblemError, match="16777216"):
+        ProblemSpec(**overrides)
+    td = problem_batch([TWIN, TWIN])
+    if what == "durations":
+        for key in ("durations", "estimated_durations"):
+            td[key][1, 0, 0] = 1e20
+    else:
+        td["wait"][1, 1, 0], td["wait_mask"][1, 1, 0] = 1e19, True
     with pytest.raises(ProblemError, match=f"problem 1: {what} too large for CP-SAT"):
         get_solver("cpsat")(td)
 
