@@ -62,6 +62,16 @@ class ProblemSpec(DurationShape):
         lc: learning-curve parameters, ``LC_KEYS`` -> ``[N, M]`` arrays (0 for robots). Defaults
             to a flat curve: ``c = durations``, ``k = 0``.
         name: identifier used in error messages and results.
+
+    Exact results: batches hold times in float32, which represents every integer up to
+    ``EXACT_TIME_LIMIT = 2**24`` and no further. A spec is therefore refused
+    (:class:`ProblemError`) unless every duration (both sets, every round of the learning
+    curves), deadline, wait and the horizon is within that limit *and* each task's longest
+    duration summed plus every wait is too: every start and finish time is a sum of durations
+    and waits along one path, which uses each task and each wait at most once, so this bounds
+    every time, makespan included. With integer data (all the reference format holds) every
+    time is then computed exactly. Learning curves must also give durations of at least 1 in
+    every round (``c + k >= 1`` and, when ``beta > 0``, ``c >= 1``).
     """
 
     durations: np.ndarray
