@@ -147,10 +147,10 @@ def child_trainer(run: Path):
     """A tiny trainer in ``run`` (shared by the test and its child process)."""
     from hybridnet_rl.envs import MultiRoundSchedulingEnv
     from hybridnet_rl.generator import get_generator
-    from hybridnet_rl.trainers import Trainer
+    from hybridnet_rl.trainers import HybridNetTrainer
 
     env = MultiRoundSchedulingEnv(generator=get_generator("small", num_tasks=(4, 5)), rounds=2)
-    return Trainer(
+    return HybridNetTrainer(
         tiny_policy(), env, num_problems=2, num_samples=2, steps=2, out_dir=run, progress=False
     )
 

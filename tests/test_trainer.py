@@ -14,7 +14,7 @@ from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings, env_from_con
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
 from hybridnet_rl.trainers import (
-    Trainer,
+    HybridNetTrainer,
     TrainingLogger,
     Validator,
     discounted_returns,
@@ -41,7 +41,7 @@ def tiny_trainer(tmp_path, steps=4, baseline="batch_mean", validator=None, **opt
     options.setdefault(
         "baseline_options", {"update_every": 2} if baseline == "greedy_rollout" else {}
     )
-    return Trainer(
+    return HybridNetTrainer(
         policy,
         tiny_env(),
         num_problems=3,
@@ -213,7 +213,7 @@ def test_training_checkpoint_loads_with_weights_only_and_rejects_mismatches(tmp_
     # a training checkpoint is also a policy checkpoint
     assert isinstance(load_policy(tmp_path / "last.pt"), HybridNetPolicy)
 
-    other = Trainer(
+    other = HybridNetTrainer(
         HybridNetPolicy(**{**TINY_NET, "hidden_dim": 8}),
         tiny_env(),
         num_problems=2,
@@ -376,3 +376,53 @@ def test_resume_after_a_kill_between_checkpoints_logs_each_step_once(tmp_path):
     second.restore(cut)
     second.fit()
     assert logged(cut) == logged(full)  # steps 1..5 once each, the replayed 3 bit-equal
+
+
+def test_policy_gradient_loss_reads_its_declared_keys():
+    from tensordict import TensorDict
+
+    from hybridnet_rl.trainers import PolicyGradientLoss
+
+    loss = PolicyGradientLoss(torch.nn.Linear(1, 1), entropy_coef=0.5)
+    loss.set_keys(advantage="adv")
+    log_prob = torch.zeros(4, 2, requires_grad=True)
+    batch = TensorDict(
+        {
+            "adv": torch.tensor([[1.0, -1.0], [2.0, 0.0], [-3.0, 1.0], [0.0, 0.0]]),
+            "log_prob_task": log_prob,
+            "log_prob_agent": torch.zeros(4, 2),
+            "entropy": torch.ones(4, 2),
+        },
+        batch_size=[4, 2],
+    )
+    out = loss(batch)
+    assert sorted(k for k in out.keys() if k.startswith("loss_")) == [
+        "loss_entropy",
+        "loss_objective",
+    ]
+    torch.testing.assert_close(out["loss_entropy"], torch.tensor(-0.5 * 2))
+    out["loss_objective"].backward()
+    assert torch.equal(-log_prob.grad > 0, batch["adv"] > 0)
+    with pytest.raises(ValueError, match="not an accepted tensordict key"):
+        loss.set_keys(no_such_key="x")
+
+
+def test_trainer_is_a_torchrl_trainer_that_runs_user_hooks(tmp_path):
+    from torchrl.trainers import Trainer
+
+    trainer = tiny_trainer(tmp_path, steps=2)
+    assert isinstance(trainer, Trainer)
+    seen = []
+
+    def scale_advantage(batch):
+        seen.append(("batch", batch["advantage"].shape))
+        return batch
+
+    trainer.register_op("batch_process", scale_advantage)
+
+    def log(batch):
+        seen.append(("log", trainer.step, "train/loss" in trainer.step_log))
+
+    trainer.register_op("post_steps_log", log)
+    trainer.fit()
+    assert seen == [("batch", (12, 2)), ("log", 1, True), ("batch", (12, 2)), ("log", 2, True)]

@@ -71,7 +71,7 @@ def train_times(
     """``{"<policy>/8": {scale: seconds per training step}}``, or why it could not be timed."""
     k, warmup = TRAIN_SAMPLES, settings.train_warmup
     try:
-        from hybridnet_rl.trainers import Trainer
+        from hybridnet_rl.trainers import HybridNetTrainer
     except ImportError as err:  # the trainer is optional for the tables
         return f"n/a (trainer not importable: {err})"
     out: dict[str, dict[str, Stat]] = {}
@@ -83,7 +83,12 @@ def train_times(
             model = load_policy(path) if path else get_policy(policy)
             env = MultiRoundSchedulingEnv(generator=get_generator(scale), settings=TRAIN_SETTINGS)
             with tempfile.TemporaryDirectory() as tmp:
-                trainer = Trainer(
+                seconds: list[float] = []
+
+                def timed(trainer, step, metrics, seconds=seconds):
+                    seconds.append(k * TRAIN_SETTINGS.rounds / metrics["train/samples_per_s"])
+
+                trainer = HybridNetTrainer(
                     model,
                     env,
                     num_problems=1,
@@ -93,11 +98,8 @@ def train_times(
                     val_every=0,
                     out_dir=tmp,
                     progress=False,
+                    callbacks=[timed],
                 )
-                model.train()
-                seconds = []
-                for step in range(settings.train_steps + warmup):
-                    metrics = trainer.train_step(step)
-                    seconds.append(k * TRAIN_SETTINGS.rounds / metrics["train/samples_per_s"])
+                trainer.fit()
             row[scale] = _stat(torch.tensor(seconds[warmup:]))
     return out

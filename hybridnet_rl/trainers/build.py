@@ -1,4 +1,4 @@
-"""From a Hydra config (``hybridnet_rl/configs``) to a ready :class:`Trainer`.
+"""From a Hydra config (``hybridnet_rl/configs``) to a ready :class:`HybridNetTrainer`.
 
 The config is checked against :mod:`~hybridnet_rl.trainers.schema` first and built from the
 project's own classes only (never by importing what a ``_target_`` string names), so a config
@@ -21,10 +21,10 @@ from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.schema import ConfigError, build_env, build_node, check_config
-from hybridnet_rl.trainers.trainer import Trainer
+from hybridnet_rl.trainers.trainer import HybridNetTrainer
 from hybridnet_rl.trainers.validation import Validator
 
-#: Trainer config keys that are not :class:`Trainer` arguments.
+#: HybridNetTrainer config keys that are not :class:`HybridNetTrainer` arguments.
 _NOT_TRAINER_ARGS = ("baselines", "validation")
 
 
@@ -67,7 +67,7 @@ def validation_problems(cfg: DictConfig):
 
 def build_trainer(
     cfg: DictConfig, out_dir: str | Path, wandb_id: str | None = None, callbacks=None
-) -> Trainer:
+) -> HybridNetTrainer:
     """Build the env, policy, validator, logger and trainer that ``cfg`` describes.
 
     Raises:
@@ -108,7 +108,7 @@ def build_trainer(
     options = {k: v for k, v in config["trainer"].items() if k not in _NOT_TRAINER_ARGS}
     baseline_options = dict((config["trainer"].get("baselines") or {}).get(tcfg.baseline) or {})
     try:
-        return Trainer(
+        return HybridNetTrainer(
             policy,
             env,
             **options,

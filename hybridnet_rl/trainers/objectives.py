@@ -1,71 +1,167 @@
-"""Training objectives over a batch of sampled episodes ``[B * K rows, R rounds]``.
+"""Training objectives as torchrl ``LossModule``\\ s over a batch of episodes ``[B * K, R]``.
 
-* ``reinforce``: the paper's policy gradient, ``-(A · (log pi_task + log pi_agent))`` with
-  discounted returns over rounds minus a baseline (optionally normalized), plus an optional
-  entropy bonus.
-* ``self_imitation``: the log-likelihood of the best of each problem's ``K`` schedules (feasible
-  first, then the highest reward), per round, scored by teacher forcing; the episodes are
-  sampled without gradients. It trains the policy towards what best-of-K decoding keeps.
+Rows are problem-major (``b * K + k``: the ``K`` sampled episodes of problem ``b``), one
+column per round. Each module returns a TensorDict of ``loss_*`` entries (summed by torchrl's
+optimization stepper) and detached metrics.
 
-Both return ``(loss, metrics)``.
+* :class:`PolicyGradientLoss` (``reinforce``): the paper's policy gradient
+  ``-(A · (log pi_task + log pi_agent))`` summed over rounds, averaged over episodes, with the
+  advantage written into the batch by a baseline hook; plus an optional entropy bonus. The
+  log-probabilities carry the graph of the sampling rollout.
+* :class:`SelfImitationLoss` (``self_imitation``): the log-likelihood of the best of each
+  problem's ``K`` schedules (feasible first, then the highest reward), per round, scored by
+  teacher forcing; the episodes are sampled without gradients.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import NestedKey, TensorDict, TensorDictBase
+from torchrl.objectives import LossModule
 
-from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage, reinforce_loss
+from hybridnet_rl.trainers.losses import reinforce_loss
 
-OBJECTIVES: tuple[str, ...] = ("reinforce", "self_imitation")
 #: Lowers infeasible schedules below every feasible one when ranking samples.
 INFEASIBLE_RANK_OFFSET = 1e9
 
 
-def reinforce_objective(
-    episodes: TensorDictBase,
-    rewards: torch.Tensor,
-    baseline: Callable[[torch.Tensor], torch.Tensor],
-    gamma: float,
-    normalize: bool,
-    entropy_coef: float,
-) -> tuple[torch.Tensor, dict[str, float]]:
-    """REINFORCE loss of ``episodes`` (with gradients) whose round rewards are ``[B, K, R]``."""
-    b, k, r = rewards.shape
-    returns = discounted_returns(rewards, gamma)
-    with torch.no_grad():
-        value = baseline(returns)
-    advantage = returns - value
-    if normalize:
-        advantage = normalize_advantage(advantage)
-    log_prob = (episodes["log_prob_agent"] + episodes["log_prob_task"]).view(b, k, r)
-    entropy = episodes["entropy"].view(b, k, r)
-    loss = reinforce_loss(advantage, log_prob, entropy, entropy_coef)
-    return loss, {
-        "train/advantage_std": (returns - value).std().item(),
-        "train/entropy": entropy.mean().item(),
-    }
+class PolicyGradientLoss(LossModule):
+    """REINFORCE loss of sampled episodes whose advantage a baseline hook wrote.
+
+    Args:
+        actor: the policy that sampled the episodes (its log-probabilities keep the graph).
+        entropy_coef: weight of the entropy bonus (paper: 0).
+
+    Reads ``advantage``, ``log_prob_task``, ``log_prob_agent`` and ``entropy`` (rename them
+    with :meth:`set_keys`); writes ``loss_objective`` (and ``loss_entropy`` when
+    ``entropy_coef > 0``) and the metric ``entropy``.
+    """
+
+    #: The rollout must keep the graph of the sampled log-probabilities.
+    needs_rollout_grad = True
+
+    @dataclass
+    class _AcceptedKeys:
+        """Tensordict keys the loss reads (set with ``.set_keys(key=value)``).
+
+        Attributes:
+            advantage: ``[rows, R]`` advantage of each episode and round.
+            log_prob_task: log-probability of the task choices of each round's schedule.
+            log_prob_agent: log-probability of the agent choices.
+            entropy: entropy of each round's decoding.
+        """
+
+        advantage: NestedKey = "advantage"
+        log_prob_task: NestedKey = "log_prob_task"
+        log_prob_agent: NestedKey = "log_prob_agent"
+        entropy: NestedKey = "entropy"
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    out_keys = ["loss_objective", "loss_entropy", "entropy"]
+
+    def __init__(self, actor: torch.nn.Module, entropy_coef: float = 0.0) -> None:
+        super().__init__()
+        self.actor_network = actor
+        self.entropy_coef = float(entropy_coef)
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        """No value estimator: the advantage comes from a baseline hook."""
+
+    @property
+    def in_keys(self) -> list[NestedKey]:
+        keys = self.tensor_keys
+        return [keys.advantage, keys.log_prob_task, keys.log_prob_agent, keys.entropy]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.tensor_keys
+        advantage = tensordict.get(keys.advantage)
+        log_prob = tensordict.get(keys.log_prob_agent) + tensordict.get(keys.log_prob_task)
+        entropy = tensordict.get(keys.entropy)
+        out = {"loss_objective": reinforce_loss(advantage, log_prob), "entropy": entropy.mean()}
+        if self.entropy_coef:
+            out["loss_entropy"] = -(self.entropy_coef * entropy).sum(-1).mean()
+        out["entropy"] = out["entropy"].detach()
+        return TensorDict(out, batch_size=[])
 
 
-def self_imitation_objective(
-    policy, episodes: TensorDictBase, rewards: torch.Tensor, entropy_coef: float
-) -> tuple[torch.Tensor, dict[str, float]]:
-    """Negative log-likelihood of the best of the ``K`` episodes of each problem and round."""
-    b, k, r = rewards.shape
-    feasible = episodes["next", "feasible"].view(b, k, r)
-    score = torch.where(feasible, rewards, rewards - INFEASIBLE_RANK_OFFSET)
-    rows = torch.arange(b).unsqueeze(-1) * k + score.argmax(1)  # [B, R]
-    log_prob = entropy = 0.0
-    for t in range(r):
-        best = episodes[:, t][rows[:, t]]
-        obs = policy.observe(best)
-        out = policy.decode(obs, policy.encode(obs), "teacher", action=best["action"])
-        log_prob = log_prob + out.log_prob
-        entropy = entropy + out.entropy
-    loss = -(log_prob + entropy_coef * entropy).mean()
-    return loss, {
-        "train/best_reward": score.amax(1).mean().item(),
-        "train/entropy": (entropy / r).mean().item(),
-    }
+class SelfImitationLoss(LossModule):
+    """Negative log-likelihood of the best of the ``K`` episodes of each problem and round.
+
+    Args:
+        actor: the policy to train (a :class:`~hybridnet_rl.policies.SchedulingPolicy`).
+        num_samples: ``K``, episodes per problem (rows ``b * K + k``).
+        entropy_coef: weight of the entropy bonus.
+
+    Reads ``action``, ``("next", "reward")`` and ``("next", "feasible")`` plus the policy's
+    observation keys; writes ``loss_imitation`` and the metrics ``best_reward`` and
+    ``entropy``.
+    """
+
+    needs_rollout_grad = False
+
+    @dataclass
+    class _AcceptedKeys:
+        """Tensordict keys the loss reads (set with ``.set_keys(key=value)``).
+
+        Attributes:
+            action: the sampled schedule of each round.
+            reward: the round's reward.
+            feasible: whether the round's schedule was feasible.
+        """
+
+        action: NestedKey = "action"
+        reward: NestedKey = ("next", "reward")
+        feasible: NestedKey = ("next", "feasible")
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    out_keys = ["loss_imitation", "best_reward", "entropy"]
+
+    def __init__(self, actor: torch.nn.Module, num_samples: int, entropy_coef: float = 0.0):
+        super().__init__()
+        self.actor_network = actor
+        self.num_samples = int(num_samples)
+        self.entropy_coef = float(entropy_coef)
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        """No value estimator: the targets are the batch's own best schedules."""
+
+    @property
+    def in_keys(self) -> list[NestedKey]:
+        keys = self.tensor_keys
+        return [keys.action, keys.reward, keys.feasible]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys, policy, k = self.tensor_keys, self.actor_network, self.num_samples
+        rows, r = tensordict.shape
+        b = rows // k
+        rewards = tensordict.get(keys.reward).view(b, k, r)
+        feasible = tensordict.get(keys.feasible).view(b, k, r)
+        score = torch.where(feasible, rewards, rewards - INFEASIBLE_RANK_OFFSET)
+        best_rows = torch.arange(b, device=score.device).unsqueeze(-1) * k + score.argmax(1)
+        log_prob = entropy = 0.0
+        for t in range(r):
+            best = tensordict[:, t][best_rows[:, t]]
+            obs = policy.observe(best)
+            out = policy.decode(obs, policy.encode(obs), "teacher", action=best.get(keys.action))
+            log_prob = log_prob + out.log_prob
+            entropy = entropy + out.entropy
+        loss = -(log_prob + self.entropy_coef * entropy).mean()
+        return TensorDict(
+            {
+                "loss_imitation": loss,
+                "best_reward": score.amax(1).mean().detach(),
+                "entropy": (entropy / r).mean().detach(),
+            },
+            batch_size=[],
+        )
+
+
+#: Objective name -> its loss module.
+OBJECTIVES: dict[str, type[LossModule]] = {
+    "reinforce": PolicyGradientLoss,
+    "self_imitation": SelfImitationLoss,
+}

@@ -28,7 +28,7 @@ from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
 from hybridnet_rl.trainers.objectives import OBJECTIVES
-from hybridnet_rl.trainers.trainer import Trainer
+from hybridnet_rl.trainers.trainer import HybridNetTrainer
 from hybridnet_rl.trainers.validation import Validator
 
 
@@ -55,7 +55,7 @@ TARGETS: dict[str, dict[str, Callable]] = {
 #: Hydra's other instantiation keys: never accepted (they change what gets called and how).
 _HYDRA_KEYS = ("_target_", "_args_", "_partial_", "_recursive_", "_convert_")
 TOP_LEVEL = ("env", "policy", "trainer", "logger", "name", "out_dir", "seed")
-#: Trainer arguments that ``build_trainer`` supplies itself (not config keys).
+#: HybridNetTrainer arguments that ``build_trainer`` supplies itself (not config keys).
 _BUILT = ("policy", "env", "baseline_options", "seed", "validator", "out_dir", "logger")
 _BUILT += ("config", "callbacks")
 VALIDATION_KEYS = ("num_problems", "seed", "data", "rounds", "decodes", "samples", "optimum")
@@ -267,7 +267,7 @@ def check_config(config: Mapping) -> None:
     policy_params = _parameters(policy_cls)
     retired = dict.fromkeys(RETIRED_CONFIG_KEYS)  # recorded by older runs, ignored
     _check_keys(policy, "policy.", {"_target_": None, **retired, **policy_params})
-    trainer_params = {k: p for k, p in _parameters(Trainer).items() if k not in _BUILT}
+    trainer_params = {k: p for k, p in _parameters(HybridNetTrainer).items() if k not in _BUILT}
     _check_keys(trainer, "trainer.", {**trainer_params, "baselines": None, "validation": None})
     _check_keys(
         _need_node(trainer, "validation"),

@@ -1,32 +1,42 @@
-"""The REINFORCE training loop over the batched multi-round environment.
+"""HybridNetTrainer: REINFORCE (or self-imitation) on torchrl's ``Trainer``.
 
-Each step draws ``num_problems`` fresh problems, rolls out ``num_samples`` episodes of
-``rounds`` schedules for each (torchrl ``env.rollout`` with the policy as the actor), takes the
-discounted returns over rounds, subtracts the baseline, optionally normalizes, and minimizes
-``-(A · (log pi_task + log pi_agent))`` with Adam, gradient clipping and a step lr decay.
+Each step the :class:`~hybridnet_rl.trainers.collector.EpisodeCollector` draws
+``num_problems`` fresh problems and rolls out ``num_samples`` episodes of ``rounds`` schedules
+for each; the baseline hook writes the advantage; the loss module
+(:data:`~hybridnet_rl.trainers.objectives.OBJECTIVES`) returns ``loss_*`` entries that
+torchrl's ``DefaultOptimizationStepper`` backpropagates, clips and applies (Adam); torchrl's
+``LRSchedulerHook`` decays the lr; validation, logging and checkpoints are hooks
+(:mod:`hybridnet_rl.trainers.hooks`).
 
 Every step's randomness (problems, stochastic draws, sampling) is seeded from ``(seed, step)``,
 so a resumed run repeats an uninterrupted one step for step. SIGINT/SIGTERM stop the loop after
-the current step and write ``last.pt``; a second SIGINT aborts at once.
+the current step (torchrl's ``stop_on_signal``) and write ``last.pt``; a second SIGINT aborts.
+
+Thin overrides of torchrl's Trainer, and why:
+
+* logging: the run's :class:`~hybridnet_rl.trainers.loggers.TrainingLogger` (torchrl's CSV and
+  W&B loggers) is written per optimizer step by a hook, not by ``Trainer._log``, which indexes
+  rows by collected frames and throttles them by a frame interval; a resume rewinds the CSV
+  rows by step.
+* checkpoints: :meth:`save` / :meth:`restore` write the project's checkpoint format
+  (:mod:`hybridnet_rl.checkpoints`: atomic, checksummed, loadable with ``weights_only``, a
+  policy checkpoint too) instead of torchrl's ``save_trainer``/``load_from_file``.
+* the collector keeps the rollout's graph (see :mod:`hybridnet_rl.trainers.collector`).
 """
 
 from __future__ import annotations
 
 import copy
 import math
-import signal
-import threading
-import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import torch
-from tqdm.auto import tqdm
+from tensordict import TensorDictBase
+from torchrl.trainers import DefaultOptimizationStepper, LRSchedulerHook, Trainer
 
-from hybridnet_rl import metrics
 from hybridnet_rl.checkpoints import (
     CheckpointError,
     load_training_state,
@@ -41,34 +51,33 @@ from hybridnet_rl.checkpoints import (
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.policies import SchedulingPolicy
 from hybridnet_rl.trainers.baselines import Baseline, NoBaseline, get_baseline
+from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
+from hybridnet_rl.trainers.hooks import (
+    AdvantageHook,
+    BatchMetrics,
+    CheckpointHook,
+    LossMetrics,
+    StepLogger,
+    StepTiming,
+    ValidationHook,
+)
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import DEFAULT_GAMMA
-from hybridnet_rl.trainers.objectives import (
-    OBJECTIVES,
-    reinforce_objective,
-    self_imitation_objective,
-)
-from hybridnet_rl.trainers.rollout import rollout, round_rewards, training_env
+from hybridnet_rl.trainers.objectives import OBJECTIVES, PolicyGradientLoss, SelfImitationLoss
+from hybridnet_rl.trainers.rollout import training_env
 from hybridnet_rl.trainers.validation import Validator
 
 #: Policy config keys that change decoding only; weights trained with any value fit any other.
 DECODING_KEYS: tuple[str, ...] = ("deadline_mask", "semantics", "num_samples")
 #: Objectives that subtract a baseline (the others ignore ``baseline``).
 BASELINE_OBJECTIVES: tuple[str, ...] = ("reinforce",)
-#: Validation metric that selects ``best.pt`` (lower is better), per decode strategy.
-SELECTION_METRIC = "adjusted_makespan"
 #: Stream id of the held-out problems in :func:`step_seed` (never a training step).
 HELDOUT_STREAM = 2**31 - 1
 
 
-def step_seed(seed: int, step: int) -> int:
-    """Seed of training step ``step`` (independent streams per step, 32 bits)."""
-    return int(np.random.SeedSequence([seed, step]).generate_state(1)[0])
-
-
 @dataclass
 class TrainResult:
-    """Outcome of :meth:`Trainer.fit`."""
+    """Outcome of :meth:`HybridNetTrainer.fit`."""
 
     step: int
     interrupted: bool
@@ -77,19 +86,19 @@ class TrainResult:
     validation: dict[str, float] = field(default_factory=dict)
 
 
-class Trainer:
-    """Trains a scheduling policy with REINFORCE (paper defaults).
+class HybridNetTrainer(Trainer):
+    """Trains a scheduling policy with REINFORCE (paper defaults) on torchrl's ``Trainer``.
 
     Args:
         policy: the policy to train (a :class:`SchedulingPolicy`).
         env: a :class:`MultiRoundSchedulingEnv` with a problem generator; the trainer uses its
-            settings and generator (its batch size does not matter).
+            settings, generator and device (its batch size does not matter).
         num_problems: fresh problems per step.
         num_samples: sampled episodes per problem (``K``; paper 8).
-        objective: ``reinforce`` (the paper's policy gradient) or ``self_imitation``
-            (maximize the log-likelihood of the best of the ``K`` samples of each problem and
-            round, sampled without gradients; the baseline and advantage options are unused,
-            and the baseline is never set up or refreshed).
+        objective: ``reinforce`` (the paper's policy gradient, :class:`PolicyGradientLoss`) or
+            ``self_imitation`` (:class:`SelfImitationLoss`: maximize the log-likelihood of the
+            best of the ``K`` samples of each problem and round, sampled without gradients;
+            the baseline and advantage options are unused, and no baseline is set up).
         steps: optimizer steps in total.
         baseline: baseline name (:data:`~hybridnet_rl.trainers.baselines.BASELINES`) or instance.
         baseline_options: keyword arguments of a named baseline.
@@ -106,11 +115,12 @@ class Trainer:
         heldout_size: held-out problems for a baseline that tests on them (greedy t-test).
         out_dir: run folder (checkpoints, logs, Gantt charts).
         logger: a :class:`TrainingLogger` (``None``: no logging).
-        progress: show a progress bar.
+        progress: show torchrl's progress bar.
         config: the run's full config (stored in checkpoints; compared on resume).
         init_checkpoint: start from the weights of this policy or training checkpoint (a path
             or the name of a shipped checkpoint, e.g. ``hybridnet-small``).
-        callbacks: ``fn(trainer, step, metrics)`` called after every step.
+        callbacks: ``fn(trainer, step, metrics)`` called after every step (a shortcut for a
+            ``post_steps_log`` hook registered with :meth:`register_op`).
         flush_denormal: flush denormal floats to zero while training. A sharpening policy
             produces tiny probabilities and gate activations whose denormal arithmetic is
             several times slower on CPUs (steps slowed 4x over 2000 steps); flushing changes
@@ -154,26 +164,18 @@ class Trainer:
         if checkpoint_every < 1 or val_every < 0 or lr_decay_every < 1:
             raise ValueError("checkpoint_every and lr_decay_every must be >= 1, val_every >= 0")
         if objective not in OBJECTIVES:
-            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
-        self.policy = policy
+            raise ValueError(f"objective must be one of {tuple(OBJECTIVES)}, got {objective!r}")
+        self.policy = policy.to(env.device)
         self.objective = objective
-        self.env = training_env(env, num_problems, num_samples)
         self.num_problems, self.num_samples = int(num_problems), int(num_samples)
         self.steps = int(steps)
-        self.gamma = float(gamma)
-        self.normalize = bool(normalize_advantage)
-        self.entropy_coef = float(entropy_coef)
-        self.grad_clip = float(grad_clip)
-        self.seed = int(seed)
-        self.validator = validator
-        self.val_every = int(val_every)
-        self.checkpoint_every = int(checkpoint_every)
         self.out_dir = Path(out_dir)
-        self.logger = logger
-        self.progress = progress
+        self.logger_out = logger
         self.config = copy.deepcopy(config) if config is not None else {}
-        self.callbacks = list(callbacks or [])
         self.flush_denormal = bool(flush_denormal)
+        self.history: list[dict[str, float]] = []
+        #: Metrics of the step in progress, filled by the hooks.
+        self.step_log: dict[str, float] = {}
         #: Provenance of the checkpoint training started from (kept in every checkpoint).
         self.init: dict | None = None
         if init_checkpoint is not None:
@@ -181,10 +183,34 @@ class Trainer:
             state = read_policy_state(path)
             load_weights_into(state, policy, str(path), ignore=DECODING_KEYS)
             self.init = provenance(state, path)
-        self.optimizer = torch.optim.Adam(policy.parameters(), lr=lr, weight_decay=weight_decay)
+        train_env = training_env(env, num_problems, num_samples)
+        if objective == "reinforce":
+            loss = PolicyGradientLoss(policy, entropy_coef)
+        else:
+            loss = SelfImitationLoss(policy, num_samples, entropy_coef)
+        collector = EpisodeCollector(
+            train_env, policy, num_samples, steps, seed, grad=loss.needs_rollout_grad
+        )
+        super().__init__(
+            collector=collector,
+            total_frames=collector.total_frames,
+            frame_skip=1,
+            optim_steps_per_batch=1,
+            loss_module=loss,
+            optimizer=torch.optim.Adam(policy.parameters(), lr=lr, weight_decay=weight_decay),
+            optimization_stepper=DefaultOptimizationStepper(),
+            logger=None,
+            clip_grad_norm=True,
+            clip_norm=grad_clip,
+            progress_bar=progress,
+            auto_log_optim_steps=False,
+        )
+        self.env = train_env
         self.scheduler = torch.optim.lr_scheduler.StepLR(
             self.optimizer, step_size=lr_decay_every, gamma=lr_decay
         )
+        self.lr_hook = LRSchedulerHook(self.scheduler)
+        self.lr_hook.register(self)
         if isinstance(baseline, str):
             baseline = get_baseline(baseline, **(baseline_options or {}))
         if objective not in BASELINE_OBJECTIVES:
@@ -194,61 +220,55 @@ class Trainer:
         heldout = None
         if getattr(baseline, "needs_heldout", False):
             generator = copy.deepcopy(env.generator)
-            generator.reseed(step_seed(self.seed, HELDOUT_STREAM))
-            heldout = generator(heldout_size)
-        baseline.setup(policy, self.env, self.num_samples, heldout)
-        self.sampler = torch.Generator()
-        self.step = 0
-        self.best_value = math.inf
-        self.history: list[dict[str, float]] = []
-        self._stop: str | None = None
-
-    # -- one step ---------------------------------------------------------------------------
-
-    def train_step(self, step: int) -> dict[str, float]:
-        """Sample, evaluate and update once; returns the step's metrics."""
-        b, k, r = self.num_problems, self.num_samples, self.env.settings.rounds
-        seed = step_seed(self.seed, step)
-        self.env.set_seed(seed)
-        self.sampler.manual_seed(seed)
-        start = time.perf_counter()
-        reset_td = self.env.reset()
-        with torch.set_grad_enabled(self.objective == "reinforce"):
-            episodes = rollout(self.env, self.policy, reset_td, "sample", self.sampler, k)
-        rewards = round_rewards(episodes).view(b, k, r)
-        if self.objective == "reinforce":
-            loss, values = reinforce_objective(
-                episodes,
-                rewards,
-                lambda returns: self.baseline(returns, reset_td, self.env, self.gamma, seed),
-                self.gamma,
-                self.normalize,
-                self.entropy_coef,
+            generator.reseed(step_seed(int(seed), HELDOUT_STREAM))
+            heldout = generator(heldout_size, env.device)
+        baseline.setup(policy, train_env, self.num_samples, heldout)
+        self.register_op("batch_process", self._new_step)
+        StepTiming().register(self)
+        self.advantage = None
+        if objective in BASELINE_OBJECTIVES:
+            self.advantage = AdvantageHook(
+                baseline, gamma, normalize_advantage, loss.tensor_keys.advantage
             )
-        else:
-            loss, values = self_imitation_objective(
-                self.policy, episodes, rewards, self.entropy_coef
-            )
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        grad_norm = torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.grad_clip)
-        self.optimizer.step()
-        self.scheduler.step()
-        seconds = time.perf_counter() - start
-        nxt = episodes["next"]
-        horizon = reset_td["horizon"].unsqueeze(-1)
-        return {
-            "train/loss": loss.item(),
-            "train/reward": rewards.mean().item(),
-            "train/feasibility_pct": metrics.feasibility_pct(nxt["feasible"]),
-            "train/adjusted_makespan": metrics.adjusted_makespan(
-                nxt["makespan"], nxt["feasible"], horizon
-            ),
-            **values,
-            "train/grad_norm": float(grad_norm),
-            "train/lr": self.optimizer.param_groups[0]["lr"],
-            "train/samples_per_s": b * k * r / seconds,
-        }
+            self.advantage.register(self)
+        BatchMetrics().register(self)
+        LossMetrics().register(self)
+        self.validation = None
+        if validator is not None:
+            self.validation = ValidationHook(validator, val_every)
+            self.validation.register(self)
+        #: ``fn(trainer, step, metrics)`` called after every step (append to add one).
+        self.callbacks: list[Callable] = list(callbacks or [])
+        StepLogger(self.callbacks).register(self)
+        CheckpointHook(checkpoint_every).register(self)
+
+    # -- progress ---------------------------------------------------------------------------
+
+    @property
+    def step(self) -> int:
+        """Optimizer steps done (the collector's batch count)."""
+        return self.collector.step
+
+    @step.setter
+    def step(self, value: int) -> None:
+        self.collector.step = int(value)
+        self.collected_frames = int(value) * self.collector.frames_per_batch
+        self._optim_count = int(value)
+
+    @property
+    def best_value(self) -> float:
+        """Best validation score so far (``best.pt``)."""
+        return math.inf if self.validation is None else self.validation.best_value
+
+    def _new_step(self, batch: TensorDictBase) -> TensorDictBase:
+        self.step_log = {}
+        return batch
+
+    def record(self, values: dict[str, float], step: int) -> None:
+        """Append a step's metrics to the history and send them to the loggers."""
+        self.history.append({"step": step, **values})
+        if self.logger_out is not None:
+            self.logger_out.log_scalars(values, step)
 
     # -- loop -------------------------------------------------------------------------------
 
@@ -257,98 +277,36 @@ class Trainer:
         self.policy.train()
         if self.flush_denormal:
             torch.set_flush_denormal(True)
-        previous = self._install_signals()
-        validation: dict[str, float] = {}
-        bar = tqdm(
-            total=self.steps,
-            initial=self.step,
-            desc="train",
-            unit="step",
-            disable=not self.progress,
-            dynamic_ncols=True,
-        )
+        self._stop_training, self._stop_reason = False, None
         try:
-            if self.step == 0 and self.validator is not None and self.val_every:
-                validation = self._validate(0)
-                if self.logger is not None:
-                    self.logger.log_scalars({f"val/{k}": v for k, v in validation.items()}, 0)
-            while self.step < self.steps and self._stop is None:
-                step = self.step + 1
-                values = self.train_step(step)
-                self.step = step
-                values.update(self.baseline.update(self.policy, step))
-                if self.validator is not None and self.val_every and step % self.val_every == 0:
-                    validation = self._validate(step)
-                    values.update({f"val/{k}": v for k, v in validation.items()})
-                self._log(values, step)
-                for callback in self.callbacks:
-                    callback(self, step, values)
-                if step % self.checkpoint_every == 0 and step < self.steps:
-                    self.save()
-                bar.update(1)
-                bar.set_postfix(
-                    reward=f"{values['train/reward']:.1f}",
-                    feas=f"{values['train/feasibility_pct']:.1f}",
-                    refresh=False,
-                )
+            with self.stop_on_signal():
+                self.train()
         finally:
-            bar.close()
-            self._restore_signals(previous)
-        interrupted = self._stop is not None
-        if not interrupted and self.validator is not None:
-            if not (self.val_every and self.step % self.val_every == 0 and self.step > 0):
-                validation = self._validate(self.step)
-                self._log({f"val/{k}": v for k, v in validation.items()}, self.step)
+            if getattr(self, "_pbar", None) is not None:
+                self._pbar.close()
+        interrupted = self._stop_training
+        validation = {} if self.validation is None else self.validation.last
+        if not interrupted and self.validation is not None:
+            final = self.validation.final()
+            if final is not None:
+                self.record(final, self.step)
+            validation = self.validation.last
         path = self.save()
-        if not interrupted:
-            self._save_policy(self.out_dir / "policy.pt")
         if interrupted:
-            tqdm.write(f"stopped by {self._stop} at step {self.step}; resume from {path}")
-        if self.logger is not None:
-            self.logger.close()
+            print(f"stopped ({self._stop_reason}) at step {self.step}; resume from {path}")
+        else:
+            self.save_policy(self.out_dir / "policy.pt")
+        if self.logger_out is not None:
+            self.logger_out.close()
         return TrainResult(self.step, interrupted, path, self.history, validation)
-
-    def _log(self, values: dict[str, float], step: int) -> None:
-        self.history.append({"step": step, **values})
-        if self.logger is not None:
-            self.logger.log_scalars(values, step)
-
-    def _validate(self, step: int) -> dict[str, float]:
-        values = self.validator(self.policy, step)
-        if self.logger is not None:
-            gantt = getattr(self.validator, "last_gantt", None)
-            if gantt is not None:
-                self.logger.log_image("val/gantt", gantt, step)
-        decode = self.validator.decodes[-1]
-        score = values.get(f"{decode}/{SELECTION_METRIC}", math.nan)
-        if step > 0 and score < self.best_value:
-            self.best_value = score
-            self._save_policy(self.out_dir / "best.pt")
-        return values
-
-    # -- signals ----------------------------------------------------------------------------
-
-    def _install_signals(self) -> dict | None:
-        if threading.current_thread() is not threading.main_thread():
-            return None
-        self._stop = None
-
-        def handler(signum, frame):
-            if self._stop is not None and signum == signal.SIGINT:
-                raise KeyboardInterrupt
-            self._stop = signal.Signals(signum).name
-
-        return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-
-    @staticmethod
-    def _restore_signals(previous: dict | None) -> None:
-        for sig, old in (previous or {}).items():
-            signal.signal(sig, old)
 
     # -- checkpoints ------------------------------------------------------------------------
 
-    def _save_policy(self, path: Path) -> Path:
+    def save_policy(self, path: Path) -> Path:
+        """Write the policy checkpoint ``path`` (with the run's config and provenance)."""
         return save_policy(self.policy, path, train_config=self.config, init=self.init)
+
+    _save_policy = save_policy
 
     def state(self) -> dict:
         """Everything :meth:`restore` needs (tensors and plain values only)."""
@@ -360,7 +318,7 @@ class Trainer:
             "baseline": {"name": self.baseline.name, "state": self.baseline.state_dict()},
             "rng": {"torch": torch.get_rng_state()},
             "best_value": self.best_value,
-            "wandb_id": None if self.logger is None else self.logger.wandb_id,
+            "wandb_id": None if self.logger_out is None else self.logger_out.wandb_id,
         }
 
     def save(self, path: str | Path | None = None) -> Path:
@@ -380,19 +338,23 @@ class Trainer:
         changed = _diff(state["train_config"], self.config)
         if changed:
             warnings.warn(f"resuming with a changed config: {changed}", stacklevel=2)
+        step = int(state["step"])
         try:
             self.optimizer.load_state_dict(state["optimizer"])
-            self.scheduler.load_state_dict(state["scheduler"])
+            self.lr_hook.load_state_dict(
+                {"scheduler": state["scheduler"], "last_optim_count": step}
+            )
             self.baseline.load_state_dict(saved["state"])
         except (ValueError, KeyError, RuntimeError) as err:
             raise CheckpointError(f"{path}: optimizer/baseline state does not fit: {err}") from err
         torch.set_rng_state(state["rng"]["torch"])
-        self.step = int(state["step"])
-        self.best_value = float(state.get("best_value", math.inf))
+        self.step = step
+        if self.validation is not None:
+            self.validation.load_state_dict({"best_value": state.get("best_value", math.inf)})
         self.init = state.get("init", self.init)
-        if self.logger is not None:
+        if self.logger_out is not None:
             # steps logged after this checkpoint (a kill between checkpoints) are replayed
-            self.logger.rewind(self.step)
+            self.logger_out.rewind(self.step)
 
 
 def _diff(old: dict, new: dict, prefix: str = "") -> list[str]:
