@@ -91,10 +91,11 @@ def plot_groups(
             ax.set_ylim(len(names) - 0.5, -0.5)  # first row on top, the same rows in every panel
             ax.set_xlabel(label)
             ax.set_title(f"{scale}: {label}", fontsize=9)
-            if i == 0 and j == len(scales) - 1:
-                ax.legend(fontsize=7, loc="lower right")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    # One legend for the grid, above it, where no bar can hide under it.
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper right", ncol=len(labels), fontsize=7)
+    fig.suptitle(title, fontsize=10, x=0.02, ha="left")
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     return _save(fig, path)
 
 
