@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 from tensordict import TensorDict
 
-from hybridnet_rl.constants import DEFAULT_ROUNDS, SEMANTICS
+from hybridnet_rl.constants import DEFAULT_ROUNDS, EXACT, REFERENCE, SEMANTICS
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
@@ -92,7 +92,7 @@ def generator_from_args(
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--semantics", choices=SEMANTICS, default="exact")
+    parser.add_argument("--semantics", choices=SEMANTICS, default=EXACT)
     parser.add_argument(
         "--rounds",
         type=int,
@@ -172,7 +172,7 @@ def parse_generate(spec: str) -> tuple[str, int, int]:
 def identical_rounds(args: argparse.Namespace) -> bool:
     """Whether every round poses the same problem: the reference semantics never lets humans
     learn, and without stochastic durations or estimator noise nothing else changes."""
-    return args.semantics == "reference" and not (args.stochastic or args.estimator_noise)
+    return args.semantics == REFERENCE and not (args.stochastic or args.estimator_noise)
 
 
 def rounds_of(args: argparse.Namespace) -> int:
