@@ -2,9 +2,9 @@
 
     python benchmarks/solver_speed.py [--count 20] [--limits 0.5,2] [--out FILE]
 
-Per-problem time is the solver's own ``solve_time`` where it reports one (CP-SAT,
-edf-reference), else the batch wall time divided by the batch size: those solvers (random, EDF,
-the GA) schedule the whole batch at once, so they have no per-problem maximum ("–"). The
+Per-problem time is the solver's own ``solve_time`` where it reports one, else the batch wall
+time divided by the batch size. Solvers that schedule the whole batch at once (random, EDF, the
+GA) can only report that batch mean, so they have no per-problem maximum ("–"). The
 time-limit rows solve
 problems too hard to finish within the limit (generated large / 100-task problems) and report the
 largest observed wall time as a multiple of the limit.
@@ -28,8 +28,9 @@ SOLVERS = ("random", "edf", "edf-reference", "genetic", "cpsat")
 
 
 def per_problem_seconds(name: str, td, **kwargs) -> tuple[float, float | None, torch.Tensor]:
-    """(mean, max) seconds per problem and the solver statuses; max is ``None`` for a solver
-    that times only the whole batch (its per-problem time is the batch mean by construction)."""
+    """(mean, max) seconds per problem and the solver statuses. A solver that schedules the
+    whole batch at once reports its batch time divided by the batch size for every problem (or
+    nothing): its per-problem max equals the mean by construction, so it is ``None`` here."""
     solver = get_solver(name, **kwargs)
     start = time.perf_counter()
     out = solver(td.clone())
@@ -37,7 +38,8 @@ def per_problem_seconds(name: str, td, **kwargs) -> tuple[float, float | None, t
     own = out["solve_time"]
     if not torch.isfinite(own).all():
         return wall / td.batch_size[0], None, out["solver_status"]
-    return float(own.mean()), float(own.max()), out["solver_status"]
+    batched = td.batch_size[0] > 1 and bool((own == own[0]).all())
+    return float(own.mean()), None if batched else float(own.max()), out["solver_status"]
 
 
 def main() -> None:
@@ -51,7 +53,7 @@ def main() -> None:
         f"Seconds per problem, {args.count} generated problems per scale (seed 0), 1 torch thread,",
         "CP-SAT with its default 20 s limit and 1 worker. max: the slowest problem, for the "
         "solvers that time each problem (edf-reference, cpsat); random, edf and genetic schedule "
-        "the whole batch at once, so only their mean (batch wall time / batch size) exists: –.",
+        "the whole batch at once, so only their mean (batch time / batch size) exists: –.",
         "",
         "| solver | " + " | ".join(f"{s} mean | {s} max" for s in SCALES) + " |",
         "|---|" + "---|---|" * len(SCALES),
