@@ -4,10 +4,9 @@
 
 Per-problem time is the solver's own ``solve_time`` where it reports one, else the batch wall
 time divided by the batch size. Solvers that schedule the whole batch at once (random, EDF, the
-GA) can only report that batch mean, so they have no per-problem maximum ("–"). The
-time-limit rows solve
-problems too hard to finish within the limit (generated large / 100-task problems) and report the
-largest observed wall time as a multiple of the limit.
+GA) can only report that batch mean, so they have no per-problem maximum ("–"). The time-limit
+rows solve problems too hard to finish within the limit (generated large / 100-task problems)
+and report the largest observed wall time as a multiple of the limit.
 """
 
 from __future__ import annotations
