@@ -6,7 +6,6 @@ from torchrl.envs.utils import check_env_specs
 from hybridnet_rl.envs import (
     MultiRoundSchedulingEnv,
     RunSettings,
-    env_from_config,
     priority_schedule,
     settings_from_config,
 )
@@ -257,7 +256,7 @@ def test_env_reads_everything_from_its_settings():
     assert torch.equal(out["next", "realized_durations"], again["next", "realized_durations"])
 
 
-def test_env_from_the_hydra_config_keys():
+def test_settings_from_the_hydra_config_keys():
     config = {
         "_target_": "hybridnet_rl.envs.MultiRoundSchedulingEnv",
         "generator": {"_target_": "hybridnet_rl.generator.get_generator", "name": "small"},
@@ -270,9 +269,10 @@ def test_env_from_the_hydra_config_keys():
         "reference_reward": False,
         "horizon_coef": None,
     }
-    env = env_from_config(config, batch_size=2)
-    assert env.settings == RunSettings(3, "reference", True, False, infeasible_coef=1.5)
-    assert env.batch_size == (2,) and env.generator is not None
+    settings = settings_from_config(config)
+    assert settings == RunSettings(3, "reference", True, False, infeasible_coef=1.5)
+    module_name = {**config, "_target_": "hybridnet_rl.envs.multi_round.MultiRoundSchedulingEnv"}
+    assert settings_from_config(module_name) == settings
 
 
 @pytest.mark.parametrize(

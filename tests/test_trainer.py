@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from hybridnet_rl.checkpoints import CheckpointError, load_policy, save_policy
-from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings, env_from_config
+from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
 from hybridnet_rl.trainers import (
@@ -293,14 +293,16 @@ def test_training_takes_any_team_without_plus(tmp_path, capsys):
 
 def test_configs_compose_with_overrides_and_instantiate():
     from hydra.utils import instantiate
+    from omegaconf import OmegaConf
 
     from hybridnet_rl.trainers.build import compose_config
+    from hybridnet_rl.trainers.schema import build_env
 
     cfg = compose_config(["env=medium", "trainer.baseline=greedy_rollout", "logger=wandb"])
     assert cfg.env.generator.name == "medium" and cfg.logger.backends == ["csv", "wandb"]
     assert cfg.trainer.baseline == "greedy_rollout"
     stochastic = compose_config(["env=medium_stochastic", "policy=tiny"])
-    env = env_from_config(stochastic.env)
+    env = build_env(OmegaConf.to_container(stochastic.env, resolve=True))
     assert env.settings == RunSettings(stochastic=True, estimator_noise=True)
     assert env.generator.num_tasks == (18, 22)
     policy = instantiate(stochastic.policy)

@@ -5,7 +5,7 @@ shipped checkpoints (``hybridnet-rl train experiment=hybridnet-small``). The pol
 plain ``_target_`` configs of the policy classes, so ``hydra.utils.instantiate`` builds them. The
 env node keeps flat keys (``env.rounds=2``) that are the fields of
 :class:`~hybridnet_rl.envs.RunSettings` next to a ``generator`` node;
-:func:`~hybridnet_rl.envs.env_from_config` builds the environment from it.
+:func:`~hybridnet_rl.trainers.schema.build_env` builds the environment from it.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ and a gymnasium adapter (registered as ``hybridnet_rl/MultiRoundScheduling-v0`` 
 from __future__ import annotations
 
 from hybridnet_rl.envs.actions import priority_schedule
-from hybridnet_rl.envs.config import env_from_config, settings_from_config
+from hybridnet_rl.envs.config import settings_from_config
 from hybridnet_rl.envs.multi_round import RESULT_KEYS, MultiRoundSchedulingEnv, executed_pairs
 from hybridnet_rl.envs.reward import remaining_penalty, schedule_reward
 from hybridnet_rl.envs.settings import RETIRED_ENV_OPTIONS, RunSettings
@@ -16,7 +16,6 @@ __all__ = [
     "RETIRED_ENV_OPTIONS",
     "MultiRoundSchedulingEnv",
     "RunSettings",
-    "env_from_config",
     "executed_pairs",
     "priority_schedule",
     "remaining_penalty",

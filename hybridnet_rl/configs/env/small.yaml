@@ -1,6 +1,6 @@
 # Deterministic humans, 9-11 tasks, 2 robots + 2 humans (the paper's small scale).
-# Built by hybridnet_rl.envs.env_from_config: the generator, and every other key is a field of
-# hybridnet_rl.envs.RunSettings (rounds, semantics, stochastic, estimator_noise,
+# Built by hybridnet_rl.trainers.schema.build_env: the generator, and every other key is a
+# field of hybridnet_rl.envs.RunSettings (rounds, semantics, stochastic, estimator_noise,
 # restrict_same_time, infeasible_coef, seed).
 _target_: hybridnet_rl.envs.MultiRoundSchedulingEnv
 generator:
