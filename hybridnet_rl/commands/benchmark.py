@@ -12,6 +12,7 @@ from pathlib import Path
 
 from tensordict import TensorDict
 
+from hybridnet_rl.checkpoints import resolve_checkpoint
 from hybridnet_rl.commands.common import (
     add_problem_arguments,
     add_run_arguments,
@@ -27,6 +28,7 @@ from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult
 from hybridnet_rl.paper.report import markdown_table, plot_summary
 from hybridnet_rl.paper.settings import QUICK_OUT_DIR
+from hybridnet_rl.policies import POLICIES
 
 CEILING_METHOD = "cpsat"
 #: A built method: a solver or policy that writes ``action`` into a problem batch.
@@ -44,6 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_problem_arguments(parser, required=False)
     add_run_arguments(parser)
     parser.add_argument("--no-ceiling", action="store_true", help="do not run CP-SAT")
+    parser.add_argument(
+        "--anytime",
+        action="store_true",
+        help="quality against time per problem, one round: CP-SAT up to --time-limit (default "
+        "60 s), GA by generations, EDF, policies (POLICY:CHECKPOINT in --methods) greedy and at "
+        "K = 1, 2, 4 .. --samples; writes anytime.md, anytime.png, anytime.json",
+    )
     parser.add_argument("--out", type=Path, default=None, help="output folder")
 
 
@@ -93,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise UserError("--out is required (the folder of table.md, plot.png, results.json)")
     check_out_folder(args.out)
+    if args.anytime:
+        return run_anytime(args)
     if not args.methods:
         raise UserError("--methods is required (or --preset paper)")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -127,4 +138,38 @@ def run(args: argparse.Namespace) -> int:
         },
     )
     print(f"{header}\n\n{table}\n\nwrote {args.out}/table.md, plot.png, results.json")
+    return 0
+
+
+def run_anytime(args: argparse.Namespace) -> int:
+    """``--anytime``: one problem set, every method at a ladder of effort settings."""
+    from hybridnet_rl.anytime import MethodSpec, anytime_points, markdown, plot
+
+    settings = run_settings(args)
+    specs = [MethodSpec.parse(m.strip()) for m in (args.methods or "edf,genetic").split(",")]
+    for spec in specs:  # bad names fail here, in one line, before any work
+        if spec.name not in POLICIES:
+            make_method(spec.name, args, settings, warn_ignored=False)
+            continue
+        spec.checkpoint = spec.checkpoint or args.checkpoint
+        if spec.checkpoint is None:
+            raise UserError(f"--methods {spec.name}: give its checkpoint, {spec.name}:NAME_OR_PATH")
+        resolve_checkpoint(spec.checkpoint)
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise UserError("--time-limit must be positive")
+    problems, names, source = load_problems(args)
+    points = anytime_points(
+        problems,
+        specs,
+        max_time_limit=args.time_limit or 60.0,
+        max_samples=args.samples,
+        settings=settings,
+        progress=not args.no_progress,
+    )
+    title = f"{source}: {len(names)} problems, 1 round, {settings.semantics} semantics"
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "anytime.md").write_text(markdown(points, title) + "\n")
+    plot(points, args.out / "anytime.png", title)
+    write_json(args.out / "anytime.json", {"title": title, "points": [vars(p) for p in points]})
+    print(f"{markdown(points, title)}\n\nwrote {args.out}/anytime.md, anytime.png, anytime.json")
     return 0
