@@ -18,19 +18,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from hybridnet_rl.anytime import MethodSpec, anytime_points, markdown, plot
+from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.generator import get_generator
 
-from hybridnet_rl.anytime import MethodSpec, anytime_points, markdown, plot  # noqa: E402
-from hybridnet_rl.envs import RunSettings  # noqa: E402
-from hybridnet_rl.generator import get_generator  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass
