@@ -3,7 +3,7 @@
 Each preset runs twice: as drawn, and drawn with no deadlines (every problem feasible).
 
     python benchmarks/cpsat_time_limit.py [--xl 10] [--xxl 3] [--limits 0.1,1,10] [--workers 1]
-        [--out benchmarks/results/cpsat_time_limit.md]
+        [--probing-level L] [--out benchmarks/results/cpsat_time_limit.md]
 
 Every preset's problems (generator seed 0, exact semantics, deterministic durations) are solved
 once per time limit. Per limit the table counts the outcomes (:func:`metrics.outcome_counts`:
@@ -37,9 +37,10 @@ from hybridnet_rl.solvers.base import SolverStatus, found_schedule, gave_up  # n
 from hybridnet_rl.solvers.cpsat import CPSATSolver  # noqa: E402
 
 
-def solve(td, limit: float, workers: int) -> dict:
+def solve(td, limit: float, workers: int, probing: int | None) -> dict:
     """One CP-SAT pass; the outcome counts, gaps and incumbent logs of every problem."""
-    out = CPSATSolver(time_limit=limit, num_workers=workers)(td.clone())
+    solver = CPSATSolver(time_limit=limit, num_workers=workers, probing_level=probing)
+    out = solver(td.clone())
     res = evaluate_schedule(td, out["action"])
     status, bound = out["solver_status"], out["solver_bound"]
     feasible = res["feasible"] & found_schedule(status)
@@ -83,6 +84,9 @@ def main() -> None:
     parser.add_argument("--xxl", type=int, default=3, help="XXL problems")
     parser.add_argument("--limits", default="0.1,1,10", help="CP-SAT time limits (s)")
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument(
+        "--probing-level", type=int, default=None, help="CP-SAT probing (default: its own)"
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/cpsat_time_limit.md")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -103,13 +107,15 @@ def main() -> None:
         runs[name] = {}
         for limit in limits:
             print(f"{name}: {count} problems, {limit:g} s", file=sys.stderr)
-            runs[name][limit] = solve(td, limit, args.workers)
+            runs[name][limit] = solve(td, limit, args.workers, args.probing_level)
     load = os.getloadavg()[0]
     lines = [
         "# CP-SAT against its time limit",
         "",
         f"`python benchmarks/cpsat_time_limit.py --xl {args.xl} --xxl {args.xxl} "
-        f"--limits {args.limits} --workers {args.workers}`: generated problems (seed 0; "
+        f"--limits {args.limits} --workers {args.workers}"
+        + ("" if args.probing_level is None else f" --probing-level {args.probing_level}")
+        + "`: generated problems (seed 0; "
         + ", ".join(f"{p} {n} tasks" for p, n in sizes.items())
         + "; *no deadlines*: the same preset drawn with deadline probability 0, so every "
         "problem is feasible and the table shows optimisation, not infeasibility proofs"

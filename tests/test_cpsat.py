@@ -242,3 +242,9 @@ def test_deterministic_limit_stops_the_same_way_every_run():
     assert int(runs[0]["solver_status"][0]) == SolverStatus.FEASIBLE  # the limit did stop it
     assert torch.equal(runs[0]["action"], runs[1]["action"])
     assert torch.equal(runs[0]["solver_bound"], runs[1]["solver_bound"])
+
+
+def test_probing_off_still_proves_the_optimum():
+    td = problem_batch([TWIN])
+    out = get_solver("cpsat", probing_level=0)(td)
+    assert out["solver_status"][0] == SolverStatus.OPTIMAL and out["solver_bound"][0] == 10.0

@@ -98,6 +98,7 @@ def solve_cpsat(
     hint: tuple[np.ndarray, np.ndarray] | None = None,
     max_makespan: float | None = None,
     deterministic_limit: float | None = None,
+    probing_level: int | None = None,
 ) -> CPSATResult:
     """Solve one problem to optimality (or until ``time_limit``) with CP-SAT.
 
@@ -127,6 +128,9 @@ def solve_cpsat(
         deterministic_limit: also stop after this much CP-SAT *deterministic time* (work in
             machine-independent units, not seconds): with one worker, a search stopped by it
             ends in the same state on every run, unlike one stopped by the clock.
+        probing_level: CP-SAT's ``cp_model_probing_level`` (``None``: its default, 2). Probing
+            in presolve helps proofs but on 200-task models it can use the whole of a short
+            time limit before the search starts; 0 turns it off.
 
     Raises:
         ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT
@@ -145,6 +149,7 @@ def solve_cpsat(
             hint,
             max_makespan,
             deterministic_limit,
+            probing_level,
         )
     except (OverflowError, TypeError) as err:  # OR-Tools' own range and type checks
         raise ProblemError(f"CP-SAT cannot represent this problem: {err}") from None
@@ -162,6 +167,7 @@ def _solve(
     hint,
     max_makespan,
     det_limit,
+    probing_level,
 ):
     tic = time.perf_counter()
     n, m = dur.shape
@@ -212,6 +218,8 @@ def _solve(
     solver.parameters.random_seed = int(seed)
     if det_limit is not None:
         solver.parameters.max_deterministic_time = float(det_limit)
+    if probing_level is not None:
+        solver.parameters.cp_model_probing_level = int(probing_level)
     incumbents = _Incumbents(tic, time_scale)
     code = solver.solve(model, incumbents)
     if code == cp_model.MODEL_INVALID:
@@ -289,6 +297,7 @@ class CPSATSolver(Solver):
         order_retries: CP-SAT re-solves (other seeds, makespan capped at the first schedule's)
             when no order of a schedule passes the reference rule.
         deterministic_limit: see :func:`solve_cpsat` (``None``: the wall-clock limit only).
+        probing_level: see :func:`solve_cpsat` (``None``: CP-SAT's default).
         duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
     """
 
@@ -300,6 +309,7 @@ class CPSATSolver(Solver):
         max_order_states: int = DEFAULT_MAX_STATES,
         order_retries: int = 2,
         deterministic_limit: float | None = None,
+        probing_level: int | None = None,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
@@ -315,6 +325,7 @@ class CPSATSolver(Solver):
         self.max_order_states = max_order_states
         self.order_retries = order_retries
         self.deterministic_limit = deterministic_limit
+        self.probing_level = probing_level
 
     def solve(self, td: TensorDict, hint: torch.Tensor | None = None) -> TensorDict:
         """Solve every problem of ``td``; ``hint`` is an optional ``[B, N, 2]`` schedule."""
@@ -382,6 +393,7 @@ class CPSATSolver(Solver):
                 hint=hint,
                 max_makespan=max_makespan,
                 deterministic_limit=self.deterministic_limit,
+                probing_level=self.probing_level,
             )
         except ProblemError as err:
             raise ProblemError(f"problem {idx}: {err}") from None
