@@ -26,15 +26,14 @@ from pathlib import Path
 
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from hybridnet_rl import metrics
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.solvers.base import SolverStatus, found_schedule, gave_up
+from hybridnet_rl.solvers.cpsat import CPSATSolver
 
-from hybridnet_rl import metrics  # noqa: E402
-from hybridnet_rl.generator import get_generator  # noqa: E402
-from hybridnet_rl.problem import problem_batch  # noqa: E402
-from hybridnet_rl.schedule import evaluate_schedule  # noqa: E402
-from hybridnet_rl.solvers.base import SolverStatus, found_schedule, gave_up  # noqa: E402
-from hybridnet_rl.solvers.cpsat import CPSATSolver  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def solve(td, limit: float, workers: int, probing: int | None) -> dict:
