@@ -135,8 +135,8 @@ CHILD = textwrap.dedent(
     if which == "last.pt":
         trainer.step = 99
         trainer.save()
-    elif which == "best.pt":
-        trainer._save_policy(run / "best.pt")
+    elif which in ("best.pt", "policy.pt"):
+        trainer.save_policy(run / which)
     else:
         ckpt.export_policy(run / "last.pt", run / "exported.pt")
     """
@@ -145,17 +145,18 @@ CHILD = textwrap.dedent(
 
 def child_trainer(run: Path):
     """A tiny trainer in ``run`` (shared by the test and its child process)."""
-    from hybridnet_rl.envs import MultiRoundSchedulingEnv
+    from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
     from hybridnet_rl.generator import get_generator
     from hybridnet_rl.trainers import HybridNetTrainer
 
-    env = MultiRoundSchedulingEnv(generator=get_generator("small", num_tasks=(4, 5)), rounds=2)
+    generator = get_generator("small", num_tasks=(4, 5))
+    env = MultiRoundSchedulingEnv(generator=generator, settings=RunSettings(rounds=2))
     return HybridNetTrainer(
         tiny_policy(), env, num_problems=2, num_samples=2, steps=2, out_dir=run, progress=False
     )
 
 
-WRITES = ("last.pt", "best.pt", "exported.pt")
+WRITES = ("last.pt", "best.pt", "policy.pt", "exported.pt")
 
 
 def test_a_write_that_dies_halfway_leaves_the_previous_file(tmp_path, monkeypatch):
@@ -173,11 +174,11 @@ def test_a_write_that_dies_halfway_leaves_the_previous_file(tmp_path, monkeypatc
     assert not list(tmp_path.glob(".best.pt.*"))  # the partial temporary file is removed
 
 
-@pytest.mark.slow  # three child processes importing torch
+@pytest.mark.slow  # four child processes importing torch
 def test_kill_9_during_each_checkpoint_write_leaves_the_previous_file(tmp_path):
     trainer = child_trainer(tmp_path)
     trainer.fit()  # writes last.pt and policy.pt
-    trainer._save_policy(tmp_path / "best.pt")
+    trainer.save_policy(tmp_path / "best.pt")  # (validation writes it; this run has none)
     export_policy(tmp_path / "last.pt", tmp_path / "exported.pt")
     before = {which: (tmp_path / which).read_bytes() for which in WRITES}
 

@@ -69,6 +69,15 @@ def test_no_progress_option_turns_the_bar_off(capsys):
     assert "progress: false" in capsys.readouterr().out
 
 
+def test_print_config_shows_a_recipe_whose_init_checkpoint_is_not_trained_yet(tmp_path, capsys):
+    missing = tmp_path / "phase1" / "best.pt"
+    argv = ["experiment=hybridnet-small", f"trainer.init_checkpoint={missing}"]
+    assert main(["train", *argv, "--print-config"]) == 0
+    assert str(missing) in capsys.readouterr().out
+    status, err = run_cli([*argv, f"out_dir={tmp_path / 'run'}"], capsys)
+    assert_one_line_error(status, err, "trainer.init_checkpoint=", "no checkpoint file")
+
+
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
     run = tmp_path_factory.mktemp("train") / "run"

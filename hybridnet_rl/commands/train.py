@@ -131,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
     _check_syntax(overrides)
     try:
         cfg, wandb_id = _compose(args, overrides)
-        check_config(OmegaConf.to_container(cfg, resolve=True))
+        # --print-config shows a recipe whose init_checkpoint is not trained yet
+        check_config(OmegaConf.to_container(cfg, resolve=True), files=not args.print_config)
         if args.resume is None:  # after the check: the name describes the generator
             cfg.name = run_name(cfg)
             cfg.out_dir = cfg.out_dir or str(RUNS_DIR / cfg.name)

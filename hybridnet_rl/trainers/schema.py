@@ -238,8 +238,9 @@ def _need_node(config: Mapping, key: str) -> Mapping:
     return node
 
 
-def check_config(config: Mapping) -> None:
-    """Check a resolved training config (plain dicts) against the schema.
+def check_config(config: Mapping, files: bool = True) -> None:
+    """Check a resolved training config (plain dicts) against the schema (``files``: also that
+    ``trainer.init_checkpoint`` is a verified checkpoint).
 
     Raises:
         ConfigError: the first problem found, naming its key and value.
@@ -284,7 +285,8 @@ def check_config(config: Mapping) -> None:
             )
         _check_keys(options or {}, f"trainer.baselines.{name}.", _parameters(BASELINES[name]))
     _check_keys(logger, "logger.", dict.fromkeys(LOGGER_KEYS))
-    _check_init_checkpoint(trainer.get("init_checkpoint"))
+    if files:
+        _check_init_checkpoint(trainer.get("init_checkpoint"))
 
 
 def _check_init_checkpoint(value) -> None:
