@@ -8,26 +8,16 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import replace
-from pathlib import Path
 
 import torch
+from _tables import add_output_arguments, output_dir
 
-from hybridnet_rl.paper import QUICK_OUT_DIR
 from hybridnet_rl.paper.learning import QUICK_LEARNING, LearningSettings, run_learning_benchmark
-
-RESULTS = Path(__file__).resolve().parent / "results"
-QUICK_OUT = Path(__file__).resolve().parents[1] / QUICK_OUT_DIR
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a few small problems (CI)")
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        help=f"default benchmarks/results (--quick: {QUICK_OUT_DIR})",
-    )
+    add_output_arguments(parser, "a few small problems (CI)")
     parser.add_argument("--preset", default=None, help="generator scale (default medium)")
     parser.add_argument("--problems", type=int, default=None, help="problem count (default 100)")
     parser.add_argument("--checkpoint", default=None, help="HybridNet checkpoint to evaluate")
@@ -39,7 +29,7 @@ def main() -> int:
     if args.problems:
         settings = replace(settings, problems=args.problems)
     mapping = {"hybridnet/gradual": args.checkpoint} if args.checkpoint else None
-    out = args.out or (QUICK_OUT if args.quick else RESULTS)
+    out = output_dir(args)
     run_learning_benchmark(quick=args.quick, out=out, settings=settings, checkpoints=mapping)
     return 0
 

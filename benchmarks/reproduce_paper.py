@@ -15,22 +15,14 @@ import argparse
 from pathlib import Path
 
 import torch
+from _tables import add_output_arguments, output_dir
 
-from hybridnet_rl.paper import DEFAULT_CHECKPOINTS, QUICK_OUT_DIR, reproduce
-
-RESULTS = Path(__file__).resolve().parent / "results"
-QUICK_OUT = Path(__file__).resolve().parents[1] / QUICK_OUT_DIR
+from hybridnet_rl.paper import DEFAULT_CHECKPOINTS, reproduce
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a few problems (CI, ~1-2 min)")
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        help=f"default benchmarks/results (--quick: {QUICK_OUT_DIR})",
-    )
+    add_output_arguments(parser, "a few problems (CI, ~1-2 min)")
     parser.add_argument("--cache", type=Path, default=None, help="reuse results stored here")
     parser.add_argument("--no-learning", action="store_true", help="skip the learning benchmark")
     parser.add_argument(
@@ -54,7 +46,7 @@ def main() -> int:
             )
         mapping[key] = value
     torch.set_num_threads(1)
-    out = args.out or (QUICK_OUT if args.quick else RESULTS)
+    out = output_dir(args)
     return reproduce(
         quick=args.quick,
         out=out,
