@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import torch
 from tensordict import TensorDict
@@ -134,6 +134,7 @@ class RunResult:
         return out
 
 
+@runtime_checkable
 class Method(Protocol):
     """What :func:`run_method` runs: solvers and :class:`~hybridnet_rl.methods.PolicyMethod`."""
 
@@ -165,6 +166,11 @@ def run_method(
     chunk is shared equally by its problems, unless the method reports its own per-problem
     ``solve_time``.
     """
+    if not isinstance(method, Method):
+        raise TypeError(
+            f"run_method runs a Method (a Solver, or a PolicyMethod around a policy) with a name "
+            f"and a restrict_same_time rule, not a {type(method).__name__}"
+        )
     settings = RunSettings() if settings is None else settings
     name = name or method.name
     seed = settings.seed or 0

@@ -96,3 +96,8 @@ def test_run_method_is_reproducible_under_the_settings_seed(problems):
     assert torch.equal(a.realized_durations, b.realized_durations)
     assert not torch.equal(a.realized_durations, c.realized_durations)
     assert a.makespan.shape == (6, 2)
+
+
+def test_run_method_rejects_a_bare_callable(problems):
+    with pytest.raises(TypeError, match="run_method runs a Method"):
+        run_method(lambda td: td, problems, RunSettings(rounds=1), progress=False)

@@ -68,7 +68,7 @@ from hybridnet_rl.trainers.rollout import training_env
 from hybridnet_rl.trainers.validation import Validator
 
 #: Policy config keys that change decoding only; weights trained with any value fit any other.
-DECODING_KEYS: tuple[str, ...] = ("deadline_mask", "semantics", "num_samples")
+DECODING_KEYS: tuple[str, ...] = ("deadline_mask", "num_samples")
 #: Objectives that subtract a baseline (the others ignore ``baseline``).
 BASELINE_OBJECTIVES: tuple[str, ...] = ("reinforce",)
 #: Stream id of the held-out problems in :func:`step_seed` (never a training step).
