@@ -52,7 +52,7 @@ class RunResult:
     def status(self) -> torch.Tensor:
         """Index into :data:`STATUS_NAMES` per (problem, round)."""
         code = torch.where(self.feasible, 0, 1)
-        code = torch.where(self.solver_status == SolverStatus.UNKNOWN, 3, code)
+        code = torch.where(gave_up(self.solver_status), 3, code)  # out of time, no order
         return torch.where(self.stalled, 2, code)
 
     @property

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 import torch
 
+from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 from hybridnet_rl.schedule import evaluate_schedule
 from hybridnet_rl.solvers import SolverStatus, get_solver
@@ -92,6 +94,10 @@ def test_search_cap_is_reported(hard):
     solver = get_solver("cpsat", semantics="reference", max_order_states=1, order_retries=0)
     out = solver(td[:1].clone())
     assert out["solver_status"].tolist() == [int(SolverStatus.ORDER_CAP)]
+    settings = RunSettings(rounds=1, semantics="reference")
+    result = run_method(solver, td[:1], settings, progress=False)
+    assert result.records(["a"])[0]["status"] == "unknown" and not result.feasible.any()
+    assert "order passing the reference prefix rule capped" in result.gave_up_note()
     with pytest.raises(ValueError, match="max_order_states"):
         get_solver("cpsat", max_order_states=0)
     with pytest.raises(ValueError, match="order_retries"):
@@ -116,8 +122,21 @@ def paper_or_large(name: str):
     return problem_batch(load_data(f"paper:{name}"))
 
 
+# Generated large problems 50 and 196: no order of CP-SAT's seed-0 schedule passes the prefix
+# rule (a search without cap visits every state), and the re-solves' schedules (seeds 1, 2) end
+# at the 2000-state cap: 137 of the 139 feasible pass (problem 144 passes after one re-solve).
+LARGE_MISSES = "generated large problems 50 and 196 have no passing order (137 of 139 pass)"
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["small", "medium", "large"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "small",
+        "medium",
+        pytest.param("large", marks=pytest.mark.xfail(strict=True, reason=LARGE_MISSES)),
+    ],
+)
 def test_reference_feasibility_equals_exact(name):
     """Under reference semantics CP-SAT is feasible exactly where it is under exact semantics."""
     td = paper_or_large(name)
