@@ -24,8 +24,9 @@ import os
 import pickle
 import tempfile
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import BinaryIO
 
 import torch
 
@@ -106,14 +107,17 @@ def checksum(state: Mapping) -> str:
     return CHECKSUM_PREFIX + digest.hexdigest()
 
 
-def _atomic_save(state: dict, path: Path) -> Path:
+def write_atomically(path: str | Path, write: Callable[[BinaryIO], object]) -> Path:
+    """Create ``path`` through ``write(handle)`` on a temporary file in the same folder,
+    flushed to disk and renamed over ``path``: a kill leaves the previous file or the new one."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     for stale in path.parent.glob(f".{path.name}.*.tmp"):  # left by a write that was killed
         stale.unlink(missing_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
-            torch.save(state, handle)
+            write(handle)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
@@ -141,7 +145,7 @@ def write_checkpoint(state: Mapping, path: str | Path) -> Path:
     """Write ``state`` (plain values and tensors) with its checksum, atomically."""
     state = {k: v for k, v in state.items() if k != "checksum"}
     state["checksum"] = checksum(state)
-    return _atomic_save(state, Path(path))
+    return write_atomically(path, lambda handle: torch.save(state, handle))
 
 
 def read_checkpoint(path: str | Path) -> dict:

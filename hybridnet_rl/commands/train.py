@@ -15,8 +15,6 @@ validation adjusted makespan), both usable as ``solve --checkpoint``.
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from pathlib import Path
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -24,7 +22,7 @@ from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from hybridnet_rl.checkpoints import load_training_state
+from hybridnet_rl.checkpoints import load_training_state, write_atomically
 from hybridnet_rl.configs import GROUPS
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.trainers.build import build_trainer, compose_config, run_name
@@ -117,11 +115,8 @@ def _compose(args: argparse.Namespace, overrides: list[str]) -> tuple[DictConfig
 
 def _save_yaml(cfg: DictConfig, path: Path) -> None:
     """Write ``config.yaml`` atomically (a kill leaves the previous one)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    OmegaConf.save(cfg, tmp, resolve=True)
-    os.replace(tmp, path)
+    text = OmegaConf.to_yaml(cfg, resolve=True).encode()
+    write_atomically(path, lambda handle: handle.write(text))
 
 
 def run(args: argparse.Namespace) -> int:

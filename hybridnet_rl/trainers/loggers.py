@@ -13,6 +13,8 @@ from pathlib import Path
 
 from torchrl.record.loggers import CSVLogger, Logger, WandbLogger
 
+from hybridnet_rl.checkpoints import write_atomically
+
 LOGGER_BACKENDS: tuple[str, ...] = ("csv", "wandb")
 
 
@@ -76,9 +78,8 @@ class TrainingLogger:
             lines = path.read_text().splitlines(keepends=True)
             kept = [line for line in lines if int(line.split(",", 1)[0]) <= step]
             if len(kept) != len(lines):
-                tmp = path.with_name(path.name + ".tmp")
-                tmp.write_text("".join(kept))
-                os.replace(tmp, path)
+                text = "".join(kept).encode()
+                write_atomically(path, lambda handle, text=text: handle.write(text))
 
     def log_hparams(self, config: Mapping) -> None:
         logger = self.loggers.get("wandb")
