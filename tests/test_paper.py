@@ -7,6 +7,7 @@ import math
 import pytest
 import torch
 
+from hybridnet_rl import checkpoints
 from hybridnet_rl.checkpoints import read_checkpoint, save_policy, write_checkpoint
 from hybridnet_rl.constants import SCALES
 from hybridnet_rl.envs import RunSettings
@@ -69,6 +70,7 @@ def no_shipped(tmp_path, monkeypatch):
     folder.mkdir()
     monkeypatch.setattr(paper_settings, "CHECKPOINT_DIR", folder)
     monkeypatch.setattr(learning_benchmark, "CHECKPOINT_DIR", folder)
+    monkeypatch.setattr(checkpoints, "CHECKPOINT_DIR", folder)  # resolve_checkpoint's names
     return folder
 
 
