@@ -63,7 +63,7 @@ def _decode(path: str, data: bytes | None) -> str:
     if data is None:
         raise ReferenceFormatError(f"{path}: file is missing")
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")  # a byte-order mark some editors write is no error
     except UnicodeDecodeError as err:
         line = data.count(b"\n", 0, err.start) + 1
         raise ReferenceFormatError(

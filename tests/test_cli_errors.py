@@ -429,6 +429,18 @@ def test_unreadable_file_as_non_root(tmp_path, capsys):
     )
 
 
+@pytest.mark.skipif(
+    hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes into read-only folders"
+)
+def test_read_only_out_folder_as_non_root(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    argv = ["solve", "--method", "edf", "--generate", "small:2", "--out", str(locked / "r.json")]
+    assert main(argv) == 2
+    assert "cannot write in" in capsys.readouterr().err
+
+
 def test_console_prints_no_traceback(tmp_path):
     """The installed entry point (a real process) on a binary file: one line, status 2."""
     data = _copy_problem(tmp_path / "data")

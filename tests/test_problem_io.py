@@ -224,3 +224,8 @@ def test_problem_set_files_lists_only_the_format(tmp_path):
     (tmp_path / "problem_0003_extra.txt").write_text("kept")
     names = [p.name for p in problem_set_files(tmp_path)]
     assert len(names) == 10 and "notes.txt" not in names and "problem_0003_extra.txt" not in names
+
+
+def test_byte_order_mark_is_no_error(header):
+    header.write_bytes(b"\xef\xbb\xbf" + header.read_bytes())
+    assert read_problem(header).num_tasks == 10

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import warnings
 from pathlib import Path
 from typing import NamedTuple
@@ -118,30 +119,31 @@ def check_seed(seed: int, flag: str = "--seed") -> None:
         raise UserError(f"{flag} {seed}: a seed must be a non-negative integer")
 
 
-def _file_above(path: Path) -> Path | None:
-    """The nearest existing ancestor of ``path`` when it is a file (so ``path`` cannot be made)."""
-    for parent in path.parents:
-        if parent.exists():
-            return None if parent.is_dir() else parent
-    return None
+def _check_parents(path: Path, flag: str) -> None:
+    """Refuse ``path`` when its nearest existing ancestor is a file or not writable."""
+    parent = next(p for p in path.absolute().parents if p.exists())
+    if not parent.is_dir():
+        raise UserError(f"{flag} {path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {path}: cannot write in {parent} (permission denied)")
 
 
 def check_out_file(path: Path, flag: str = "--out") -> None:
     """Refuse an output file path that cannot be written, before any work starts."""
     if path.is_dir():
         raise UserError(f"{flag} {path}: is a folder; give a file name")
-    blocker = _file_above(path)
-    if blocker is not None:
-        raise UserError(f"{flag} {path}: {blocker} is a file, not a folder")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UserError(f"{flag} {path}: cannot write it (permission denied)")
+    _check_parents(path, flag)
 
 
 def check_out_folder(path: Path, flag: str = "--out") -> None:
-    """Refuse an output folder path that cannot be made, before any work starts."""
+    """Refuse an output folder path that cannot be made or written, before any work starts."""
     if path.exists() and not path.is_dir():
         raise UserError(f"{flag} {path}: is a file, not a folder")
-    blocker = _file_above(path)
-    if blocker is not None:
-        raise UserError(f"{flag} {path}: {blocker} is a file, not a folder")
+    if path.is_dir() and not os.access(path, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {path}: cannot write in it (permission denied)")
+    _check_parents(path, flag)
 
 
 def check_run_arguments(args: argparse.Namespace) -> None:
