@@ -66,6 +66,12 @@ def method_names() -> list[str]:
     return sorted(SOLVERS) + sorted(POLICIES)
 
 
+def check_method_name(name: str) -> None:
+    """Raise ``KeyError`` (one line) unless :func:`build_method` knows ``name``."""
+    if name not in method_names():
+        raise KeyError(f"unknown method {name!r}; choose from {method_names()}")
+
+
 def build_method(
     name: str,
     settings: RunSettings | None = None,
@@ -90,8 +96,7 @@ def build_method(
         else:
             policy = load_policy(resolve_checkpoint(checkpoint), policy=name)
         return PolicyMethod(policy, settings, decode=decode, samples=samples)
-    if name not in method_names():
-        raise KeyError(f"unknown method {name!r}; choose from {method_names()}")
+    check_method_name(name)
     if checkpoint is not None:
         raise ValueError(f"method {name!r} takes no checkpoint")
     accepted = _accepted(SOLVERS[name])

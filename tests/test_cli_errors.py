@@ -13,6 +13,7 @@ import os
 import re
 import subprocess
 import sys
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -378,11 +379,18 @@ def _run(case: Case, tmp_path: Path, capsys) -> tuple[str, str]:
     if argv[0] in ("solve", "benchmark"):
         argv.append("--no-progress")
     capsys.readouterr()
-    status = main(argv)
+    with warnings.catch_warnings():  # a user sees warnings on stderr, so the test does too
+        warnings.simplefilter("always")
+        warnings.showwarning = _print_warning
+        status = main(argv)
     out, err = capsys.readouterr()
     assert status == case.status, (out, err)
     assert "Traceback" not in out + err
     return out, err
+
+
+def _print_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
 def _tripwire(*args, **kwargs):

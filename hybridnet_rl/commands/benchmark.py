@@ -16,6 +16,7 @@ from hybridnet_rl.checkpoints import resolve_checkpoint
 from hybridnet_rl.commands.common import (
     add_problem_arguments,
     add_run_arguments,
+    check_methods,
     check_out_folder,
     load_problems,
     make_method,
@@ -110,9 +111,9 @@ def run(args: argparse.Namespace) -> int:
     if not methods:
         raise UserError(f"--methods {args.methods!r}: names no method")
     settings = run_settings(args)
-    # Every method is built first, so that a bad name fails before any problem is made or solved.
-    built = build_methods(methods, args, settings, ceiling=not args.no_ceiling)
+    check_methods(methods)  # before any problem is made or solved
     problems, names, source = load_problems(args)
+    built = build_methods(methods, args, settings, ceiling=not args.no_ceiling)
     results = solve_all(built, problems, args, settings)
     summaries = summarize(results, ceiling=not args.no_ceiling)
     table = markdown_table(summaries)

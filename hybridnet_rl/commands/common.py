@@ -18,7 +18,7 @@ from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
 from hybridnet_rl.io import load_data
-from hybridnet_rl.methods import build_method
+from hybridnet_rl.methods import build_method, check_method_name
 from hybridnet_rl.policies import POLICIES
 from hybridnet_rl.problem import problem_batch
 
@@ -244,6 +244,15 @@ def run_settings(args: argparse.Namespace) -> RunSettings:
         )
     except ValueError as err:
         raise UserError(str(err)) from None
+
+
+def check_methods(names: list[str]) -> None:
+    """Refuse unknown method names before any problem is made (building comes later)."""
+    for name in names:
+        try:
+            check_method_name(name)
+        except KeyError as err:
+            raise UserError(err.args[0]) from None
 
 
 def make_method(

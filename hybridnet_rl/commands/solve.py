@@ -12,6 +12,7 @@ from pathlib import Path
 from hybridnet_rl.commands.common import (
     add_problem_arguments,
     add_run_arguments,
+    check_methods,
     check_out_file,
     identical_rounds,
     load_problems,
@@ -32,8 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     check_out_file(args.out)
     settings = run_settings(args)
-    method = make_method(args.method, args, settings)  # a bad name fails before problems are made
+    check_methods([args.method])
     problems, names, _ = load_problems(args)
+    method = make_method(args.method, args, settings)
     if args.rounds is None and identical_rounds(args):
         print(
             "note: reference semantics with deterministic humans: every round is the same "
