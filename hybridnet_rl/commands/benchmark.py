@@ -7,7 +7,6 @@ feasibility ceiling beside it.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
 from pathlib import Path
 
 from tensordict import TensorDict
@@ -26,14 +25,12 @@ from hybridnet_rl.commands.common import (
 )
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.evaluation import RunResult
+from hybridnet_rl.evaluation import Method, RunResult
 from hybridnet_rl.paper.report import markdown_table, plot_summary
 from hybridnet_rl.paper.settings import QUICK_OUT_DIR
 from hybridnet_rl.policies import POLICIES
 
 CEILING_METHOD = "cpsat"
-#: A built method: a solver or policy that writes ``action`` into a problem batch.
-Method = Callable[[TensorDict], TensorDict]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
