@@ -121,7 +121,7 @@ def summarize(
     ``optimal`` / ``unknown`` (bool, where proven optimal / where a solver gave up) add the
     outcome counts ``optimal``, ``feasible``, ``infeasible``, ``unknown``
     (:func:`outcome_counts`); ``bound`` (proven lower bounds, ``nan`` where none) adds
-    ``gap_to_bound_pct`` where any bound is known.
+    ``gap_to_bound_pct`` where any positive bound is known.
     """
     summary = {
         "feasibility_pct": feasibility_pct(feasible),
@@ -140,7 +140,7 @@ def summarize(
         summary["feasibility_vs_ceiling_pct"] = feasibility_vs_ceiling_pct(feasible, solvable)
     if optimal is not None and unknown is not None:
         summary.update(outcome_counts(feasible, optimal, unknown))
-    if bound is not None and torch.isfinite(bound).any():
+    if bound is not None and (torch.isfinite(bound) & (bound > 0)).any():
         summary["gap_to_bound_pct"] = gap_to_bound_pct(makespan, feasible, horizon, bound)
     if runtime_s is not None:
         summary["runtime_per_problem_s"] = runtime_s.double().mean().item()
