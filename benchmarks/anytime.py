@@ -56,7 +56,7 @@ SETTINGS: dict[str, ScaleSettings] = {
     ),
     "large": ScaleSettings(
         10,
-        30.0,
+        20.0,
         (0, 1, 2, 5, 10, 20, 50, 100),
         {
             "hybridnet:hybridnet-medium-greedy-rollout": 64,

@@ -168,7 +168,7 @@ def scaling_table(args) -> list[str]:
             gen = get_generator(scale, seed=0)
             batch_file = Path(tmp) / f"{scale}.pt"
             torch.save(gen(b), batch_file)
-            for component in COMPONENTS:
+            for component in [c for c in COMPONENTS if c in args.scaling_components.split(",")]:
                 cmd = [sys.executable, __file__, "--child", scale, component, str(batch_file)]
                 cmd += ["--repeats", str(args.scaling_repeats), "--threads", str(args.threads)]
                 out = subprocess.run(
@@ -198,6 +198,9 @@ def main() -> None:
     parser.add_argument("--scaling-batch", type=int, default=256)
     parser.add_argument("--scaling-repeats", type=int, default=3)
     parser.add_argument("--scaling-scales", default=",".join(PRESETS), help="scaling table")
+    parser.add_argument(
+        "--scaling-components", default=",".join(COMPONENTS), help="scaling table: subset"
+    )
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     parser.add_argument(
