@@ -71,9 +71,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--before", required=True, help="git revision of the old trainer")
     parser.add_argument("--recipe", default="hybridnet-small-reinforce")
-    parser.add_argument("--warmup", type=int, default=3)
-    parser.add_argument("--steps", type=int, default=15)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     overrides = [
@@ -86,16 +86,23 @@ def main() -> None:
         "trainer.validation.optimum=false",
         "trainer.validation.gantt=false",
     ]
+    rev = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--short", args.before],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     with tempfile.TemporaryDirectory() as tmp:
-        old_src = unpack(args.before, Path(tmp))
+        old_src = unpack(rev, Path(tmp))
         runs: dict[str, list[float]] = {"before": [], "after": []}
         for _ in range(args.repeats):
             runs["before"].append(timed(old_src, overrides, args.warmup, args.steps))
             runs["after"].append(timed(ROOT, overrides, args.warmup, args.steps))
             print({k: [round(x, 3) for x in v] for k, v in runs.items()}, flush=True)
     before, after = statistics.median(runs["before"]), statistics.median(runs["after"])
+    ratios = [a / b for a, b in zip(runs["after"], runs["before"], strict=True)]
     lines = [
-        f"# Training steps per second: `{args.recipe}`, before ({args.before}) and after",
+        f"# Training steps per second: `{args.recipe}`, before ({rev}) and after",
         "",
         f"Same invocation, alternating fresh processes, median of {args.repeats}; "
         f"{args.steps} steps timed after {args.warmup} warm-up steps; CPU, OMP_NUM_THREADS=1; "
@@ -103,12 +110,14 @@ def main() -> None:
         "",
         "| trainer | steps/s (median) | runs |",
         "|---|---:|---|",
-        f"| before (own loop, {args.before}) | {before:.3f} | "
+        f"| before (own loop, {rev}) | {before:.3f} | "
         f"{', '.join(f'{x:.3f}' for x in runs['before'])} |",
         f"| after (torchrl Trainer) | {after:.3f} | "
         f"{', '.join(f'{x:.3f}' for x in runs['after'])} |",
         "",
-        f"after / before: {after / before:.3f}",
+        f"after / before: {after / before:.3f} (ratio of medians); median of the "
+        f"{args.repeats} paired ratios (each pair run back to back): "
+        f"{statistics.median(ratios):.3f} ({', '.join(f'{r:.3f}' for r in ratios)})",
     ]
     text = "\n".join(lines)
     print("\n" + text)

@@ -154,6 +154,7 @@ def run_method(
     name: str | None = None,
     chunk_size: int = 50,
     progress: bool = True,
+    device: torch.device | str = "cpu",
 ) -> RunResult:
     """Solve every problem for ``settings.rounds`` rounds (learning between rounds as the env
     defines), each chunk in a :class:`~hybridnet_rl.envs.MultiRoundSchedulingEnv` with
@@ -164,7 +165,8 @@ def run_method(
     are reproducible). A method whose ``restrict_same_time`` is on (the reference dispatcher)
     is executed under that reference rule, as the reference evaluated it. The runtime of a
     chunk is shared equally by its problems, unless the method reports its own per-problem
-    ``solve_time``.
+    ``solve_time``. Envs (and so the evaluator) run on ``device``; the results come back on
+    the CPU.
     """
     if not isinstance(method, Method):
         raise TypeError(
@@ -181,7 +183,7 @@ def run_method(
     for lo in range(0, total, chunk_size):
         part = problems[lo : lo + chunk_size]
         chunk_settings = settings.replace(restrict_same_time=rule, seed=seed + lo)
-        env = MultiRoundSchedulingEnv(problems=part, settings=chunk_settings)
+        env = MultiRoundSchedulingEnv(problems=part, settings=chunk_settings, device=device)
         chunks.append(_run_chunk(method, env, part, rounds, bar))
     bar.close()
     fields = {key: torch.cat([c[key] for c in chunks]) for key in chunks[0]}
@@ -196,16 +198,17 @@ def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
         start = time.perf_counter()
         td = method(td)
         elapsed = time.perf_counter() - start
-        status = td.get("solver_status", torch.zeros(b, dtype=torch.int64))
-        solve_time = td.get("solve_time", torch.full((b,), math.nan))
-        bound = td.get("solver_bound", torch.full((b,), math.nan))
+        dev = td.device
+        status = td.get("solver_status", torch.zeros(b, dtype=torch.int64, device=dev))
+        solve_time = td.get("solve_time", torch.full((b,), math.nan, device=dev))
+        bound = td.get("solver_bound", torch.full((b,), math.nan, device=dev))
         runtime = torch.where(torch.isfinite(solve_time), solve_time, elapsed / b)
         stepped = env.step(td)
         nxt = stepped["next"]
         # A solver without a schedule of its own (infeasible, gave up) fills ``action`` with a
         # placeholder; whatever that placeholder scores is not the solver's and is dropped.
         none = no_schedule(status)
-        nan = torch.tensor(math.nan)
+        nan = torch.tensor(math.nan, device=dev)
         per_round.append(
             {
                 "makespan": torch.where(none, nan, nxt["makespan"]),
@@ -223,4 +226,4 @@ def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
         )
         td = nxt.exclude("reward", "done", "terminated")
         bar.update(b)
-    return {key: torch.stack([r[key] for r in per_round], 1) for key in per_round[0]}
+    return {key: torch.stack([r[key] for r in per_round], 1).cpu() for key in per_round[0]}

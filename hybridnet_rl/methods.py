@@ -46,7 +46,15 @@ class PolicyMethod:
         self.settings = RunSettings() if settings is None else settings
         self.decode = decode
         self.samples = samples
-        self.generator = torch.Generator().manual_seed(self.settings.seed or 0)
+        # sampling draws where the policy runs
+        device = next(policy.parameters()).device
+        self.generator = torch.Generator(device=device).manual_seed(self.settings.seed or 0)
+
+    def to(self, device: torch.device | str) -> PolicyMethod:
+        """Run the policy (and its seeded sampling) on ``device``; returns ``self``."""
+        self.policy.to(device)
+        self.generator = torch.Generator(device=device).manual_seed(self.settings.seed or 0)
+        return self
 
     @torch.no_grad()
     def __call__(self, td: TensorDict) -> TensorDict:

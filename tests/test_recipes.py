@@ -16,9 +16,10 @@ from hybridnet_rl.policies import RETIRED_CONFIG_KEYS
 from hybridnet_rl.trainers.build import compose_config
 
 SHIPPED = shipped_checkpoints()
-#: Where a run wrote and whether it drew a progress bar do not change what it trains.
+#: Where a run wrote, whether it drew a progress bar and on which device it ran do not change
+#: what it trains (the shipped files predate ``trainer.device``; they all ran on the CPU).
 RUN_ONLY = ("out_dir", "name")
-TRAINER_RUN_ONLY = ("progress",)
+TRAINER_RUN_ONLY = ("progress", "device")
 
 
 def _current_policy_config(policy: dict, semantics: str) -> dict:

@@ -41,9 +41,10 @@ def tiny_trainer(tmp_path, steps=4, baseline="batch_mean", validator=None, **opt
     options.setdefault(
         "baseline_options", {"update_every": 2} if baseline == "greedy_rollout" else {}
     )
+    env = tiny_env(**options.pop("env_options", {}))
     return HybridNetTrainer(
         policy,
-        tiny_env(),
+        env,
         num_problems=3,
         num_samples=4,
         steps=steps,

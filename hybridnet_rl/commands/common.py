@@ -13,12 +13,13 @@ from typing import NamedTuple
 from tensordict import TensorDict
 
 from hybridnet_rl.constants import DEFAULT_ROUNDS, EXACT, REFERENCE, SEMANTICS
+from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
 from hybridnet_rl.io import load_data
-from hybridnet_rl.methods import build_method, check_method_name
+from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name
 from hybridnet_rl.policies import POLICIES
 from hybridnet_rl.problem import problem_batch
 
@@ -110,6 +111,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None, help="CP-SAT search workers")
     parser.add_argument("--checkpoint", default=None, help="policy checkpoint path or name")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--device", default="cpu", help="where policies and the evaluator run (cpu, cuda, ...)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
 
@@ -265,10 +269,11 @@ def make_method(
     """The method ``name`` for runs under ``settings``, with the command line's options;
     ``checkpoint`` (for policies) replaces ``--checkpoint``."""
     checkpoint = checkpoint or args.checkpoint
+    device = run_device(args)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always")
-            return build_method(
+            method = build_method(
                 name,
                 settings,
                 samples=args.samples,
@@ -280,6 +285,15 @@ def make_method(
             )
     except (KeyError, ValueError) as err:
         raise UserError(err.args[0] if err.args else str(err)) from None
+    return method.to(device) if isinstance(method, PolicyMethod) else method
+
+
+def run_device(args: argparse.Namespace):
+    """The ``--device`` of a run (the CPU for commands without one)."""
+    try:
+        return resolve_device(getattr(args, "device", None))
+    except ValueError as err:
+        raise UserError(f"--device: {err}") from None
 
 
 def run_from_args(
@@ -293,7 +307,9 @@ def run_from_args(
     """:func:`~hybridnet_rl.evaluation.run_method` with progress bars unless ``--no-progress``
     or ``progress=False``."""
     progress = progress and not args.no_progress
-    return run_method(method, problems, settings, name=name, progress=progress)
+    return run_method(
+        method, problems, settings, name=name, progress=progress, device=run_device(args)
+    )
 
 
 def write_json(path: Path, payload: dict) -> None:

@@ -50,7 +50,7 @@ def no_schedule(status: torch.Tensor) -> torch.Tensor:
 
 def gave_up(status: torch.Tensor) -> torch.Tensor:
     """Where a solver gave up without a verdict (a status in :data:`GAVE_UP`)."""
-    return torch.isin(status, torch.tensor([int(s) for s in GAVE_UP]))
+    return torch.isin(status, torch.tensor([int(s) for s in GAVE_UP], device=status.device))
 
 
 class Solver(abc.ABC):

@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from hybridnet_rl.configs import CONFIG_DIR, CONFIG_NAME
+from hybridnet_rl.device import resolve_device
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
@@ -86,6 +87,10 @@ def build_trainer(
     tcfg = cfg.trainer
     val = tcfg.validation
     try:
+        device = resolve_device(tcfg.get("device"))  # runs recorded before the key: the CPU
+    except ValueError as err:
+        raise ConfigError(f"trainer.device: {err}") from None
+    try:
         validator = Validator(
             validation_problems(cfg),
             env.settings.replace(rounds=val.rounds, seed=val.seed),
@@ -93,6 +98,7 @@ def build_trainer(
             samples=val.samples,
             optimum=val.optimum,
             gantt_dir=out_dir / "gantt" if val.gantt else None,
+            device=device,
         )
     except ValueError as err:
         raise ConfigError(f"trainer.validation: {err}") from None

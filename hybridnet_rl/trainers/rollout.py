@@ -43,9 +43,13 @@ class RepeatedGenerator:
 
 
 def training_env(
-    env: MultiRoundSchedulingEnv, num_problems: int, num_samples: int
+    env: MultiRoundSchedulingEnv,
+    num_problems: int,
+    num_samples: int,
+    device: torch.device | str | None = None,
 ) -> MultiRoundSchedulingEnv:
-    """An env like ``env`` drawing ``num_problems`` fresh problems per reset, each ``K`` times."""
+    """An env like ``env`` drawing ``num_problems`` fresh problems per reset, each ``K`` times
+    (on ``device``, default ``env``'s)."""
     if env.generator is None:
         raise ValueError(
             "training needs an environment with a problem generator (fresh problems every "
@@ -56,7 +60,7 @@ def training_env(
         batch_size=num_problems * num_samples,
         settings=env.settings,
         duration_range=env.duration_range,
-        device=env.device,
+        device=env.device if device is None else device,
     )
 
 

@@ -48,6 +48,7 @@ from hybridnet_rl.checkpoints import (
     save_policy,
     save_training_state,
 )
+from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.policies import SchedulingPolicy
 from hybridnet_rl.trainers.baselines import Baseline, NoBaseline, get_baseline
@@ -125,6 +126,8 @@ class HybridNetTrainer(Trainer):
             produces tiny probabilities and gate activations whose denormal arithmetic is
             several times slower on CPUs (steps slowed 4x over 2000 steps); flushing changes
             results only at the 1e-38 level, but runs with and without it are not bit-equal.
+        device: where problems, env, evaluator, policy and baselines run (``cpu``, ``cuda``,
+            ``cuda:1``...; default ``env``'s device). The validator runs where it was built.
     """
 
     def __init__(
@@ -158,6 +161,7 @@ class HybridNetTrainer(Trainer):
         init_checkpoint: str | Path | None = None,
         callbacks: list[Callable] | None = None,
         flush_denormal: bool = True,
+        device: str | None = None,
     ) -> None:
         if num_problems < 1 or num_samples < 1 or steps < 0:
             raise ValueError("num_problems and num_samples must be >= 1 and steps >= 0")
@@ -165,7 +169,8 @@ class HybridNetTrainer(Trainer):
             raise ValueError("checkpoint_every and lr_decay_every must be >= 1, val_every >= 0")
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {tuple(OBJECTIVES)}, got {objective!r}")
-        self.policy = policy.to(env.device)
+        self.device = env.device if device is None else resolve_device(device)
+        self.policy = policy.to(self.device)
         self.objective = objective
         self.num_problems, self.num_samples = int(num_problems), int(num_samples)
         self.steps = int(steps)
@@ -183,7 +188,7 @@ class HybridNetTrainer(Trainer):
             state = read_policy_state(path)
             load_weights_into(state, policy, str(path), ignore=DECODING_KEYS)
             self.init = provenance(state, path)
-        train_env = training_env(env, num_problems, num_samples)
+        train_env = training_env(env, num_problems, num_samples, self.device)
         if objective == "reinforce":
             loss = PolicyGradientLoss(policy, entropy_coef)
         else:
@@ -221,7 +226,7 @@ class HybridNetTrainer(Trainer):
         if getattr(baseline, "needs_heldout", False):
             generator = copy.deepcopy(env.generator)
             generator.reseed(step_seed(int(seed), HELDOUT_STREAM))
-            heldout = generator(heldout_size, env.device)
+            heldout = generator(heldout_size, self.device)
         baseline.setup(policy, train_env, self.num_samples, heldout)
         self.register_op("batch_process", self._new_step)
         StepTiming().register(self)

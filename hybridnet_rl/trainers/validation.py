@@ -15,6 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl import metrics
+from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.methods import PolicyMethod, build_method
@@ -43,6 +44,7 @@ class Validator:
         optimum: compute the CP-SAT optimum of the first round for the gap.
         gantt_dir: if given, draw the first problem's first-round schedule of the last decode
             there at every validation (needs :mod:`hybridnet_rl.gantt`).
+        device: where the policy's validation runs (env, evaluator; the policy's own device).
     """
 
     def __init__(
@@ -53,6 +55,7 @@ class Validator:
         samples: int = 16,
         optimum: bool = True,
         gantt_dir: str | Path | None = None,
+        device: torch.device | str | None = None,
     ) -> None:
         bad = [d for d in decodes if d not in DECODE_STRATEGIES]
         if bad or not decodes:
@@ -69,6 +72,7 @@ class Validator:
         self.gantt_dir = None if gantt_dir is None else Path(gantt_dir)
         self._optimum: torch.Tensor | None = None
         self.last_gantt: Path | None = None
+        self.device = resolve_device(device)
 
     def optimum(self) -> torch.Tensor | None:
         """``[P, 1]`` CP-SAT optimum of the first round (expected durations); computed once."""
@@ -90,7 +94,12 @@ class Validator:
                 k = self.samples if decode == "best_of_k" else 1
                 method = PolicyMethod(policy, self.settings, decode=decode, samples=k)
                 result = run_method(
-                    method, self.problems, self.settings, name=decode, progress=False
+                    method,
+                    self.problems,
+                    self.settings,
+                    name=decode,
+                    progress=False,
+                    device=self.device,
                 )
                 for key, value in self._summarize(result, optimum, k).items():
                     out[f"{decode}/{key}"] = value

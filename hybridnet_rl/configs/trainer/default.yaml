@@ -25,6 +25,7 @@ checkpoint_every: 200
 init_checkpoint: null     # start from these weights (policy or training checkpoint)
 progress: true
 flush_denormal: true      # denormal floats -> 0 (several times faster late in training)
+device: null              # cpu (default), cuda, cuda:1, ...: problems, env, policy, baselines
 validation:
   num_problems: 128
   seed: 1234
