@@ -3,7 +3,11 @@
 Each preset runs twice: as drawn, and drawn with no deadlines (every problem feasible).
 
     python benchmarks/cpsat_time_limit.py [--xl 10] [--xxl 3] [--limits 0.1,1,10] [--workers 1]
-        [--probing-level L] [--out benchmarks/results/cpsat_time_limit.md]
+        [--probing-level L] [--method cpsat|cpsat-edf]
+        [--out benchmarks/results/cpsat_time_limit.md]
+
+``--method cpsat-edf`` starts CP-SAT from EDF's schedule (a solution hint; see
+:mod:`hybridnet_rl.solvers.cpsat_edf`).
 
 Every preset's problems (generator seed 0, exact semantics, deterministic durations) are solved
 once per time limit. Per limit the table counts the outcomes (:func:`metrics.outcome_counts`:
@@ -30,15 +34,15 @@ from hybridnet_rl import metrics
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.problem import problem_batch
 from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.solvers import get_solver
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule, gave_up
-from hybridnet_rl.solvers.cpsat import CPSATSolver
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def solve(td, limit: float, workers: int, probing: int | None) -> dict:
+def solve(td, method: str, limit: float, workers: int, probing: int | None) -> dict:
     """One CP-SAT pass; the outcome counts, gaps and incumbent logs of every problem."""
-    solver = CPSATSolver(time_limit=limit, num_workers=workers, probing_level=probing)
+    solver = get_solver(method, time_limit=limit, num_workers=workers, probing_level=probing)
     out = solver(td.clone())
     res = evaluate_schedule(td, out["action"])
     status, bound = out["solver_status"], out["solver_bound"]
@@ -86,6 +90,7 @@ def main() -> None:
     parser.add_argument(
         "--probing-level", type=int, default=None, help="CP-SAT probing (default: its own)"
     )
+    parser.add_argument("--method", choices=("cpsat", "cpsat-edf"), default="cpsat")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/cpsat_time_limit.md")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -106,14 +111,16 @@ def main() -> None:
         runs[name] = {}
         for limit in limits:
             print(f"{name}: {count} problems, {limit:g} s", file=sys.stderr)
-            runs[name][limit] = solve(td, limit, args.workers, args.probing_level)
+            runs[name][limit] = solve(td, args.method, limit, args.workers, args.probing_level)
     load = os.getloadavg()[0]
     lines = [
-        "# CP-SAT against its time limit",
+        "# CP-SAT against its time limit"
+        + ("" if args.method == "cpsat" else f" ({args.method}: started from EDF's schedule)"),
         "",
         f"`python benchmarks/cpsat_time_limit.py --xl {args.xl} --xxl {args.xxl} "
         f"--limits {args.limits} --workers {args.workers}"
         + ("" if args.probing_level is None else f" --probing-level {args.probing_level}")
+        + ("" if args.method == "cpsat" else f" --method {args.method}")
         + "`: generated problems (seed 0; "
         + ", ".join(f"{p} {n} tasks" for p, n in sizes.items())
         + "; *no deadlines*: the same preset drawn with deadline probability 0, so every "

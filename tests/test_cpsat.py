@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -157,6 +158,28 @@ def test_hint_is_the_first_incumbent(hint, makespan):
     assert (log[:, 2] <= log[:, 1]).all()
     plain = get_solver("cpsat")(td.clone())["solver_incumbents"][0]
     assert plain[0, 1].item() != 19.0
+
+
+@pytest.mark.parametrize("scale, count", [("small", 8), ("medium", 4)])
+def test_edf_hinted_cpsat_starts_from_edf(scale, count):
+    td = get_generator(scale, seed=3)(count)
+    edf = get_solver("edf")(td.clone())
+    hinted = get_solver("cpsat-edf", time_limit=5.0)(td.clone())
+    log = hinted["solver_incumbents"]
+    edf_res = evaluate_schedule(td, edf["action"])
+    ok = edf_res["feasible"]
+    assert ok.any()
+    # EDF's feasible schedule is the first incumbent; the log only improves after it
+    assert torch.equal(log[ok, 0, 1].float(), edf_res["makespan"][ok])
+    span = torch.where(torch.isnan(log[..., 1]), math.inf, log[..., 1])
+    kept = torch.isfinite(span)
+    assert (span[kept] <= span.cummin(-1).values[kept]).all()
+    res = evaluate_schedule(td, hinted["action"])
+    assert res["feasible"][ok].all() and (res["makespan"][ok] <= edf_res["makespan"][ok]).all()
+    status = hinted["solver_status"]
+    assert (status[ok] == SolverStatus.OPTIMAL).all()  # 5 s proves these small problems
+    assert torch.equal(res["makespan"][ok], hinted["solver_bound"][ok])
+    assert (hinted["solve_time"] >= torch.nan_to_num(log[..., 0], nan=0).amax(-1)).all()
 
 
 def test_malformed_hint_is_rejected():

@@ -1,11 +1,18 @@
 """Solvers: EDF, the genetic algorithm, CP-SAT, random schedules and the reference EDF.
 
 Every solver shares the interface of :class:`~hybridnet_rl.solvers.base.Solver` and is available
-by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"random"``,
-``"edf-reference"``).
+by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"cpsat-edf"``,
+``"random"``, ``"edf-reference"``).
 """
 
-from hybridnet_rl.solvers import cpsat, edf, edf_reference, genetic, random  # noqa: F401
+from hybridnet_rl.solvers import (  # noqa: F401
+    cpsat,
+    cpsat_edf,
+    edf,
+    edf_reference,
+    genetic,
+    random,
+)
 from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, get_solver, register_solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver, solve_cpsat
 from hybridnet_rl.solvers.edf import EDFSolver, edf_schedule, effective_deadline

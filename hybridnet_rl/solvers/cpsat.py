@@ -220,6 +220,9 @@ def _solve(
         solver.parameters.max_deterministic_time = float(det_limit)
     if probing_level is not None:
         solver.parameters.cp_model_probing_level = int(probing_level)
+    if hint is not None:
+        # Without repair CP-SAT often abandons a complete, feasible hint on the first conflict.
+        solver.parameters.repair_hint = True
     incumbents = _Incumbents(tic, time_scale)
     code = solver.solve(model, incumbents)
     if code == cp_model.MODEL_INVALID:
