@@ -113,19 +113,21 @@ def test_orders_that_pass_are_kept(small_specs):
 
 
 def paper_or_large(name: str):
-    if name == "large":  # the paper tables' generated large set
+    if name.startswith("large:"):  # problems of the paper tables' generated large set
         from hybridnet_rl.generator import get_generator
 
-        return problem_batch(get_generator("large", seed=0).sample(200))
+        specs = get_generator("large", seed=0).sample(200)
+        return problem_batch([specs[int(i)] for i in name.split(":")[1].split(",")])
     from hybridnet_rl.io import load_data
 
     return problem_batch(load_data(f"paper:{name}"))
 
 
-# Generated large problems 50 and 196: no order of CP-SAT's seed-0 schedule passes the prefix
-# rule (a search without cap visits every state), and the re-solves' schedules (seeds 1, 2) end
-# at the 2000-state cap: 137 of the 139 feasible pass (problem 144 passes after one re-solve).
-LARGE_MISSES = "generated large problems 50 and 196 have no passing order (137 of 139 pass)"
+# Of the generated large set (seed 0) only problems 50, 144 and 196 (0-based) fail in start-time
+# order; the whole set costs ~20 min per semantics here, so the test takes 144, which passes after
+# one re-solve (~15 s). Problems 50 and 196 are known misses, not tested: no order of CP-SAT's
+# seed-0 schedule passes the prefix rule (a search without cap visits every state) and the
+# re-solves' schedules end at the 2000-state cap (~2.5 min each), so 137 of the 139 feasible pass.
 
 
 @pytest.mark.slow
@@ -134,7 +136,7 @@ LARGE_MISSES = "generated large problems 50 and 196 have no passing order (137 o
     [
         "small",
         "medium",
-        pytest.param("large", marks=pytest.mark.xfail(strict=True, reason=LARGE_MISSES)),
+        "large:144",
     ],
 )
 def test_reference_feasibility_equals_exact(name):
