@@ -25,8 +25,9 @@ from tensordict import TensorDictBase
 from torchrl.trainers import TrainerHookBase
 
 from hybridnet_rl import metrics
+from hybridnet_rl.trainers import distributed
 from hybridnet_rl.trainers.baselines import Baseline
-from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage
+from hybridnet_rl.trainers.losses import NORMALIZE_EPS, discounted_returns, normalize_advantage
 from hybridnet_rl.trainers.rollout import round_rewards
 
 #: Validation metric that selects ``best.pt`` (lower is better), per decode strategy.
@@ -77,14 +78,23 @@ class AdvantageHook(TrainerHookBase):
             )
         advantage = returns - value
         self.trainer.step_log["train/advantage_std"] = advantage.std().item()
-        if self.normalize:
-            advantage = normalize_advantage(advantage)
+        if self.normalize and distributed.world_size() > 1:
+            # statistics over every rank's episodes, as one process would normalize them
+            mean, std = distributed.global_mean_std(advantage)
+            advantage = (advantage - mean) / (std + NORMALIZE_EPS)
+        elif self.normalize:
+            advantage = normalize_advantage(advantage, NORMALIZE_EPS)
         batch.set(self.advantage_key, advantage.reshape(rows, r))
         return batch
 
     def refresh(self) -> None:
         """After the optimizer step: let the baseline refresh (greedy rollout's t-test)."""
-        self.trainer.step_log.update(self.baseline.update(self.trainer.policy, self.trainer.step))
+        metrics = self.baseline.update(self.trainer.policy, self.trainer.step)
+        model = getattr(self.baseline, "model", None)
+        if metrics and model is not None:
+            # the refresh decision (a t-test) must be the same on every rank: rank 0's wins
+            distributed.broadcast_parameters(model)
+        self.trainer.step_log.update(metrics)
 
     def state_dict(self) -> dict:
         return {"name": self.baseline.name, "state": self.baseline.state_dict()}

@@ -10,6 +10,8 @@ import torch
 
 #: Default discount over rounds (paper, reference ``--gamma``).
 DEFAULT_GAMMA: float = 0.99
+#: Added to the advantage's std when normalizing it.
+NORMALIZE_EPS: float = 1e-8
 
 
 def discounted_returns(rewards: torch.Tensor, gamma: float = DEFAULT_GAMMA) -> torch.Tensor:
@@ -24,7 +26,7 @@ def discounted_returns(rewards: torch.Tensor, gamma: float = DEFAULT_GAMMA) -> t
     return out
 
 
-def normalize_advantage(advantage: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
+def normalize_advantage(advantage: torch.Tensor, eps: float = NORMALIZE_EPS) -> torch.Tensor:
     """``(A - mean) / (std + eps)`` over every entry (the reference normalizes all B x R)."""
     if advantage.numel() < 2:
         return advantage - advantage.mean()

@@ -51,6 +51,7 @@ from hybridnet_rl.checkpoints import (
 from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.policies import SchedulingPolicy
+from hybridnet_rl.trainers import distributed
 from hybridnet_rl.trainers.baselines import Baseline, NoBaseline, get_baseline
 from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
 from hybridnet_rl.trainers.hooks import (
@@ -94,7 +95,10 @@ class HybridNetTrainer(Trainer):
         policy: the policy to train (a :class:`SchedulingPolicy`).
         env: a :class:`MultiRoundSchedulingEnv` with a problem generator; the trainer uses its
             settings, generator and device (its batch size does not matter).
-        num_problems: fresh problems per step.
+        num_problems: fresh problems per step (per process under ``torchrun``).
+        num_blocks: draw each step's problems as this many blocks of
+            ``num_problems / num_blocks``, each seeded by its index (a process of ``N * P``
+            problems in ``N`` blocks steps like ``N`` data-parallel ranks of ``P``).
         num_samples: sampled episodes per problem (``K``; paper 8).
         objective: ``reinforce`` (the paper's policy gradient, :class:`PolicyGradientLoss`) or
             ``self_imitation`` (:class:`SelfImitationLoss`: maximize the log-likelihood of the
@@ -128,6 +132,11 @@ class HybridNetTrainer(Trainer):
             results only at the 1e-38 level, but runs with and without it are not bit-equal.
         device: where problems, env, evaluator, policy and baselines run (``cpu``, ``cuda``,
             ``cuda:1``...; default ``env``'s device). The validator runs where it was built.
+
+    Under ``torchrun`` (``WORLD_SIZE > 1``) the trainer joins the process group
+    (:mod:`hybridnet_rl.trainers.distributed`): rank ``r`` draws blocks
+    ``r * num_blocks ..`` of each step, the gradients are averaged before clipping, and only
+    rank 0 logs, validates and writes checkpoints (every rank resumes from the same file).
     """
 
     def __init__(
@@ -136,6 +145,7 @@ class HybridNetTrainer(Trainer):
         env: MultiRoundSchedulingEnv,
         *,
         num_problems: int = 64,
+        num_blocks: int = 1,
         num_samples: int = 8,
         objective: str = "reinforce",
         steps: int = 1000,
@@ -169,7 +179,15 @@ class HybridNetTrainer(Trainer):
             raise ValueError("checkpoint_every and lr_decay_every must be >= 1, val_every >= 0")
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {tuple(OBJECTIVES)}, got {objective!r}")
+        if num_blocks < 1 or num_problems % num_blocks:
+            raise ValueError(
+                f"num_blocks must be >= 1 and divide num_problems={num_problems}, got {num_blocks}"
+            )
         self.device = env.device if device is None else resolve_device(device)
+        self.device = distributed.init_distributed(self.device)
+        self.is_main = distributed.is_main()
+        if not self.is_main:
+            validator, logger, progress = None, None, False
         self.policy = policy.to(self.device)
         self.objective = objective
         self.num_problems, self.num_samples = int(num_problems), int(num_samples)
@@ -188,13 +206,26 @@ class HybridNetTrainer(Trainer):
             state = read_policy_state(path)
             load_weights_into(state, policy, str(path), ignore=DECODING_KEYS)
             self.init = provenance(state, path)
-        train_env = training_env(env, num_problems, num_samples, self.device)
+        distributed.broadcast_parameters(policy)
+        train_env = training_env(env, num_problems // num_blocks, num_samples, self.device)
         if objective == "reinforce":
             loss = PolicyGradientLoss(policy, entropy_coef)
         else:
             loss = SelfImitationLoss(policy, num_samples, entropy_coef)
         collector = EpisodeCollector(
-            train_env, policy, num_samples, steps, seed, grad=loss.needs_rollout_grad
+            train_env,
+            policy,
+            num_samples,
+            steps,
+            seed,
+            grad=loss.needs_rollout_grad,
+            blocks=num_blocks,
+            first_block=distributed.rank() * num_blocks,
+        )
+        stepper = (
+            distributed.AllReduceOptimizationStepper()
+            if distributed.world_size() > 1
+            else DefaultOptimizationStepper()
         )
         super().__init__(
             collector=collector,
@@ -203,7 +234,7 @@ class HybridNetTrainer(Trainer):
             optim_steps_per_batch=1,
             loss_module=loss,
             optimizer=torch.optim.Adam(policy.parameters(), lr=lr, weight_decay=weight_decay),
-            optimization_stepper=DefaultOptimizationStepper(),
+            optimization_stepper=stepper,
             logger=None,
             clip_grad_norm=True,
             clip_norm=grad_clip,
@@ -245,7 +276,8 @@ class HybridNetTrainer(Trainer):
         #: ``fn(trainer, step, metrics)`` called after every step (append to add one).
         self.callbacks: list[Callable] = list(callbacks or [])
         StepLogger(self.callbacks).register(self)
-        CheckpointHook(checkpoint_every).register(self)
+        if self.is_main:
+            CheckpointHook(checkpoint_every).register(self)
 
     # -- progress ---------------------------------------------------------------------------
 
@@ -308,7 +340,9 @@ class HybridNetTrainer(Trainer):
     # -- checkpoints ------------------------------------------------------------------------
 
     def save_policy(self, path: Path) -> Path:
-        """Write the policy checkpoint ``path`` (with the run's config and provenance)."""
+        """Write the policy checkpoint ``path`` (with the run's config and provenance; rank 0)."""
+        if not self.is_main:
+            return Path(path)
         return save_policy(self.policy, path, train_config=self.config, init=self.init)
 
     _save_policy = save_policy
@@ -327,8 +361,11 @@ class HybridNetTrainer(Trainer):
         }
 
     def save(self, path: str | Path | None = None) -> Path:
-        """Write the training checkpoint (default ``<out_dir>/last.pt``)."""
-        return save_training_state(path or self.out_dir / "last.pt", self.state())
+        """Write the training checkpoint (default ``<out_dir>/last.pt``; rank 0 only)."""
+        path = Path(path or self.out_dir / "last.pt")
+        if not self.is_main:
+            return path
+        return save_training_state(path, self.state())
 
     def restore(self, path: str | Path) -> None:
         """Continue from a training checkpoint (``last.pt`` or a run folder)."""
