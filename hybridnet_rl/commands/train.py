@@ -147,6 +147,9 @@ def run(args: argparse.Namespace) -> int:
             trainer.restore(args.resume)
     except ValueError as err:  # ConfigError, CheckpointError
         raise UserError(" ".join(str(err).split())) from None
+    if not trainer.is_main:  # another torchrun rank: rank 0 writes and reports the run
+        trainer.fit()
+        return 0
     # only now: a resume refused above leaves the run folder as it was
     _save_yaml(cfg, out_dir / "config.yaml")
     print(f"training {cfg.name}: {trainer.steps} steps -> {out_dir}")

@@ -20,6 +20,7 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.trainers.distributed import launch_rank
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.schema import ConfigError, build_env, build_node, check_config
 from hybridnet_rl.trainers.trainer import HybridNetTrainer
@@ -102,15 +103,17 @@ def build_trainer(
         )
     except ValueError as err:
         raise ConfigError(f"trainer.validation: {err}") from None
-    logger = TrainingLogger(
-        list(cfg.logger.backends),
-        out_dir,
-        out_dir.name,
-        project=cfg.logger.project,
-        offline=cfg.logger.offline,
-        wandb_id=wandb_id,
-    )
-    logger.log_hparams(config)
+    logger = None
+    if launch_rank() == 0:  # under torchrun only rank 0 logs
+        logger = TrainingLogger(
+            list(cfg.logger.backends),
+            out_dir,
+            out_dir.name,
+            project=cfg.logger.project,
+            offline=cfg.logger.offline,
+            wandb_id=wandb_id,
+        )
+        logger.log_hparams(config)
     options = {k: v for k, v in config["trainer"].items() if k not in _NOT_TRAINER_ARGS}
     baseline_options = dict((config["trainer"].get("baselines") or {}).get(tcfg.baseline) or {})
     try:

@@ -30,6 +30,11 @@ def rank() -> int:
     return dist.get_rank() if dist.is_available() and dist.is_initialized() else 0
 
 
+def launch_rank() -> int:
+    """torchrun's ``RANK`` of this process (0 outside torchrun), known before the group exists."""
+    return int(os.environ.get("RANK", "0"))
+
+
 def is_main() -> bool:
     """Whether this process logs, validates and writes checkpoints (rank 0)."""
     return rank() == 0
