@@ -110,17 +110,18 @@ def test_num_blocks_must_divide_the_problems(tmp_path):
         tiny_trainer(tmp_path, 3, 2)
 
 
-def test_torchrun_cli_train_writes_once_and_resumes(tmp_path):
+def test_torchrun_train_writes_once_and_the_cli_resumes(tmp_path):
     run = tmp_path / "run"
     torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone"]
-    command = [*torchrun, "--nproc_per_node", "2", "-m", "hybridnet_rl.cli", "train"]
+    torchrun += ["--nproc_per_node", "2", "-m"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    first = [*command, "experiment=ci", f"out_dir={run}", "trainer.steps=2", "--no-progress"]
+    options = ["experiment=ci", f"out_dir={run}", "trainer.steps=2", "trainer.progress=false"]
+    first = [*torchrun, "hybridnet_rl.train", *options]
     out = subprocess.run(first, capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.count("training ") == 1  # rank 0 reports, rank 1 stays quiet
     assert torch.load(run / "last.pt", weights_only=False)["step"] == 2
-    again = [*command, "--resume", str(run), "trainer.steps=3", "--no-progress"]
+    again = [*torchrun, "hybridnet_rl.cli", "train", "--resume", str(run), "trainer.steps=3", "--no-progress"]
     out = subprocess.run(again, capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert torch.load(run / "last.pt", weights_only=False)["step"] == 3

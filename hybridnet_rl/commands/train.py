@@ -18,14 +18,15 @@ import argparse
 from pathlib import Path
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra.errors import HydraException
+from hydra.errors import HydraException, InstantiationException
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from hybridnet_rl.checkpoints import load_training_state, write_atomically
 from hybridnet_rl.configs import GROUPS
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.trainers.build import build_trainer, compose_config, run_name
+from hybridnet_rl.trainers.build import compose_config, run_name
+from hybridnet_rl.trainers.config import entry_config
 from hybridnet_rl.trainers.schema import ConfigError, check_config, check_targets
 
 RUNS_DIR = Path("runs")
@@ -126,27 +127,54 @@ def run(args: argparse.Namespace) -> int:
     _check_syntax(overrides)
     try:
         cfg, wandb_id = _compose(args, overrides)
+    except (HydraException, OmegaConfBaseException) as err:
+        raise UserError(_one_line(str(err))) from None
+    except ValueError as err:  # ConfigError, CheckpointError
+        raise UserError(" ".join(str(err).split())) from None
+    return launch(cfg, resume=args.resume, wandb_id=wandb_id, print_config=args.print_config)
+
+
+def launch(
+    cfg: DictConfig,
+    resume: Path | None = None,
+    wandb_id: str | None = None,
+    print_config: bool = False,
+    command: str = "hybridnet-rl train",
+) -> int:
+    """Check the run config ``cfg``, build its trainer with torchrl's ``instantiate_trainer``
+    (the factory of :class:`~hybridnet_rl.trainers.config.HybridNetTrainerConfig`) and train.
+
+    ``hybridnet-rl train`` and ``python -m hybridnet_rl.train`` both end here.
+
+    Raises:
+        UserError: ``cfg`` breaks the schema, or ``resume`` does not fit it (nothing written).
+    """
+    from torchrl.trainers.algorithms.configs import instantiate_trainer
+
+    try:
         # --print-config shows a recipe whose init_checkpoint is not trained yet
-        check_config(OmegaConf.to_container(cfg, resolve=True), files=not args.print_config)
-        if args.resume is None:  # after the check: the name describes the generator
+        check_config(OmegaConf.to_container(cfg, resolve=True), files=not print_config)
+        if resume is None:  # after the check: the name describes the generator
             cfg.name = run_name(cfg)
             cfg.out_dir = cfg.out_dir or str(RUNS_DIR / cfg.name)
     except (HydraException, OmegaConfBaseException) as err:
         raise UserError(_one_line(str(err))) from None
     except ValueError as err:  # ConfigError, CheckpointError, a bad env.generator team
         raise UserError(" ".join(str(err).split())) from None
-    if args.print_config:
+    if print_config:
         print(OmegaConf.to_yaml(cfg), end="")
         return 0
     out_dir = Path(cfg.out_dir)
-    if args.resume is None and (out_dir / "last.pt").exists():
+    if resume is None and (out_dir / "last.pt").exists():
         raise UserError(f"{out_dir} already holds a run; pass --resume {out_dir} to continue it")
+    extra = {"resume": str(resume), "wandb_id": wandb_id} if resume is not None else {}
     try:
-        trainer = build_trainer(cfg, out_dir, wandb_id=wandb_id)
-        if args.resume is not None:
-            trainer.restore(args.resume)
-    except ValueError as err:  # ConfigError, CheckpointError
-        raise UserError(" ".join(str(err).split())) from None
+        trainer = instantiate_trainer(entry_config(cfg, **extra))
+    except InstantiationException as err:  # Hydra wraps what the factory raised
+        cause = err.__cause__
+        if isinstance(cause, ValueError):  # ConfigError, CheckpointError
+            raise UserError(" ".join(str(cause).split())) from None
+        raise
     if not trainer.is_main:  # another torchrun rank: rank 0 writes and reports the run
         trainer.fit()
         return 0
@@ -158,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         shown = {k: round(v, 2) for k, v in result.validation.items() if "samples" not in k}
         print(f"last validation: {shown}")
     if result.interrupted:
-        print(f"interrupted at step {result.step}; continue: hybridnet-rl train --resume {out_dir}")
+        print(f"interrupted at step {result.step}; continue: {command} --resume {out_dir}")
         return INTERRUPTED_EXIT
     print(f"done: {out_dir / 'policy.pt'} (final), {out_dir / 'best.pt'} (best validation)")
     return 0

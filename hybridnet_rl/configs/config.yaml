@@ -7,7 +7,14 @@ defaults:
   - logger: csv
   - _self_
   - optional experiment: null   # recipes (experiment/*.yaml) override the keys below
+  - override hydra/job_logging: none    # python -m hybridnet_rl.train: the run folder holds
+  - override hydra/hydra_logging: none  # the logs; Hydra writes no outputs/ folder or log
 
 name: null     # run name (default: <generator>-<policy>-<timestamp>)
 out_dir: null  # run folder (default: runs/<name>)
 seed: 0        # seed of every training step's problems and samples
+
+hydra:
+  output_subdir: null
+  run:
+    dir: .

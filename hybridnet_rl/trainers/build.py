@@ -20,6 +20,7 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
 from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.trainers.config import own_groups, register_configs, run_config
 from hybridnet_rl.trainers.distributed import launch_rank
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.schema import ConfigError, build_env, build_node, check_config
@@ -30,10 +31,17 @@ from hybridnet_rl.trainers.validation import Validator
 _NOT_TRAINER_ARGS = ("baselines", "validation")
 
 
-def compose_config(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
-    """The training config composed from the packaged configs and Hydra ``overrides``."""
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
-        return compose(config_name=CONFIG_NAME, overrides=list(overrides))
+def compose_config(overrides: list[str] | tuple[str, ...] = (), entry: bool = False) -> DictConfig:
+    """The run config composed from the packaged configs and Hydra ``overrides`` (``entry``:
+    the composed config itself, whose ``trainer`` node is a ``HybridNetTrainerConfig``).
+
+    Raises:
+        ConfigError: an override makes the trainer node name another factory.
+    """
+    register_configs()  # configs/trainer/default.yaml starts from trainer/hybridnet
+    with own_groups(), initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+        cfg = compose(config_name=CONFIG_NAME, overrides=list(overrides))
+    return cfg if entry else run_config(cfg)
 
 
 def generator_label(cfg: DictConfig) -> str:
@@ -131,3 +139,44 @@ def build_trainer(
         )
     except ValueError as err:  # CheckpointError included
         raise ConfigError(f"trainer: {err}") from None
+
+
+def make_trainer(
+    *,
+    env,
+    policy,
+    logger,
+    name,
+    out_dir,
+    seed,
+    resume: str | None = None,
+    wandb_id: str | None = None,
+    **options,
+) -> HybridNetTrainer:
+    """The factory of :class:`~hybridnet_rl.trainers.config.HybridNetTrainerConfig`: the run
+    config its nodes make up is checked against the schema, then built by :func:`build_trainer`
+    (and restored from ``resume``, the project's ``last.pt`` or run folder).
+
+    Raises:
+        ConfigError: the run config breaks the schema (nothing is built then).
+        CheckpointError: ``resume`` does not fit the run.
+    """
+    cfg = OmegaConf.create(
+        {
+            "env": env,
+            "policy": policy,
+            "trainer": options,
+            "logger": logger,
+            "name": name,
+            "out_dir": out_dir,
+            "seed": seed,
+        }
+    )
+    try:
+        check_config(OmegaConf.to_container(cfg, resolve=True))
+    except OmegaConfBaseException as err:
+        raise ConfigError(" ".join(str(err).split())) from None
+    trainer = build_trainer(cfg, out_dir, wandb_id=wandb_id)
+    if resume is not None:
+        trainer.restore(resume)
+    return trainer

@@ -1,4 +1,8 @@
 # REINFORCE with the paper's defaults; many fresh problems per step.
+defaults:
+  - hybridnet             # HybridNetTrainerConfig (ConfigStore: trainer/hybridnet)
+  - _self_
+
 num_problems: 64          # fresh problems per step
 num_samples: 8            # K sampled episodes per problem (paper batch size 8)
 objective: reinforce      # reinforce (paper) | self_imitation (fit the best of the K samples)
