@@ -56,24 +56,24 @@ SETTINGS: dict[str, ScaleSettings] = {
     ),
     "large": ScaleSettings(
         10,
-        20.0,
+        60.0,
         (0, 1, 2, 5, 10, 20, 50, 100),
         {
-            "hybridnet:hybridnet-medium-greedy-rollout": 64,
-            "hybridnet:hybridnet-small-greedy-rollout": 64,
+            "hybridnet:hybridnet-medium-greedy-rollout": 256,
+            "hybridnet:hybridnet-small-greedy-rollout": 256,
         },
     ),
     "xl": ScaleSettings(
         10,
-        20.0,
+        60.0,
         (0, 1, 5, 20, 50),
         {
-            "hybridnet:hybridnet-medium-greedy-rollout": 16,
-            "hybridnet:hybridnet-small-greedy-rollout": 16,
+            "hybridnet:hybridnet-medium-greedy-rollout": 256,
+            "hybridnet:hybridnet-small-greedy-rollout": 256,
         },
     ),
     "xxl": ScaleSettings(
-        5, 20.0, (0, 1, 5, 20, 50), {"hybridnet:hybridnet-medium-greedy-rollout": 8}
+        5, 60.0, (0, 1, 5, 20, 50), {"hybridnet:hybridnet-medium-greedy-rollout": 256}
     ),
 }
 

@@ -121,7 +121,8 @@ def test_torchrun_train_writes_once_and_the_cli_resumes(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.count("training ") == 1  # rank 0 reports, rank 1 stays quiet
     assert torch.load(run / "last.pt", weights_only=False)["step"] == 2
-    again = [*torchrun, "hybridnet_rl.cli", "train", "--resume", str(run), "trainer.steps=3", "--no-progress"]
+    resume = ["--resume", str(run), "trainer.steps=3", "--no-progress"]
+    again = [*torchrun, "hybridnet_rl.cli", "train", *resume]
     out = subprocess.run(again, capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert torch.load(run / "last.pt", weights_only=False)["step"] == 3
