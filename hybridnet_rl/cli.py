@@ -1,4 +1,4 @@
-"""``hybridnet-rl`` command line: generate | solve | benchmark | train | show | demo.
+"""``hybridnet-rl`` command line: generate | solve | benchmark | label | train | show | demo.
 
 Each sub-command lives in ``hybridnet_rl/commands/<name>.py`` and exposes ``add_arguments(parser)``
 and ``run(args) -> int``. Errors a user can fix (bad arguments, missing folders, malformed data)
@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "generate": "write random problems in the reference file format",
     "solve": "run one method on a problem set and write results JSON",
     "benchmark": "run several methods and write a markdown table and a plot",
+    "label": "solve generated problems with CP-SAT into a label set (resumable)",
     "train": "train a policy (Hydra overrides, e.g. env=medium trainer.baseline=greedy_rollout)",
     "show": "draw the Gantt chart of one problem's schedule",
     "demo": "generate problems, solve them with every method, print the table, draw a Gantt",

@@ -341,3 +341,34 @@ def _reference_block(td, st, d_exec, horizon, restrict_same_time) -> TensorDict:
         },
         batch_size=[b],
     )
+
+
+def earliest_start_order(
+    td: TensorDict, action: torch.Tensor, durations: torch.Tensor | None = None
+) -> torch.Tensor:
+    """The canonical list order of schedules: by earliest start, then finish, then task id.
+
+    The times are the ``exact`` evaluator's (left-justified: each task as early as its agent
+    sequence and waits allow, under ``durations``, default ``td["estimated_durations"]``), so
+    the order depends only on each task's agent and each agent's task sequence, not on how
+    the schedule was listed or on slack in a solver's own times. It keeps every agent's
+    sequence (an agent's starts strictly increase) and lists a task after the tasks it waits
+    on, so evaluating the reordered schedule gives the same times; applying it twice changes
+    nothing. Padding rows (``-1``) stay last. Meant for schedules without a wait cycle (a
+    cyclic schedule's tasks on or behind the cycle have no times and go last, by task id).
+    """
+    if durations is None:
+        durations = td["estimated_durations"]
+    res = evaluate_schedule(td, action, "exact", durations=durations, validate=False)
+    task = action[..., 0]
+    used = task >= 0
+    key = torch.stack(
+        [res[k].gather(1, task.clamp(min=0)) for k in ("start_time", "finish_time")], -1
+    )
+    key = torch.nan_to_num(key.double(), nan=float("inf"))
+    key = key.masked_fill(~used[..., None], float("inf"))
+    perm = task.masked_fill(~used, task.shape[1]).argsort(dim=1, stable=True)
+    for col in (1, 0):  # least significant key first; stable sorts compose lexicographically
+        k = key[..., col].gather(1, perm)
+        perm = perm.gather(1, k.argsort(dim=1, stable=True))
+    return action.gather(1, perm[..., None].expand_as(action))

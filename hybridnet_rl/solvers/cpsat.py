@@ -12,7 +12,7 @@ from ortools.sat.python import cp_model
 from tensordict import TensorDict
 
 from hybridnet_rl.problem import ProblemError
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.schedule import earliest_start_order, evaluate_schedule
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
 from hybridnet_rl.solvers.reference_order import DEFAULT_MAX_STATES, reference_order
@@ -351,7 +351,7 @@ class CPSATSolver(Solver):
                 action[idx] = rows
         found = found_schedule(status)
         if found.any():
-            action[found] = _by_earliest_start(td[found], action[found], dur[found])
+            action[found] = earliest_start_order(td[found], action[found], dur[found])
         if self.semantics == "reference":
             for idx in found.nonzero().flatten().tolist():
                 tic = time.perf_counter()
@@ -423,7 +423,7 @@ class CPSATSolver(Solver):
                 res, rows = self._solve_one(td, dur, idx, self.seed + retry, max_makespan=cap)
                 if rows is None:
                     continue
-                action = _by_earliest_start(one, rows[None], one_dur)[0]
+                action = earliest_start_order(one, rows[None], one_dur)[0]
                 status = torch.tensor(int(res.status))
                 # the cap keeps the optimum in the model, so both runs' bounds hold
                 best = float(np.nanmax([float(bound), res.bound, -math.inf]))
@@ -476,19 +476,3 @@ def _pad_logs(logs: list[list[tuple[float, float, float]]]) -> torch.Tensor:
         if log:
             out[idx, : len(log)] = torch.tensor(log, dtype=torch.float64)
     return out
-
-
-def _by_earliest_start(td: TensorDict, action: torch.Tensor, dur: torch.Tensor) -> torch.Tensor:
-    """Reorder feasible schedules by their earliest (left-justified) start, finish, task id."""
-    res = evaluate_schedule(td, action, "exact", durations=dur, validate=False)
-    task = action[..., 0]
-    used = task >= 0
-    key = torch.stack(
-        [res[k].gather(1, task.clamp(min=0)) for k in ("start_time", "finish_time")], -1
-    )
-    key = key.double().masked_fill(~used[..., None], float("inf"))
-    perm = task.masked_fill(~used, task.shape[1]).argsort(dim=1, stable=True)
-    for col in (1, 0):  # least significant key first; stable sorts compose lexicographically
-        k = key[..., col].gather(1, perm)
-        perm = perm.gather(1, k.argsort(dim=1, stable=True))
-    return action.gather(1, perm[..., None].expand_as(action))

@@ -1,0 +1,106 @@
+"""``hybridnet-rl label``: solve generated problems with CP-SAT and store them as a label set.
+
+The problems are drawn like ``generate`` draws them (a preset, ``--tasks/--robots/--humans``);
+problem ``i`` comes from ``(--seed, i)`` alone. ``--workers W`` processes each run CP-SAT with
+one search worker for at most ``--time-limit`` seconds per problem. Chunks of ``--chunk-size``
+problems are written as tensordict memmaps (:mod:`hybridnet_rl.labels`), so a run that was
+killed continues where it stopped when the same command is run again; the same ``--out`` with
+other options is refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from hybridnet_rl.commands.common import (
+    add_team_arguments,
+    check_out_folder,
+    check_seed,
+    generator_from_args,
+)
+from hybridnet_rl.errors import UserError
+from hybridnet_rl.generator import LEARNING_SETTINGS, PRESETS
+from hybridnet_rl.labels import (
+    LabelConfig,
+    LabelError,
+    LabelSet,
+    generator_arguments,
+    write_label_set,
+)
+
+#: Defaults: CP-SAT's seconds per problem, problems per chunk.
+DEFAULT_TIME_LIMIT = 10.0
+DEFAULT_CHUNK_SIZE = 32
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--preset", "--scale", dest="preset", choices=list(PRESETS), default="small"
+    )
+    parser.add_argument("--num", "--count", dest="num", type=int, default=200, help="problems")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--learning", choices=LEARNING_SETTINGS, default="reference")
+    add_team_arguments(parser)
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=DEFAULT_TIME_LIMIT,
+        help=f"CP-SAT seconds per problem (default {DEFAULT_TIME_LIMIT:g})",
+    )
+    parser.add_argument(
+        "--workers", type=int, default=1, help="worker processes (each CP-SAT with 1 worker)"
+    )
+    parser.add_argument(
+        "--chunk-size",
+        type=int,
+        default=DEFAULT_CHUNK_SIZE,
+        help=f"problems per stored chunk; a kill loses at most one (default {DEFAULT_CHUNK_SIZE})",
+    )
+    parser.add_argument("--out", type=Path, required=True, help="label folder")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def label_config(args: argparse.Namespace) -> LabelConfig:
+    """The :class:`LabelConfig` of the command line (every argument checked)."""
+    if args.num < 1:
+        raise UserError(f"--num {args.num}: must be at least 1")
+    check_seed(args.seed)
+    if not 0 < args.time_limit < math.inf:
+        raise UserError(f"--time-limit {args.time_limit}: must be a positive, finite number")
+    if args.workers < 1:
+        raise UserError(f"--workers {args.workers}: must be at least 1")
+    if args.chunk_size < 1:
+        raise UserError(f"--chunk-size {args.chunk_size}: must be at least 1")
+    generator = generator_from_args(args, args.preset, args.seed, learning=args.learning)
+    return LabelConfig(
+        generator=generator_arguments(generator),
+        label=generator.label,
+        seed=args.seed,
+        num=args.num,
+        time_limit=float(args.time_limit),
+        chunk_size=args.chunk_size,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    config = label_config(args)
+    check_out_folder(args.out)
+    try:
+        written = write_label_set(
+            args.out, config, workers=args.workers, progress=not args.no_progress
+        )
+        summary = LabelSet(args.out).summary()
+    except LabelError as err:
+        raise UserError(f"--out {err}") from None
+    counts = ", ".join(
+        f"{summary[k]} {k}" for k in ("optimal", "feasible", "infeasible", "unknown") if k in summary
+    )
+    what = f"{config.num} {config.label} problems ({config.make_generator().describe()})"
+    verb = "labelled" if written else "already labelled"
+    print(
+        f"{verb} {what} in {args.out}: {counts}; CP-SAT {summary['mean_solve_time']:.2f} s per "
+        f"problem on average (limit {config.time_limit:g} s)"
+    )
+    return 0
