@@ -127,6 +127,20 @@ class LabelConfig:
         return json.loads(json.dumps(dataclasses.asdict(self)))  # tuples as lists, like JSON
 
     @classmethod
+    def of(
+        cls,
+        generator: ProblemGenerator,
+        seed: int,
+        num: int,
+        time_limit: float,
+        chunk_size: int,
+    ) -> LabelConfig:
+        """The config of labelling ``num`` problems of ``generator`` (its own seed unused)."""
+        return cls(
+            generator_arguments(generator), generator.label, seed, num, time_limit, chunk_size
+        )
+
+    @classmethod
     def from_dict(cls, data: dict) -> LabelConfig:
         return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls)})
 
@@ -396,6 +410,8 @@ class LabelSet:
         index = torch.as_tensor(index, dtype=torch.int64)
         if index.numel() and not (0 <= int(index.min()) and int(index.max()) < len(self)):
             raise IndexError(f"label index out of range 0..{len(self) - 1}")
+        if not index.numel():
+            return self.chunks[0][:0].to_tensordict()
         chunk = torch.bucketize(index, self._offsets[1:], right=True)
         parts, positions = [], []
         for c in chunk.unique().tolist():

@@ -20,6 +20,8 @@ SHIPPED = shipped_checkpoints()
 #: what it trains (the shipped files predate ``trainer.device``; they all ran on the CPU).
 RUN_ONLY = ("out_dir", "name")
 TRAINER_RUN_ONLY = ("progress", "device")
+#: Trainer keys added after some files were shipped; null is what those runs trained with.
+TRAINER_ADDED_NULL = ("labels",)
 
 
 def _current_policy_config(policy: dict, semantics: str) -> dict:
@@ -43,7 +45,11 @@ def _current_shape(config: dict) -> dict:
 
 def _training_keys(config: dict) -> dict:
     config = {k: v for k, v in config.items() if k not in RUN_ONLY}
-    config["trainer"] = {k: v for k, v in config["trainer"].items() if k not in TRAINER_RUN_ONLY}
+    config["trainer"] = {
+        k: v
+        for k, v in config["trainer"].items()
+        if k not in TRAINER_RUN_ONLY and not (k in TRAINER_ADDED_NULL and v is None)
+    }
     # A null generator key means "the preset's value", the same as a config without the key
     # (checkpoints older than the documented num_tasks/num_robots/num_humans keys).
     generator = config["env"]["generator"]

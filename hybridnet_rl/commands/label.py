@@ -26,7 +26,6 @@ from hybridnet_rl.labels import (
     LabelConfig,
     LabelError,
     LabelSet,
-    generator_arguments,
     write_label_set,
 )
 
@@ -74,14 +73,7 @@ def label_config(args: argparse.Namespace) -> LabelConfig:
     if args.chunk_size < 1:
         raise UserError(f"--chunk-size {args.chunk_size}: must be at least 1")
     generator = generator_from_args(args, args.preset, args.seed, learning=args.learning)
-    return LabelConfig(
-        generator=generator_arguments(generator),
-        label=generator.label,
-        seed=args.seed,
-        num=args.num,
-        time_limit=float(args.time_limit),
-        chunk_size=args.chunk_size,
-    )
+    return LabelConfig.of(generator, args.seed, args.num, float(args.time_limit), args.chunk_size)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -64,6 +64,7 @@ class HybridNetTrainerConfig(TrainerConfig):
     num_problems: Any = MISSING
     num_samples: Any = MISSING
     objective: Any = MISSING
+    labels: Any = None
     steps: Any = MISSING
     baseline: Any = MISSING
     baselines: Any = MISSING

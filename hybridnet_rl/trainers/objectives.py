@@ -11,6 +11,10 @@ optimization stepper) and detached metrics.
 * :class:`SelfImitationLoss` (``self_imitation``): the log-likelihood of the best of each
   problem's ``K`` schedules (feasible first, then the highest reward), per round, scored by
   teacher forcing; the episodes are sampled without gradients.
+* :class:`ImitationLoss` (``imitation``): the log-likelihood of labelled schedules (CP-SAT's,
+  written by ``hybridnet-rl label``, in their canonical order), scored by teacher forcing.
+
+Both imitation objectives score a given schedule with :func:`teacher_forced`.
 """
 
 from __future__ import annotations
@@ -21,10 +25,18 @@ import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
 from torchrl.objectives import LossModule
 
+from hybridnet_rl.policies.decoding import Decoded
 from hybridnet_rl.trainers.losses import reinforce_loss
 
 #: Lowers infeasible schedules below every feasible one when ranking samples.
 INFEASIBLE_RANK_OFFSET = 1e9
+
+
+def teacher_forced(policy: torch.nn.Module, td: TensorDictBase, action: torch.Tensor) -> Decoded:
+    """``policy``'s log-probabilities (with the graph) of decoding ``action`` ``[B, N, 2]`` in
+    its list order on the problems of ``td``: one encoding, one teacher-forced decoding."""
+    obs = policy.observe(td)
+    return policy.decode(obs, policy.encode(obs), "teacher", action=action)
 
 
 class PolicyGradientLoss(LossModule):
@@ -145,8 +157,7 @@ class SelfImitationLoss(LossModule):
         log_prob = entropy = 0.0
         for t in range(r):
             best = tensordict[:, t][best_rows[:, t]]
-            obs = policy.observe(best)
-            out = policy.decode(obs, policy.encode(obs), "teacher", action=best.get(keys.action))
+            out = teacher_forced(policy, best, best.get(keys.action))
             log_prob = log_prob + out.log_prob
             entropy = entropy + out.entropy
         loss = -(log_prob + self.entropy_coef * entropy).mean()
@@ -160,8 +171,73 @@ class SelfImitationLoss(LossModule):
         )
 
 
+class ImitationLoss(LossModule):
+    """Negative log-likelihood of labelled schedules, teacher-forced (a supervised warm start).
+
+    The batch holds labelled problems (``hybridnet-rl label``) whose ``action`` is CP-SAT's
+    schedule in the canonical order of :mod:`hybridnet_rl.labels`: by earliest start time
+    under the exact evaluator, then finish time, then task id. The policy decodes that list
+    step by step (agent, then task), and the loss is ``-(log pi_agent + log pi_task)`` summed
+    over the schedule's pairs, averaged over problems, minus an optional entropy bonus. Only
+    the first round is scored: labels are schedules of the problem as generated.
+
+    Args:
+        actor: the policy to train (a :class:`~hybridnet_rl.policies.SchedulingPolicy`).
+        entropy_coef: weight of the entropy bonus.
+
+    Reads ``action`` (the label) plus the policy's observation keys; writes
+    ``loss_imitation`` and the metrics ``nll_per_pair`` (the loss per scheduled pair, comparable
+    across task counts) and ``entropy``.
+    """
+
+    needs_rollout_grad = False
+
+    @dataclass
+    class _AcceptedKeys:
+        """Tensordict keys the loss reads (set with ``.set_keys(key=value)``).
+
+        Attributes:
+            action: the labelled schedule of each problem.
+        """
+
+        action: NestedKey = "action"
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    out_keys = ["loss_imitation", "nll_per_pair", "entropy"]
+
+    def __init__(self, actor: torch.nn.Module, entropy_coef: float = 0.0) -> None:
+        super().__init__()
+        self.actor_network = actor
+        self.entropy_coef = float(entropy_coef)
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        """No value estimator: the targets are labels."""
+
+    @property
+    def in_keys(self) -> list[NestedKey]:
+        return [self.tensor_keys.action]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        first = tensordict[:, 0] if tensordict.batch_dims == 2 else tensordict
+        out = teacher_forced(self.actor_network, first, first.get(self.tensor_keys.action))
+        pairs = first["task_mask"].sum(-1).clamp(min=1)
+        loss = -(out.log_prob + self.entropy_coef * out.entropy).mean()
+        return TensorDict(
+            {
+                "loss_imitation": loss,
+                "nll_per_pair": (-out.log_prob / pairs).mean().detach(),
+                "entropy": out.entropy.mean().detach(),
+            },
+            batch_size=[],
+        )
+
+
 #: Objective name -> its loss module.
 OBJECTIVES: dict[str, type[LossModule]] = {
     "reinforce": PolicyGradientLoss,
     "self_imitation": SelfImitationLoss,
+    "imitation": ImitationLoss,
 }
+#: Objectives that fit labelled schedules (they need ``trainer.labels``).
+LABELLED_OBJECTIVES: tuple[str, ...] = ("imitation",)

@@ -27,7 +27,9 @@ from hybridnet_rl.generator import ProblemGenerator, get_generator
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
-from hybridnet_rl.trainers.objectives import OBJECTIVES
+from hybridnet_rl.labels import LabelError
+from hybridnet_rl.trainers.imitation import LabelSampler
+from hybridnet_rl.trainers.objectives import LABELLED_OBJECTIVES, OBJECTIVES
 from hybridnet_rl.trainers.trainer import HybridNetTrainer
 from hybridnet_rl.trainers.validation import Validator
 
@@ -127,6 +129,7 @@ RULES: dict[str, Callable] = {
     "trainer.gamma": _within(0.0, 1.0),
     "trainer.baseline": _one_of(BASELINES),
     "trainer.objective": _one_of(OBJECTIVES),
+    "trainer.labels": lambda v: None if v is None or isinstance(v, str) else "must be a folder",
     "policy.hidden_dim": _at_least(1),
     "policy.num_heads": _at_least(1),
     "policy.num_layers": _at_least(1),
@@ -285,8 +288,34 @@ def check_config(config: Mapping, files: bool = True) -> None:
             )
         _check_keys(options or {}, f"trainer.baselines.{name}.", _parameters(BASELINES[name]))
     _check_keys(logger, "logger.", dict.fromkeys(LOGGER_KEYS))
+    _check_labels(trainer, files)
     if files:
         _check_init_checkpoint(trainer.get("init_checkpoint"))
+
+
+def _check_labels(trainer: Mapping, files: bool) -> None:
+    """``trainer.labels`` is given exactly for the objectives that read it (``files``: and is
+    a complete label set with at least one schedule)."""
+    labels, objective = trainer.get("labels"), trainer.get("objective", "reinforce")
+    if objective in LABELLED_OBJECTIVES and labels is None:
+        raise _fail(
+            "trainer.labels",
+            labels,
+            f"trainer.objective={objective} fits labelled schedules; give the folder that "
+            "hybridnet-rl label wrote",
+        )
+    if objective not in LABELLED_OBJECTIVES and labels is not None:
+        raise _fail(
+            "trainer.labels",
+            labels,
+            f"only read by trainer.objective={'|'.join(LABELLED_OBJECTIVES)}, not {objective}",
+        )
+    if files and labels is not None:
+        try:
+            LabelSampler(labels)
+        except LabelError as err:
+            cause = str(err).removeprefix(f"{labels}: ").removeprefix(f"{Path(labels)}: ")
+            raise _fail("trainer.labels", labels, cause) from None
 
 
 def _check_init_checkpoint(value) -> None:

@@ -1,8 +1,8 @@
-"""HybridNetTrainer: REINFORCE (or self-imitation) on torchrl's ``Trainer``.
+"""HybridNetTrainer: REINFORCE (or self-imitation, or imitation of labels) on torchrl's ``Trainer``.
 
 Each step the :class:`~hybridnet_rl.trainers.collector.EpisodeCollector` draws
 ``num_problems`` fresh problems and rolls out ``num_samples`` episodes of ``rounds`` schedules
-for each; the baseline hook writes the advantage; the loss module
+for each (``imitation``: ``num_problems`` labelled problems, one round playing their labels); the baseline hook writes the advantage; the loss module
 (:data:`~hybridnet_rl.trainers.objectives.OBJECTIVES`) returns ``loss_*`` entries that
 torchrl's ``DefaultOptimizationStepper`` backpropagates, clips and applies (Adam); torchrl's
 ``LRSchedulerHook`` decays the lr; validation, logging and checkpoints are hooks
@@ -65,7 +65,14 @@ from hybridnet_rl.trainers.hooks import (
 )
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import DEFAULT_GAMMA
-from hybridnet_rl.trainers.objectives import OBJECTIVES, PolicyGradientLoss, SelfImitationLoss
+from hybridnet_rl.trainers.imitation import LabelPolicy, LabelSampler
+from hybridnet_rl.trainers.objectives import (
+    LABELLED_OBJECTIVES,
+    OBJECTIVES,
+    ImitationLoss,
+    PolicyGradientLoss,
+    SelfImitationLoss,
+)
 from hybridnet_rl.trainers.rollout import training_env
 from hybridnet_rl.trainers.validation import Validator
 
@@ -103,7 +110,12 @@ class HybridNetTrainer(Trainer):
         objective: ``reinforce`` (the paper's policy gradient, :class:`PolicyGradientLoss`) or
             ``self_imitation`` (:class:`SelfImitationLoss`: maximize the log-likelihood of the
             best of the ``K`` samples of each problem and round, sampled without gradients;
-            the baseline and advantage options are unused, and no baseline is set up).
+            the baseline and advantage options are unused, and no baseline is set up) or
+            ``imitation`` (:class:`ImitationLoss`: maximize the teacher-forced log-likelihood of
+            the CP-SAT schedules of ``labels``; each step draws ``num_problems`` of its
+            problems that have one and plays their labels for one round, whatever
+            ``env.rounds`` and ``num_samples`` say; no baseline).
+        labels: the label folder of ``imitation`` (written by ``hybridnet-rl label``).
         steps: optimizer steps in total.
         baseline: baseline name (:data:`~hybridnet_rl.trainers.baselines.BASELINES`) or instance.
         baseline_options: keyword arguments of a named baseline.
@@ -148,6 +160,7 @@ class HybridNetTrainer(Trainer):
         num_blocks: int = 1,
         num_samples: int = 8,
         objective: str = "reinforce",
+        labels: str | Path | None = None,
         steps: int = 1000,
         baseline: str | Baseline = "batch_mean",
         baseline_options: dict | None = None,
@@ -207,15 +220,30 @@ class HybridNetTrainer(Trainer):
             load_weights_into(state, policy, str(path), ignore=DECODING_KEYS)
             self.init = provenance(state, path)
         distributed.broadcast_parameters(policy)
-        train_env = training_env(env, num_problems // num_blocks, num_samples, self.device)
+        if (objective in LABELLED_OBJECTIVES) != (labels is not None):
+            raise ValueError(
+                f"labels are read by the objectives {LABELLED_OBJECTIVES} only, and they need "
+                f"them (objective {objective!r}, labels {labels!r})"
+            )
+        rollout_policy, rollout_samples = policy, num_samples
+        if labels is not None:
+            source = LabelSampler(labels)
+            train_env = training_env(
+                env, num_problems // num_blocks, 1, self.device, generator=source, rounds=1
+            )
+            rollout_policy, rollout_samples = LabelPolicy(), 1
+        else:
+            train_env = training_env(env, num_problems // num_blocks, num_samples, self.device)
         if objective == "reinforce":
             loss = PolicyGradientLoss(policy, entropy_coef)
+        elif objective == "imitation":
+            loss = ImitationLoss(policy, entropy_coef)
         else:
             loss = SelfImitationLoss(policy, num_samples, entropy_coef)
         collector = EpisodeCollector(
             train_env,
-            policy,
-            num_samples,
+            rollout_policy,
+            rollout_samples,
             steps,
             seed,
             grad=loss.needs_rollout_grad,
