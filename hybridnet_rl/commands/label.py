@@ -86,9 +86,8 @@ def run(args: argparse.Namespace) -> int:
         summary = LabelSet(args.out).summary()
     except LabelError as err:
         raise UserError(f"--out {err}") from None
-    counts = ", ".join(
-        f"{summary[k]} {k}" for k in ("optimal", "feasible", "infeasible", "unknown") if k in summary
-    )
+    outcomes = ("optimal", "feasible", "infeasible", "unknown")
+    counts = ", ".join(f"{summary[k]} {k}" for k in outcomes if k in summary)
     what = f"{config.num} {config.label} problems ({config.make_generator().describe()})"
     verb = "labelled" if written else "already labelled"
     print(

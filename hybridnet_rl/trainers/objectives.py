@@ -39,7 +39,20 @@ def teacher_forced(policy: torch.nn.Module, td: TensorDictBase, action: torch.Te
     return policy.decode(obs, policy.encode(obs), "teacher", action=action)
 
 
-class PolicyGradientLoss(LossModule):
+class _PolicyLoss(LossModule):
+    """A loss of the policy alone (``actor_network``) with an entropy weight; no value network
+    and no value estimator (advantages come from a baseline hook, targets from the batch)."""
+
+    def __init__(self, actor: torch.nn.Module, entropy_coef: float = 0.0) -> None:
+        super().__init__()
+        self.actor_network = actor
+        self.entropy_coef = float(entropy_coef)
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        """No value estimator."""
+
+
+class PolicyGradientLoss(_PolicyLoss):
     """REINFORCE loss of sampled episodes whose advantage a baseline hook wrote.
 
     Args:
@@ -74,14 +87,6 @@ class PolicyGradientLoss(LossModule):
     tensor_keys: _AcceptedKeys
     out_keys = ["loss_objective", "loss_entropy", "entropy"]
 
-    def __init__(self, actor: torch.nn.Module, entropy_coef: float = 0.0) -> None:
-        super().__init__()
-        self.actor_network = actor
-        self.entropy_coef = float(entropy_coef)
-
-    def _forward_value_estimator_keys(self, **kwargs) -> None:
-        """No value estimator: the advantage comes from a baseline hook."""
-
     @property
     def in_keys(self) -> list[NestedKey]:
         keys = self.tensor_keys
@@ -99,7 +104,7 @@ class PolicyGradientLoss(LossModule):
         return TensorDict(out, batch_size=[])
 
 
-class SelfImitationLoss(LossModule):
+class SelfImitationLoss(_PolicyLoss):
     """Negative log-likelihood of the best of the ``K`` episodes of each problem and round.
 
     Args:
@@ -133,13 +138,8 @@ class SelfImitationLoss(LossModule):
     out_keys = ["loss_imitation", "best_reward", "entropy"]
 
     def __init__(self, actor: torch.nn.Module, num_samples: int, entropy_coef: float = 0.0):
-        super().__init__()
-        self.actor_network = actor
+        super().__init__(actor, entropy_coef)
         self.num_samples = int(num_samples)
-        self.entropy_coef = float(entropy_coef)
-
-    def _forward_value_estimator_keys(self, **kwargs) -> None:
-        """No value estimator: the targets are the batch's own best schedules."""
 
     @property
     def in_keys(self) -> list[NestedKey]:
@@ -171,7 +171,7 @@ class SelfImitationLoss(LossModule):
         )
 
 
-class ImitationLoss(LossModule):
+class ImitationLoss(_PolicyLoss):
     """Negative log-likelihood of labelled schedules, teacher-forced (a supervised warm start).
 
     The batch holds labelled problems (``hybridnet-rl label``) whose ``action`` is CP-SAT's
@@ -205,14 +205,6 @@ class ImitationLoss(LossModule):
     default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
     out_keys = ["loss_imitation", "nll_per_pair", "entropy"]
-
-    def __init__(self, actor: torch.nn.Module, entropy_coef: float = 0.0) -> None:
-        super().__init__()
-        self.actor_network = actor
-        self.entropy_coef = float(entropy_coef)
-
-    def _forward_value_estimator_keys(self, **kwargs) -> None:
-        """No value estimator: the targets are labels."""
 
     @property
     def in_keys(self) -> list[NestedKey]:

@@ -24,11 +24,11 @@ from hybridnet_rl.envs import (
     settings_from_config,
 )
 from hybridnet_rl.generator import ProblemGenerator, get_generator
+from hybridnet_rl.labels import LabelError
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.trainers.baselines import BASELINES
-from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
-from hybridnet_rl.labels import LabelError
 from hybridnet_rl.trainers.imitation import LabelSampler
+from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
 from hybridnet_rl.trainers.objectives import LABELLED_OBJECTIVES, OBJECTIVES
 from hybridnet_rl.trainers.trainer import HybridNetTrainer
 from hybridnet_rl.trainers.validation import Validator

@@ -1,8 +1,9 @@
-"""HybridNetTrainer: REINFORCE (or self-imitation, or imitation of labels) on torchrl's ``Trainer``.
+"""HybridNetTrainer: REINFORCE (self-imitation, imitation of labels) on torchrl's ``Trainer``.
 
 Each step the :class:`~hybridnet_rl.trainers.collector.EpisodeCollector` draws
 ``num_problems`` fresh problems and rolls out ``num_samples`` episodes of ``rounds`` schedules
-for each (``imitation``: ``num_problems`` labelled problems, one round playing their labels); the baseline hook writes the advantage; the loss module
+for each (``imitation``: ``num_problems`` labelled problems, one round playing their labels);
+the baseline hook writes the advantage; the loss module
 (:data:`~hybridnet_rl.trainers.objectives.OBJECTIVES`) returns ``loss_*`` entries that
 torchrl's ``DefaultOptimizationStepper`` backpropagates, clips and applies (Adam); torchrl's
 ``LRSchedulerHook`` decays the lr; validation, logging and checkpoints are hooks
@@ -63,9 +64,9 @@ from hybridnet_rl.trainers.hooks import (
     StepTiming,
     ValidationHook,
 )
+from hybridnet_rl.trainers.imitation import LabelPolicy, LabelSampler
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import DEFAULT_GAMMA
-from hybridnet_rl.trainers.imitation import LabelPolicy, LabelSampler
 from hybridnet_rl.trainers.objectives import (
     LABELLED_OBJECTIVES,
     OBJECTIVES,
