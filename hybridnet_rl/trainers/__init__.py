@@ -17,9 +17,15 @@ from hybridnet_rl.trainers.baselines import (
 )
 from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
 from hybridnet_rl.trainers.hooks import AdvantageHook, ValidationHook
+from hybridnet_rl.trainers.imitation import LabelPolicy, LabelSampler
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage, reinforce_loss
-from hybridnet_rl.trainers.objectives import OBJECTIVES, PolicyGradientLoss, SelfImitationLoss
+from hybridnet_rl.trainers.objectives import (
+    OBJECTIVES,
+    ImitationLoss,
+    PolicyGradientLoss,
+    SelfImitationLoss,
+)
 from hybridnet_rl.trainers.rollout import RepeatedGenerator, rollout, training_env
 from hybridnet_rl.trainers.trainer import HybridNetTrainer, TrainResult
 from hybridnet_rl.trainers.validation import Validator
@@ -34,6 +40,9 @@ __all__ = [
     "EpisodeCollector",
     "GreedyRolloutBaseline",
     "HybridNetTrainer",
+    "ImitationLoss",
+    "LabelPolicy",
+    "LabelSampler",
     "NoBaseline",
     "PolicyGradientLoss",
     "RepeatedGenerator",
