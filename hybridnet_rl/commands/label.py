@@ -4,8 +4,8 @@ The problems are drawn like ``generate`` draws them (a preset, ``--tasks/--robot
 problem ``i`` comes from ``(--seed, i)`` alone. ``--workers W`` processes each run CP-SAT with
 one search worker for at most ``--time-limit`` seconds per problem. Chunks of ``--chunk-size``
 problems are written as tensordict memmaps (:mod:`hybridnet_rl.labels`), so a run that was
-killed continues where it stopped when the same command is run again; the same ``--out`` with
-other options is refused.
+killed continues where it stopped when the same command is run again (``--workers`` may
+change); the same ``--out`` with other problems, time limit or chunk size is refused.
 """
 
 from __future__ import annotations
