@@ -280,13 +280,21 @@ def _evaluate_reference(td, st, d_exec, real, deadline, horizon, restrict_same_t
     return torch.cat(parts) if len(parts) > 1 else parts[0]
 
 
+def file_minimum(td: TensorDict) -> torch.Tensor:
+    """``[B, N]`` the duration an unscheduled task is charged under reference semantics.
+
+    It is the task's smallest file duration over the problem's agents (0 for padding tasks).
+    """
+    big = torch.finfo(td["file_durations"].dtype).max
+    lo = td["file_durations"].masked_fill(~td["agent_mask"].unsqueeze(1), big).amin(-1)
+    return torch.where(td["task_mask"], lo, 0.0)
+
+
 def _reference_block(td, st, d_exec, horizon, restrict_same_time) -> TensorDict:
     """Evaluate all N prefixes of every schedule at once (rows = problem x prefix length)."""
     real, deadline = td["task_mask"], td["deadline"]
     b, n = real.shape
-    big = torch.finfo(td["file_durations"].dtype).max
-    lo_dur = td["file_durations"].masked_fill(~td["agent_mask"].unsqueeze(1), big).amin(-1)
-    lo_dur = torch.where(real, lo_dur, 0.0)
+    lo_dur = file_minimum(td)
     k = torch.arange(1, n + 1, device=real.device)  # prefix lengths 1..N
     pos = st["pos"].unsqueeze(1)  # [B, 1, N]
     scheduled = pos < k.view(1, n, 1)  # [B, K, N]

@@ -12,7 +12,7 @@ from ortools.sat.python import cp_model
 from tensordict import TensorDict
 
 from hybridnet_rl.problem import ProblemError
-from hybridnet_rl.schedule import earliest_start_order, evaluate_schedule
+from hybridnet_rl.schedule import earliest_start_order, evaluate_schedule, file_minimum
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
 from hybridnet_rl.solvers.reference_order import DEFAULT_MAX_STATES, reference_order
@@ -99,6 +99,7 @@ def solve_cpsat(
     max_makespan: float | None = None,
     deterministic_limit: float | None = None,
     probing_level: int | None = None,
+    prefix_minimum: np.ndarray | None = None,
 ) -> CPSATResult:
     """Solve one problem to optimality (or until ``time_limit``) with CP-SAT.
 
@@ -131,6 +132,11 @@ def solve_cpsat(
         probing_level: CP-SAT's ``cp_model_probing_level`` (``None``: its default, 2). Probing
             in presolve helps proofs but on 200-task models it can use the whole of a short
             time limit before the search starts; 0 turns it off.
+        prefix_minimum: ``[N]`` the file minimum each unscheduled task is charged under the
+            reference prefix rule. If given, the model also demands what every schedule with
+            an order passing that rule meets (see :func:`_add_prefix_rule`), so an infeasible
+            model proves that no schedule passes it. The added order literals and shadow times
+            grow quadratically in tasks (about 3 s more on a 42-task problem).
 
     Raises:
         ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT
@@ -150,6 +156,7 @@ def solve_cpsat(
             max_makespan,
             deterministic_limit,
             probing_level,
+            prefix_minimum,
         )
     except (OverflowError, TypeError) as err:  # OR-Tools' own range and type checks
         raise ProblemError(f"CP-SAT cannot represent this problem: {err}") from None
@@ -168,6 +175,7 @@ def _solve(
     max_makespan,
     det_limit,
     probing_level,
+    prefix_minimum,
 ):
     tic = time.perf_counter()
     n, m = dur.shape
@@ -199,6 +207,10 @@ def _solve(
         model.add_no_overlap(per_agent[a])
     for i, j, w in waits:
         model.add(start[int(i)] >= end[int(j)] + int(math.ceil(w * time_scale - _EPS)))
+    if prefix_minimum is not None:
+        _add_prefix_rule(
+            model, prefix_minimum, deadline, waits, (start, end), present, size, time_scale
+        )
     makespan = model.new_int_var(0, ub, "makespan")
     model.add_max_equality(makespan, end)
     # Each agent's load bounds the makespan; CP-SAT's relaxation of no-overlap over optional
@@ -249,6 +261,62 @@ def _solve(
     return CPSATResult(
         status, pairs, s, f, objective, bound, time.perf_counter() - tic, incumbents.log
     )
+
+
+def _add_prefix_rule(model, lo, deadline, waits, times, present, size, time_scale) -> None:
+    """Constraints every schedule with an order passing the reference prefix rule meets.
+
+    In any order, a task ``i`` is still unscheduled while the tasks before it on its agent are
+    listed, so it is charged its file minimum ``lo_i`` after each such task ``j`` it waits on:
+    ``f'_j + w_ij + lo_i`` must meet ``i``'s deadline, and the deadlines of the tasks waiting on
+    ``i``. ``f'_j`` is bounded below by shadow times ``sigma``: along the agent's sequence (same
+    order as the schedule), after the static earliest finishes ``g`` of the waited-on tasks
+    (waits only, each task its shorter executed or file duration). Only agents on which ``i``
+    runs faster than ``lo_i`` need this; elsewhere the schedule's own constraints imply it.
+    """
+    start, end = times
+    n, m = size.shape
+    lo_int = np.maximum(np.rint(np.asarray(lo) * time_scale), 1).astype(np.int64)
+    short = np.minimum(lo_int, size.min(1))  # a lower bound on any task's duration in a prefix
+    edges = [(int(i), int(j), int(math.ceil(w * time_scale - _EPS))) for i, j, w in waits]
+    # latest finish a task may have in any prefix: its deadline, and its waiting tasks' less
+    # their waits and shortest durations; g: its earliest finish in any prefix (waits only)
+    late = np.floor(np.asarray(deadline, dtype=np.float64) * time_scale + _EPS)
+    g = short.copy()
+    for _ in range(n):  # longest paths over the waits (acyclic in any feasible problem)
+        grown, late_grown = g.copy(), late.copy()
+        for i, j, gap in edges:
+            grown[i] = max(grown[i], g[j] + gap + short[i])
+            late_grown[j] = min(late_grown[j], late[i] - gap - short[i])
+        if np.array_equal(grown, g) and np.array_equal(late_grown, late):
+            break
+        g, late = grown, late_grown
+    rules = [
+        (i, j, gap, a)
+        for i, j, gap in edges
+        for a in range(m)
+        if size[i, a] < lo_int[i] and math.isfinite(late[i])
+    ]
+    if not rules:
+        return
+    sigma = [model.new_int_var(0, MAX_SCALED_TIME, f"sigma{t}") for t in range(n)]
+    for i, j, gap in edges:
+        model.add(sigma[i] >= int(g[j]) + gap)
+        for a in range(m):  # a waited-on task earlier on the same agent is listed, executed
+            both = [present[i][a], present[j][a]]
+            model.add(sigma[i] >= sigma[j] + int(size[j, a]) + gap).only_enforce_if(both)
+    for k in range(n):
+        for t in range(k + 1, n):
+            first = model.new_bool_var(f"b{k}_{t}")
+            for a in range(m):
+                both = [present[k][a], present[t][a]]
+                model.add(end[k] <= start[t]).only_enforce_if([*both, first])
+                model.add(end[t] <= start[k]).only_enforce_if([*both, ~first])
+                model.add(sigma[t] >= sigma[k] + int(size[k, a])).only_enforce_if([*both, first])
+                model.add(sigma[k] >= sigma[t] + int(size[t, a])).only_enforce_if([*both, ~first])
+    for i, j, gap, a in rules:
+        due = int(late[i]) - int(lo_int[i]) - gap - int(size[j, a])
+        model.add(sigma[j] <= due).only_enforce_if([present[i][a], present[j][a]])
 
 
 def _add_hint(model, hint, times, present, size, time_scale: float) -> None:
@@ -378,6 +446,7 @@ class CPSATSolver(Solver):
         seed: int,
         hint: tuple[np.ndarray, np.ndarray] | None = None,
         max_makespan: float | None = None,
+        prefix_rule: bool = False,
     ) -> tuple[CPSATResult, torch.Tensor | None]:
         """CP-SAT on problem ``idx``: its result and its ``[N, 2]`` schedule (``None``: none)."""
         tasks, agents = _real(td, idx)
@@ -397,6 +466,11 @@ class CPSATSolver(Solver):
                 max_makespan=max_makespan,
                 deterministic_limit=self.deterministic_limit,
                 probing_level=self.probing_level,
+                prefix_minimum=(
+                    file_minimum(td[idx : idx + 1])[0][tasks].double().numpy()
+                    if prefix_rule
+                    else None
+                ),
             )
         except ProblemError as err:
             raise ProblemError(f"problem {idx}: {err}") from None
@@ -411,21 +485,31 @@ class CPSATSolver(Solver):
     def _reference_order(self, td, dur, idx, action, status, bound):
         """An order of problem ``idx``'s schedule passing the prefix rule, re-solving if needed.
 
-        When no order of CP-SAT's schedule passes, CP-SAT is run again with other seeds (up to
-        ``order_retries`` times), its makespan capped at the first objective, for another
-        schedule as good whose order may pass.
+        When no order of CP-SAT's schedule passes, CP-SAT is run again with the prefix rule's
+        necessary conditions added (:func:`solve_cpsat`'s ``prefix_minimum``). Where that model
+        is infeasible, no schedule of the problem passes the rule: the status is
+        ``INFEASIBLE``, proven. Otherwise the orders of its schedule are searched, and further
+        runs with other seeds (``order_retries`` runs in all), makespan capped at the first
+        re-solve's, look for another schedule as good. Every run's bound holds for the
+        reference rule: its schedules are among those of the exact model and of the extended one.
         """
         one, one_dur = td[idx : idx + 1], dur[idx : idx + 1]
-        first = evaluate_schedule(one, action[None], durations=one_dur, validate=False)
-        cap = float(first["makespan"][0])
+        cap = None
         for retry in range(self.order_retries + 1):
             if retry:
-                res, rows = self._solve_one(td, dur, idx, self.seed + retry, max_makespan=cap)
+                res, rows = self._solve_one(
+                    td, dur, idx, self.seed + retry - 1, max_makespan=cap, prefix_rule=True
+                )
+                if res.status == SolverStatus.INFEASIBLE and cap is None:
+                    proven = torch.tensor(int(SolverStatus.INFEASIBLE))
+                    return action, proven, torch.tensor(math.nan)
                 if rows is None:
                     continue
                 action = earliest_start_order(one, rows[None], one_dur)[0]
-                status = torch.tensor(int(res.status))
-                # the cap keeps the optimum in the model, so both runs' bounds hold
+                if cap is None:
+                    done = evaluate_schedule(one, action[None], durations=one_dur, validate=False)
+                    cap = float(done["makespan"][0])
+                status = torch.tensor(int(SolverStatus.FEASIBLE))
                 best = float(np.nanmax([float(bound), res.bound, -math.inf]))
                 bound = torch.tensor(best if math.isfinite(best) else math.nan)
             ordered, passes, capped = reference_order(
