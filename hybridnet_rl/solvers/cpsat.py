@@ -196,9 +196,13 @@ def _solve(
     per_agent: list[list] = [[] for _ in range(m)]
     for i in range(n):
         for a in range(m):
+            # Each interval ends at its own affine end; sharing end[i] among a task's optional
+            # intervals of different sizes makes CP-SAT 9.15 report wrong optima (a 6-task
+            # case in tests/test_cpsat.py claims 46 "optimal" where 44 is feasible).
             iv = model.new_optional_interval_var(
-                start[i], int(size[i, a]), end[i], present[i][a], f"iv{i}_{a}"
+                start[i], int(size[i, a]), start[i] + int(size[i, a]), present[i][a], f"iv{i}_{a}"
             )
+            model.add(end[i] == start[i] + int(size[i, a])).only_enforce_if(present[i][a])
             per_agent[a].append(iv)
         model.add_exactly_one(present[i])
         if math.isfinite(deadline[i]):
