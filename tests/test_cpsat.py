@@ -70,6 +70,23 @@ def test_hand_made_optimum():
     assert evaluate_schedule(td, td["action"])["finish_time"][0].tolist() == [3.0, 8.0, 13.0]
 
 
+def test_optional_intervals_of_one_task_end_apart():
+    # With one end variable shared by a task's optional intervals (sizes differing per agent),
+    # CP-SAT 9.15 called 46 optimal here (seed 0) although the schedule below makes 44.
+    dur = np.array(
+        [[22.0, 6.0], [9.0, 13.0], [22.0, 14.0], [10.0, 15.0], [28.0, 15.0], [21.0, 10.0]]
+    )
+    deadline = np.array([np.inf, np.inf, 55.0, 48.0, 54.0, np.inf])
+    waits = [(1, 0, 2.0), (2, 1, 0.0), (4, 1, 1.0), (5, 0, 1.0), (5, 1, 0.0), (5, 3, 5.0)]
+    spec = ProblemSpec(durations=dur, deadline=deadline, waits=np.array(waits))
+    known = torch.tensor([[[0, 1], [3, 0], [1, 0], [5, 1], [2, 0], [4, 1]]])
+    res = evaluate_schedule(problem_batch([spec]), known)
+    assert res["feasible"][0] and res["makespan"][0] == 44.0
+    for seed in range(3):
+        out = solve_cpsat(dur, deadline, waits, spec.horizon, seed=seed)
+        assert out.status == SolverStatus.OPTIMAL and out.objective == 44.0 == out.bound
+
+
 @pytest.mark.parametrize(
     "durations, deadline, waits",
     [
