@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import torch
@@ -9,8 +11,8 @@ import torch
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import evaluate_schedule
-from hybridnet_rl.solvers import SolverStatus, get_solver
+from hybridnet_rl.schedule import evaluate_schedule, file_minimum
+from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
 from hybridnet_rl.solvers.base import found_schedule
 from hybridnet_rl.solvers.reference_order import reference_order
 from tests.conftest import random_spec
@@ -112,6 +114,53 @@ def test_orders_that_pass_are_kept(small_specs):
     assert torch.equal(exact["solver_status"], ref["solver_status"])
 
 
+def tiny(seed: int) -> ProblemSpec:
+    """5-6 tasks, 2 agents, many deadlines and waits: small enough to try every list order."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(5, 7))
+    durations = rng.integers(5, 30, size=(n, 2)).astype(float)
+    file_durations = np.clip(durations + rng.integers(-12, 12, size=(n, 2)), 1, None)
+    deadline = np.where(rng.random(n) < 0.5, rng.integers(15, 80, size=n), np.inf)
+    pairs = [(i, j) for i in range(n) for j in range(i) if rng.random() < 0.35]
+    waits = [(i, j, float(rng.integers(0, 6))) for i, j in pairs]
+    return ProblemSpec(
+        durations=durations,
+        deadline=deadline.astype(float),
+        waits=np.array(waits).reshape(-1, 3),
+        is_human=np.array([False, True]),
+        file_durations=file_durations,
+    )
+
+
+# Of tiny(0..299), 163 have an exact schedule; the 2 below have none passing the prefix rule.
+@pytest.mark.parametrize("seed", [2, 3, 5, 6, 158, 203])
+def test_prefix_rule_model_is_a_relaxation(seed):
+    """CP-SAT with the prefix rule's conditions is infeasible exactly where no list order of any
+    schedule passes the rule, and elsewhere its bound never exceeds the best that passes."""
+    spec = tiny(seed)
+    td = problem_batch([spec])
+    n, m = spec.num_tasks, spec.num_agents
+    rows = torch.tensor(
+        [
+            list(zip(order, agents, strict=True))
+            for order in itertools.permutations(range(n))
+            for agents in itertools.product(range(m), repeat=n)
+        ]
+    )
+    ref = evaluate_schedule(td.expand(len(rows)), rows, "reference", validate=False)
+    waits = [(int(i), int(j), w) for i, j, w in spec.waits]
+    args = (spec.durations, spec.deadline, waits, spec.horizon)
+    assert solve_cpsat(*args).status == SolverStatus.OPTIMAL
+    res = solve_cpsat(*args, prefix_minimum=file_minimum(td)[0].numpy())
+    if not ref["feasible"].any():
+        assert res.status == SolverStatus.INFEASIBLE
+        out = get_solver("cpsat", semantics="reference")(td.clone())
+        assert out["solver_status"].tolist() == [int(SolverStatus.INFEASIBLE)]
+        return
+    assert res.status == SolverStatus.OPTIMAL
+    assert res.bound <= ref["makespan"][ref["feasible"]].min()
+
+
 def paper_or_large(name: str):
     if name.startswith("large:"):  # problems of the paper tables' generated large set
         from hybridnet_rl.generator import get_generator
@@ -124,23 +173,19 @@ def paper_or_large(name: str):
 
 
 # Of the generated large set (seed 0) only problems 50, 144 and 196 (0-based) fail in start-time
-# order; the whole set costs ~20 min per semantics here, so the test takes 144, which passes after
-# one re-solve (~15 s). Problems 50 and 196 are known misses, not tested: no order of CP-SAT's
-# seed-0 schedule passes the prefix rule (a search without cap visits every state) and the
-# re-solves' schedules end at the 2000-state cap (~2.5 min each), so 137 of the 139 feasible pass.
+# order (the whole set costs ~20 min per semantics here, so the test takes those three). For 144
+# CP-SAT's schedule passes as listed; for 50 and 196 no order of any schedule passes the prefix
+# rule: CP-SAT with the rule's necessary conditions added is infeasible (statuses INFEASIBLE),
+# although both have exact schedules. So 137 of the 139 exact-feasible problems are
+# reference-feasible, and that is the most any method can reach there.
+PROVEN_INFEASIBLE = {"small": [], "medium": [], "large:50,144,196": [0, 2]}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name",
-    [
-        "small",
-        "medium",
-        "large:144",
-    ],
-)
+@pytest.mark.parametrize("name", list(PROVEN_INFEASIBLE))
 def test_reference_feasibility_equals_exact(name):
-    """Under reference semantics CP-SAT is feasible exactly where it is under exact semantics."""
+    """Under reference semantics CP-SAT is feasible exactly where it is under exact semantics,
+    except where it proves that no schedule passes the prefix rule."""
     td = paper_or_large(name)
     exact = get_solver("cpsat", time_limit=20.0)(td.clone())
     ref = get_solver("cpsat", time_limit=20.0, semantics="reference")(td.clone())
@@ -149,4 +194,7 @@ def test_reference_feasibility_equals_exact(name):
     )
     ref_ok = evaluate_schedule(td, ref["action"], "reference")["feasible"]
     assert torch.equal(ref_ok, ref_ok & found_schedule(ref["solver_status"]))
-    assert torch.equal(ref_ok, ex_ok), f"fails the prefix rule: {(ex_ok & ~ref_ok).nonzero()}"
+    proven = ref["solver_status"] == SolverStatus.INFEASIBLE
+    assert proven.nonzero().flatten().tolist() == PROVEN_INFEASIBLE[name]
+    missed = (ex_ok & ~proven & ~ref_ok).nonzero()
+    assert torch.equal(ref_ok, ex_ok & ~proven), f"fails the prefix rule: {missed}"
