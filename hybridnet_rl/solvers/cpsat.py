@@ -360,8 +360,11 @@ class CPSATSolver(Solver):
     ``semantics="reference"`` an order must also pass the reference prefix rule; where the
     start-time order does not, :func:`~hybridnet_rl.solvers.reference_order.reference_order`
     searches the orders of the same schedule (same agent sequences, times and makespan). Where
-    none passes the status is ``NO_ORDER``, where the search stopped at ``max_order_states``
-    states ``ORDER_CAP``: CP-SAT has a schedule, but not one the reference rule accepts, so the
+    none passes, CP-SAT solves again with the rule's necessary conditions added: if that model
+    is infeasible, the status is ``INFEASIBLE`` (no schedule passes the rule, proven);
+    otherwise its schedules are searched in turn. Where none of theirs passes either the status
+    is ``NO_ORDER``, where the last search stopped at ``max_order_states`` states
+    ``ORDER_CAP``: CP-SAT has a schedule, but not one the reference rule accepts, so the
     problem counts as given up, never as feasible.
 
     Args:
@@ -369,8 +372,9 @@ class CPSATSolver(Solver):
         num_workers: CP-SAT search workers.
         time_scale: see :func:`solve_cpsat` (1 is exact for integer data).
         max_order_states: cap on the reference-order search per problem.
-        order_retries: CP-SAT re-solves (other seeds, makespan capped at the first schedule's)
-            when no order of a schedule passes the reference rule.
+        order_retries: CP-SAT re-solves with the prefix rule's conditions (the first with
+            ``seed``, the others with further seeds and the makespan capped at the first
+            re-solve's) when no order of a schedule passes the reference rule.
         deterministic_limit: see :func:`solve_cpsat` (``None``: the wall-clock limit only).
         probing_level: see :func:`solve_cpsat` (``None``: CP-SAT's default).
         duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
