@@ -47,6 +47,7 @@ RNG-exact reproduction of the reference files is not a goal; the distributions a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -62,6 +63,9 @@ from hybridnet_rl.constants import (
 )
 from hybridnet_rl.humans import learning_curve
 from hybridnet_rl.problem import ProblemSpec, problem_batch
+
+if TYPE_CHECKING:
+    from hybridnet_rl.mixture import MixtureGenerator
 
 LEARNING_SETTINGS: tuple[str, ...] = ("reference", "gradual")
 #: ``problem``: redraw all deadlines and waits of an inconsistent problem (reference);
@@ -481,13 +485,21 @@ PRESETS: dict[str, dict] = {
 }
 
 
-def get_generator(name: str, **overrides) -> ProblemGenerator:
+def get_generator(name: str, **overrides) -> ProblemGenerator | MixtureGenerator:
     """A :class:`ProblemGenerator` for preset ``name``; keyword arguments override the preset.
 
     An override of ``None`` keeps the preset's value, so configs can list every key
-    (``num_tasks: null``) and set only some.
+    (``num_tasks: null``) and set only some. A name of
+    :data:`~hybridnet_rl.mixture.MIXTURES` (``mix``) gives a
+    :class:`~hybridnet_rl.mixture.MixtureGenerator` instead (the size and team curriculum).
     """
+    from hybridnet_rl.mixture import MIXTURES, get_mixture  # it builds on this module
+
+    if name in MIXTURES:
+        return get_mixture(name, **overrides)
     if name not in PRESETS:
-        raise ValueError(f"unknown generator preset {name!r}; choose from {list(PRESETS)}")
+        raise ValueError(
+            f"unknown generator preset {name!r}; choose from {[*PRESETS, *MIXTURES]}"
+        )
     given = {key: value for key, value in overrides.items() if value is not None}
     return ProblemGenerator(**{**PRESETS[name], **given})

@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 from hybridnet_rl.checkpoints import CHECKPOINT_DIR, read_checkpoint, shipped_checkpoints
 from hybridnet_rl.envs import RETIRED_ENV_OPTIONS
 from hybridnet_rl.paper import DEFAULT_CHECKPOINTS
-from hybridnet_rl.policies import RETIRED_CONFIG_KEYS
+from hybridnet_rl.policies import RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.trainers.build import compose_config
 
 SHIPPED = shipped_checkpoints()
@@ -25,11 +25,13 @@ TRAINER_ADDED_NULL = ("labels",)
 
 
 def _current_policy_config(policy: dict, semantics: str) -> dict:
-    """A recorded policy config without its retired keys; the one retired key, ``semantics``,
-    was always a copy of ``env.semantics`` (it is read from the run's settings now)."""
+    """A recorded policy config in today's shape (``current_config``: retired keys dropped,
+    keys added since filled with what those runs trained with); the one retired key,
+    ``semantics``, was always a copy of ``env.semantics`` (it is read from the run's settings
+    now)."""
     for key in RETIRED_CONFIG_KEYS:
         assert policy.get(key, semantics) == semantics, f"policy.{key} differs from env.{key}"
-    return {k: v for k, v in policy.items() if k not in RETIRED_CONFIG_KEYS}
+    return current_config(policy)
 
 
 def _current_shape(config: dict) -> dict:

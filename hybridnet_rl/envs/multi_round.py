@@ -59,9 +59,11 @@ class MultiRoundSchedulingEnv(EnvBase):
     have no realized duration.
 
     Args:
-        generator: draws fresh problems at every reset (a :class:`ProblemGenerator` or a preset
-            name). The environment owns it: :meth:`set_seed` reseeds it. Default (when
-            ``problems`` is not given either): the ``small`` preset.
+        generator: draws fresh problems at every reset (a :class:`ProblemGenerator`, a
+            :class:`~hybridnet_rl.mixture.MixtureGenerator` or a preset name). The environment
+            owns it: :meth:`set_seed` reseeds it. Default (when ``problems`` is not given
+            either): the ``small`` preset. A mixture's batches change their task count and
+            team between resets; the specs follow the last reset.
         problems: a fixed problem batch; every reset restarts from it.
         batch_size: number of parallel problems (default: ``problems``' batch size, or 1).
         settings: the :class:`~hybridnet_rl.envs.RunSettings` (rounds, semantics, stochastic
@@ -188,6 +190,9 @@ class MultiRoundSchedulingEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         out = self._fresh_problems()
+        if out["durations"].shape != self.observation_spec["durations"].shape:
+            # a mixture generator (hybridnet_rl.mixture) draws another task range or team
+            self._make_specs(out)
         out["estimated_durations"] = self._estimate(out)
         out.update(self._initial_results(out))
         mask = None if tensordict is None else tensordict.get("_reset", None)

@@ -20,6 +20,9 @@ POLICIES: dict[str, type[SchedulingPolicy]] = {
 #: Config keys older checkpoints recorded that no policy takes any more: the semantics of
 #: ``best_of_k`` now comes from the run's ``RunSettings`` at every call.
 RETIRED_CONFIG_KEYS: tuple[str, ...] = ("semantics",)
+#: Config keys added after checkpoints were shipped, with the value every checkpoint recorded
+#: without them was trained and decodes with.
+ADDED_CONFIG_KEYS: dict[str, Any] = {"scale_invariant": False}
 
 
 def get_policy(name: str, **config) -> SchedulingPolicy:
@@ -30,12 +33,15 @@ def get_policy(name: str, **config) -> SchedulingPolicy:
 
 
 def current_config(config: Mapping[str, Any]) -> dict[str, Any]:
-    """A recorded policy config without :data:`RETIRED_CONFIG_KEYS` (what the constructors take
-    today), so that checkpoints saved before a key moved out of the policy still load."""
-    return {k: v for k, v in config.items() if k not in RETIRED_CONFIG_KEYS}
+    """A recorded policy config in today's shape: without :data:`RETIRED_CONFIG_KEYS` and with
+    the :data:`ADDED_CONFIG_KEYS` it lacks, so that checkpoints saved before a key moved out
+    of the policy, or before one was added, still load and compare equal to what they are."""
+    kept = {k: v for k, v in config.items() if k not in RETIRED_CONFIG_KEYS}
+    return {**ADDED_CONFIG_KEYS, **kept}
 
 
 __all__ = [
+    "ADDED_CONFIG_KEYS",
     "DECODE_STRATEGIES",
     "POLICIES",
     "RETIRED_CONFIG_KEYS",

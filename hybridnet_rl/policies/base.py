@@ -76,6 +76,9 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         deadline_mask: also mask (agent, task) pairs that would miss a deadline or the horizon
             under the estimated durations (an ablation; off in the paper).
         num_samples: default ``K`` of ``best_of_k``.
+        scale_invariant: graph features that do not grow with the task count and do not change
+            when every time is scaled (:func:`~hybridnet_rl.policies.graph.build_graph`); a
+            checkpoint recorded without the key was trained without them.
 
     Subclasses set ``name`` and ``enc_keys`` (the names of :meth:`encode`'s outputs).
     ``self.config`` holds the constructor's keyword arguments, defaults included, for
@@ -100,6 +103,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         num_layers: int = 3,
         deadline_mask: bool = False,
         num_samples: int = DEFAULT_NUM_SAMPLES,
+        scale_invariant: bool = False,
     ) -> None:
         super().__init__()
         if num_samples < 1:
@@ -107,6 +111,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         self.hidden_dim, self.num_heads, self.num_layers = hidden_dim, num_heads, num_layers
         self.deadline_mask = deadline_mask
         self.num_samples = num_samples
+        self.scale_invariant = bool(scale_invariant)
 
     def make_encoder(self, out_dim: int) -> HetGATEncoder:
         """The HetGAT encoder with this policy's sizes and ``out_dim`` outputs per node."""

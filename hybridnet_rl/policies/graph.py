@@ -17,7 +17,20 @@ Normalization (the reference feeds raw values such as 500): every time (duration
 estimator std, agent load) is divided by the problem's time scale ``T`` = the mean estimated
 duration over its real (task, agent) cells, so a typical duration is about 1 whatever the units.
 Counts are divided by the task count ``N`` (agent counts by ``M``), repetitions enter as
-``log1p(n)``. Features (in order):
+``log1p(n)``.
+
+Scale-invariant features (``scale_invariant=True``, the policies' option of that name; off in
+every shipped checkpoint): the STN distances are divided by the problem's horizon ``H``
+instead of ``T``, and the estimator std by its value before any repetition
+(``ESTIMATOR_STD0``) instead of ``T``. Distances then lie in ``[-1, 1]`` (every event is at
+most ``H`` after another in a consistent network), whatever the task count: divided by ``T``
+they grow with it (the horizon and the deadlines of generated problems grow like ``N``), so a
+policy trained on 10 tasks sees values at 200 tasks it never saw. Every feature is then also
+unchanged when all times of a problem (durations, deadlines, waits, horizon) are multiplied
+by one factor; by default the estimator std, a constant of the estimator in time units, is
+not.
+
+Features (in order):
 
 * task: scheduled (1 for the events, as in the reference), unscheduled, event, then for an
   unscheduled task min, max - min, mean and population std of its durations over the agents
@@ -36,6 +49,7 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from hybridnet_rl.constants import ESTIMATOR_STD0
 from hybridnet_rl.humans import estimator_std
 from hybridnet_rl.policies.stn import floyd_warshall, stn_weights
 
@@ -143,6 +157,7 @@ def build_graph(
     obs: dict[str, torch.Tensor],
     dist: torch.Tensor,
     assigned: torch.Tensor | None = None,
+    scale_invariant: bool = False,
 ) -> HetGraph:
     """Build the graph batch from observations, STN distances and a partial schedule.
 
@@ -150,6 +165,8 @@ def build_graph(
         obs: the :data:`OBS_KEYS` tensors of a problem batch.
         dist: ``[B, 2N + 2, 2N + 2]`` STN distances (:func:`initial_distances` or updated).
         assigned: ``[B, N]`` agent of each scheduled task, ``-1`` if unscheduled; ``None`` = none.
+        scale_invariant: distances relative to the horizon, the estimator std relative to its
+            initial value (see the module docstring); ``False``: both relative to ``T``.
     """
     est = obs["estimated_durations"]
     b, n, m = est.shape
@@ -157,6 +174,7 @@ def build_graph(
     if assigned is None:
         assigned = torch.full((b, n), -1, dtype=torch.long, device=est.device)
     scale = time_scale(obs)
+    dist_scale = obs["horizon"].to(est.dtype) if scale_invariant else scale
     n_real = tmask.sum(-1).clamp(min=1).to(est.dtype)
     m_real = amask.sum(-1).clamp(min=1).to(est.dtype)
     scheduled = (assigned >= 0) & tmask
@@ -189,7 +207,7 @@ def build_graph(
     tn = node_mask["task"]
     half = dist[:, : n + NUM_EVENTS, : n + NUM_EVENTS]
     temporal_adj = tn.unsqueeze(-1) & tn.unsqueeze(-2)
-    temporal = torch.where(temporal_adj, half.transpose(1, 2) / scale.view(-1, 1, 1), 0.0)
+    temporal = torch.where(temporal_adj, half.transpose(1, 2) / dist_scale.view(-1, 1, 1), 0.0)
     no_events = tmask.new_zeros(b, NUM_EVENTS)
     assigned_to = torch.cat(
         [amask.unsqueeze(-1).expand(b, m, NUM_EVENTS), onehot.transpose(1, 2) & amask[..., None]],
@@ -201,7 +219,7 @@ def build_graph(
         [
             est / scale.view(-1, 1, 1),
             torch.log1p(obs["repetitions"].to(est.dtype)),
-            _estimator_std(obs) / scale.view(-1, 1, 1),
+            _estimator_std(obs) / (ESTIMATOR_STD0 if scale_invariant else scale.view(-1, 1, 1)),
         ],
         dim=-1,
     )  # [B, N, M, 3]

@@ -46,7 +46,8 @@ class HetGATScheduler(SchedulingPolicy):
         return {"obs": obs, "dist": enc["stn_distance"], "lower": lower}
 
     def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
-        h = self.encoder(build_graph(carry["obs"], carry["dist"], state.assigned))
+        graph = build_graph(carry["obs"], carry["dist"], state.assigned, self.scale_invariant)
+        h = self.encoder(graph)
         carry["h"] = h
         return self.agent_selector(h["agent"], h["state"])
 

@@ -80,7 +80,9 @@ class HybridNetPolicy(SchedulingPolicy):
         self.agent_lstm = nn.LSTMCell(2 * lstm_dim, lstm_dim)
 
     def encode(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        h = self.encoder(build_graph(obs, initial_distances(obs)))
+        h = self.encoder(
+            build_graph(obs, initial_distances(obs), scale_invariant=self.scale_invariant)
+        )
         return {
             "task_embedding": h["task"][:, NUM_EVENTS:],
             "agent_embedding": h["agent"],

@@ -65,14 +65,16 @@ def run_name(cfg: DictConfig) -> str:
 
 
 def validation_problems(cfg: DictConfig):
-    """The fixed validation batch: a data spec (``paper:medium``, a folder), or generated."""
+    """The fixed validation batch: a data spec (``paper:medium``, a folder), or generated (a
+    mixture's: every problem from its own component, :meth:`MixtureGenerator.mixed`)."""
     val = cfg.trainer.validation
     if val.data:
         return problem_batch(load_data(str(val.data), limit=val.num_problems))
     generator = build_node(
         OmegaConf.to_container(cfg.env.generator), "env.generator", seed=val.seed
     )
-    return generator(val.num_problems)
+    mixed = getattr(generator, "mixed", None)
+    return generator(val.num_problems) if mixed is None else mixed(val.num_problems)
 
 
 def build_trainer(

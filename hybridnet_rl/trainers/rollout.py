@@ -19,7 +19,7 @@ class RepeatedGenerator:
     """A problem generator that yields each problem of ``base`` ``repeats`` times in a row.
 
     Follows the generator protocol :class:`MultiRoundSchedulingEnv` uses (``__call__``,
-    ``batch``, ``reseed``, ``duration_range``).
+    ``batch``, ``reseed``, ``duration_range``) and the collector's ``select``.
     """
 
     def __init__(self, base, repeats: int) -> None:
@@ -40,6 +40,12 @@ class RepeatedGenerator:
 
     def reseed(self, seed: int | None) -> None:
         self.base.reseed(seed)
+
+    def select(self, seed: int) -> None:
+        """Pass a training step's seed on to a mixture (:meth:`MixtureGenerator.select`)."""
+        select = getattr(self.base, "select", None)
+        if select is not None:
+            select(seed)
 
 
 def training_env(

@@ -25,6 +25,7 @@ from hybridnet_rl.envs import (
 )
 from hybridnet_rl.generator import ProblemGenerator, get_generator
 from hybridnet_rl.labels import LabelError
+from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.imitation import LabelSampler
@@ -265,8 +266,7 @@ def check_config(config: Mapping, files: bool = True) -> None:
         settings_from_config(env)
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    generator_keys = {"_target_": None, "name": None, **_parameters(ProblemGenerator)}
-    _check_keys(env["generator"], "env.generator.", generator_keys, nullable=True)
+    _check_generator(env["generator"])
     policy_cls = TARGETS["policy"][policy["_target_"]]
     policy_params = _parameters(policy_cls)
     retired = dict.fromkeys(RETIRED_CONFIG_KEYS)  # recorded by older runs, ignored
@@ -291,6 +291,20 @@ def check_config(config: Mapping, files: bool = True) -> None:
     _check_labels(trainer, files)
     if files:
         _check_init_checkpoint(trainer.get("init_checkpoint"))
+
+
+def _check_generator(node: Mapping) -> None:
+    """``env.generator``: a preset's keys, or a mixture's (:data:`MIXTURES` names), whose
+    ranges and components are checked here (``null``: the preset's value)."""
+    keys = {"_target_": None, "name": None, **_parameters(ProblemGenerator)}
+    if node.get("name") not in MIXTURES:
+        _check_keys(node, "env.generator.", keys, nullable=True)
+        return
+    _check_keys(node, "env.generator.", {**keys, **_parameters(MixtureGenerator)}, nullable=True)
+    given = {k: node.get(k) for k in inspect.signature(mixture_errors).parameters if k in node}
+    for key, cause in mixture_errors(**given).items():
+        key = "num_humans" if key == "team" else key
+        raise _fail(f"env.generator.{key}", node.get(key), cause)
 
 
 def _check_labels(trainer: Mapping, files: bool) -> None:

@@ -7,3 +7,4 @@ embed_dim: 32
 selector_hidden: 32
 deadline_mask: false
 num_samples: 16
+scale_invariant: false          # distances / horizon, estimator std / its start (graph.py)

@@ -7,3 +7,4 @@ lstm_dim: 32
 selector_hidden: 64
 deadline_mask: false            # mask pairs that would certainly miss a deadline (ablation)
 num_samples: 16
+scale_invariant: false          # distances / horizon, estimator std / its start (graph.py)
