@@ -498,8 +498,6 @@ def get_generator(name: str, **overrides) -> ProblemGenerator | MixtureGenerator
     if name in MIXTURES:
         return get_mixture(name, **overrides)
     if name not in PRESETS:
-        raise ValueError(
-            f"unknown generator preset {name!r}; choose from {[*PRESETS, *MIXTURES]}"
-        )
+        raise ValueError(f"unknown generator preset {name!r}; choose from {[*PRESETS, *MIXTURES]}")
     given = {key: value for key, value in overrides.items() if value is not None}
     return ProblemGenerator(**{**PRESETS[name], **given})

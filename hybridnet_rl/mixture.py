@@ -190,7 +190,9 @@ class MixtureGenerator:
         seed: int | None = None,
         **options,
     ) -> None:
-        errors = mixture_errors(num_tasks, num_robots, num_humans, components, task_spread, rejection)
+        errors = mixture_errors(
+            num_tasks, num_robots, num_humans, components, task_spread, rejection
+        )
         if errors:
             key, reason = next(iter(errors.items()))
             raise ValueError(f"{key}: {reason}")

@@ -37,7 +37,9 @@ def test_components_cover_the_ranges_and_follow_the_rules():
     assert {c.num_humans for c in comps} == set(range(0, 9))
     assert all(c.num_robots + c.num_humans >= 1 for c in comps)
     for c in comps:  # the rule the measured acceptance picked
-        assert c.rejection == ("problem" if c.num_robots <= PROBLEM_REJECTION_MAX_ROBOTS else "task")
+        assert c.rejection == (
+            "problem" if c.num_robots <= PROBLEM_REJECTION_MAX_ROBOTS else "task"
+        )
     # log-uniform centres: each doubling of the size gets a similar share of the steps
     centre = np.array([sum(c.num_tasks) / 2 for c in comps])
     low, high = (centre < 2 * lo).mean(), (centre > hi / 2).mean()
@@ -92,9 +94,10 @@ def test_a_list_of_components():
 def test_mixed_batch_pads_components_together():
     gen = MixtureGenerator(**SMALL, seed=3)
     three, two = gen.mixed(3), gen.mixed(2)
-    assert len({int(m) for m in three["agent_mask"].sum(-1)}) > 1 or len(
-        {int(n) for n in three["task_mask"].sum(-1)}
-    ) > 1
+    assert (
+        len({int(m) for m in three["agent_mask"].sum(-1)}) > 1
+        or len({int(n) for n in three["task_mask"].sum(-1)}) > 1
+    )
     first, again = problem_spec(three, 1), problem_spec(two, 1)  # independent of the count
     assert np.array_equal(first.durations, again.durations)
 
