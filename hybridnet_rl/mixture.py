@@ -28,9 +28,11 @@ empty. From a list: one entry, uniformly.
 Rejection (``rejection=None``, the default): ``"problem"`` (the reference rule) for teams of at
 most :data:`PROBLEM_REJECTION_MAX_ROBOTS` robots, ``"task"`` above. Deadlines are drawn from
 ``1..10N/R``, so the share of first draws the reference rule accepts hardly depends on ``N``
-but falls with the robots ``R``: about 20 % with 1 robot, 2-11 % with 2 (0 to 8 humans),
-under 1 % with 3 or more (``benchmarks/mixture_generator.py``); with 3 robots and no humans a
-step of 64 problems would take minutes to draw.
+but falls with the robots ``R`` (and rises with the humans, whose shorter durations leave the
+deadlines more room): 10-33 % with 1 robot, 2-16 % with 2, 0.7-7 % with 3 and 0-4 % with 4
+or more (0 to 8 humans; ``benchmarks/results/mixture_generator.md``). A step of 64 problems of
+about 220 tasks then takes 4 s to draw with 2 robots and no humans, 12 s with 3 robots (0.3 s
+under ``"task"``), and the reference rule gives up with 8 robots.
 """
 
 from __future__ import annotations
