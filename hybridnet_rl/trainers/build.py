@@ -51,6 +51,8 @@ def generator_label(cfg: DictConfig) -> str:
     """
     gen = cfg.env.generator
     team = {key: gen.get(key) for key in ("num_tasks", "num_robots", "num_humans")}
+    if gen.get("components") is not None:  # a mixture's list (hybridnet_rl.mixture)
+        team["components"] = gen.components
     try:
         return get_generator(gen.name, **team).label
     except ValueError as err:
