@@ -105,15 +105,23 @@ def build_method(
             policy = load_policy(resolve_checkpoint(checkpoint), policy=name)
         return PolicyMethod(policy, settings, decode=decode, samples=samples)
     check_method_name(name)
-    if checkpoint is not None:
-        raise ValueError(f"method {name!r} takes no checkpoint")
     accepted = _accepted(SOLVERS[name])
-    given = {k: v for k, v in solver_options.items() if v is not None}
+    if checkpoint is not None and "checkpoint" not in accepted:
+        raise ValueError(f"method {name!r} takes no checkpoint")
+    # a solver that runs a policy (hybridnet-search) takes its K and checkpoint too
+    policy_options = {"samples": samples, "checkpoint": checkpoint}
+    policy_options = {k: v for k, v in policy_options.items() if k in accepted}
+    given = {k: v for k, v in {**solver_options, **policy_options}.items() if v is not None}
     ignored = sorted(set(given) - accepted)
     if ignored and warn_ignored:
         warnings.warn(f"{name}: ignoring options it does not take: {ignored}", stacklevel=2)
     kwargs = {k: v for k, v in given.items() if k in accepted}
     return get_solver(name, semantics=settings.semantics, seed=settings.seed or 0, **kwargs)
+
+
+def takes_checkpoint(name: str) -> bool:
+    """Whether method ``name`` runs a policy checkpoint (a policy, or a solver that uses one)."""
+    return name in POLICIES or (name in SOLVERS and "checkpoint" in _accepted(SOLVERS[name]))
 
 
 def _accepted(cls: type[Solver]) -> set[str]:

@@ -19,8 +19,7 @@ from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
 from hybridnet_rl.io import load_data
-from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name
-from hybridnet_rl.policies import POLICIES
+from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name, takes_checkpoint
 from hybridnet_rl.problem import problem_batch
 
 
@@ -106,8 +105,15 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--estimator-noise", action="store_true", help="noisy Learning Curve Estimator"
     )
-    parser.add_argument("--samples", type=int, default=16, help="K of best-of-K for policies")
-    parser.add_argument("--time-limit", type=float, default=None, help="CP-SAT seconds/problem")
+    parser.add_argument(
+        "--samples", type=int, default=16, help="K of best-of-K for policies and hybridnet-search"
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        help="seconds per problem of CP-SAT and hybridnet-search (default 20 and 1)",
+    )
     parser.add_argument("--workers", type=int, default=None, help="CP-SAT search workers")
     parser.add_argument("--checkpoint", default=None, help="policy checkpoint path or name")
     parser.add_argument("--seed", type=int, default=0)
@@ -278,7 +284,7 @@ def make_method(
                 settings,
                 samples=args.samples,
                 # In a multi-method run the checkpoint is meant for the policies among them.
-                checkpoint=checkpoint if warn_ignored or name in POLICIES else None,
+                checkpoint=checkpoint if warn_ignored or takes_checkpoint(name) else None,
                 warn_ignored=warn_ignored,
                 time_limit=args.time_limit,
                 num_workers=args.workers,

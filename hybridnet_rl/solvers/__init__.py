@@ -2,7 +2,7 @@
 
 Every solver shares the interface of :class:`~hybridnet_rl.solvers.base.Solver` and is available
 by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"cpsat-edf"``,
-``"random"``, ``"edf-reference"``).
+``"random"``, ``"edf-reference"``, ``"hybridnet-search"``).
 """
 
 from hybridnet_rl.solvers import (  # noqa: F401
@@ -11,7 +11,9 @@ from hybridnet_rl.solvers import (  # noqa: F401
     edf,
     edf_reference,
     genetic,
+    local_search,
     random,
+    search,
 )
 from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, get_solver, register_solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver, solve_cpsat

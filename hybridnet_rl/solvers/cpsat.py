@@ -100,6 +100,7 @@ def solve_cpsat(
     deterministic_limit: float | None = None,
     probing_level: int | None = None,
     prefix_minimum: np.ndarray | None = None,
+    repair_hint: bool = True,
 ) -> CPSATResult:
     """Solve one problem to optimality (or until ``time_limit``) with CP-SAT.
 
@@ -137,6 +138,10 @@ def solve_cpsat(
             an order passing that rule meets (see :func:`_add_prefix_rule`), so an infeasible
             model proves that no schedule passes it. The added order literals and shadow times
             grow quadratically in tasks (about 3 s more on a 42-task problem).
+        repair_hint: CP-SAT's ``repair_hint`` for a ``hint``. OR-Tools 9.15 with one worker
+            has aborted the whole process (``Check failed: heuristics.fixed_search != nullptr``)
+            when the time limit stopped it repairing an infeasible hint (EDF's schedule of a
+            generated XL problem, limits near 0.6 s); pass ``False`` for infeasible hints.
 
     Raises:
         ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT
@@ -157,6 +162,7 @@ def solve_cpsat(
             deterministic_limit,
             probing_level,
             prefix_minimum,
+            repair_hint,
         )
     except (OverflowError, TypeError) as err:  # OR-Tools' own range and type checks
         raise ProblemError(f"CP-SAT cannot represent this problem: {err}") from None
@@ -176,6 +182,7 @@ def _solve(
     det_limit,
     probing_level,
     prefix_minimum,
+    repair_hint,
 ):
     tic = time.perf_counter()
     n, m = dur.shape
@@ -236,7 +243,7 @@ def _solve(
         solver.parameters.max_deterministic_time = float(det_limit)
     if probing_level is not None:
         solver.parameters.cp_model_probing_level = int(probing_level)
-    if hint is not None:
+    if hint is not None and repair_hint:
         # Without repair CP-SAT often abandons a complete, feasible hint on the first conflict.
         solver.parameters.repair_hint = True
     incumbents = _Incumbents(tic, time_scale)
@@ -377,6 +384,7 @@ class CPSATSolver(Solver):
             re-solve's) when no order of a schedule passes the reference rule.
         deterministic_limit: see :func:`solve_cpsat` (``None``: the wall-clock limit only).
         probing_level: see :func:`solve_cpsat` (``None``: CP-SAT's default).
+        repair_hint: see :func:`solve_cpsat`.
         duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
     """
 
@@ -389,6 +397,7 @@ class CPSATSolver(Solver):
         order_retries: int = 2,
         deterministic_limit: float | None = None,
         probing_level: int | None = None,
+        repair_hint: bool = True,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
@@ -405,6 +414,7 @@ class CPSATSolver(Solver):
         self.order_retries = order_retries
         self.deterministic_limit = deterministic_limit
         self.probing_level = probing_level
+        self.repair_hint = repair_hint
 
     def solve(self, td: TensorDict, hint: torch.Tensor | None = None) -> TensorDict:
         """Solve every problem of ``td``; ``hint`` is an optional ``[B, N, 2]`` schedule."""
@@ -479,6 +489,7 @@ class CPSATSolver(Solver):
                     if prefix_rule
                     else None
                 ),
+                repair_hint=self.repair_hint,
             )
         except ProblemError as err:
             raise ProblemError(f"problem {idx}: {err}") from None

@@ -1,0 +1,225 @@
+"""Policy plus search under a time budget (``--method hybridnet-search --time-limit S``).
+
+Per round, within ``time_limit`` seconds per problem:
+
+1. **Start**: ``samples`` schedules sampled from a HybridNet checkpoint (one batched pass) and
+   EDF's schedule; the best of them by :func:`~hybridnet_rl.metrics.ranking_key`.
+2. **Local search** (:class:`~hybridnet_rl.solvers.local_search.LocalSearch`) from that
+   schedule, batched over the problems, for ``search_share`` of the time left after step 1
+   (all of it when CP-SAT is off), or until it stalls.
+3. **CP-SAT** (:class:`~hybridnet_rl.solvers.cpsat.CPSATSolver`) with the best schedule so far
+   as its solution hint, for the rest of the budget.
+
+Every candidate is scored by the one evaluator under the run's semantics and the planning
+durations, and the best is returned, so the method is never worse than EDF's schedule, the
+policy's best sample or the local search's result. Policy, EDF and local search run batched;
+their wall time is shared equally by the problems of the batch, and CP-SAT's per-problem limit is
+what remains of each problem's budget. Like ``cpsat-edf`` it writes ``solver_status`` (optimal
+where CP-SAT's bound proves the returned schedule, feasible, infeasible where CP-SAT proved it,
+else ``NONE`` for the evaluator's verdict) and ``solver_bound``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from hybridnet_rl.solvers._common import planning_inputs
+from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
+from hybridnet_rl.solvers.cpsat import CPSATSolver
+from hybridnet_rl.solvers.edf import edf_schedule
+from hybridnet_rl.solvers.local_search import LocalSearch
+
+#: Shipped checkpoints tried in order when none is given: the generalist once it ships, else the
+#: paper's medium-scale policy.
+DEFAULT_CHECKPOINTS: tuple[str, ...] = ("hybridnet", "hybridnet-medium")
+#: CP-SAT is skipped when less than this many seconds per problem remain for it.
+MIN_CPSAT_SECONDS: float = 0.01
+#: Where the returned schedule came from (``search_source``).
+SOURCES: tuple[str, ...] = ("policy", "edf", "local search", "cp-sat")
+
+
+def default_checkpoint() -> str:
+    """The first of :data:`DEFAULT_CHECKPOINTS` that is shipped."""
+    from hybridnet_rl.checkpoints import shipped_checkpoints
+
+    shipped = shipped_checkpoints()
+    return next((name for name in DEFAULT_CHECKPOINTS if name in shipped), DEFAULT_CHECKPOINTS[-1])
+
+
+@register_solver("hybridnet-search")
+class PolicySearchSolver(Solver):
+    """HybridNet samples and EDF, improved by local search, then by hinted CP-SAT.
+
+    Args:
+        time_limit: seconds per problem (and round) for the whole method.
+        samples: schedules sampled from the policy per problem (0: EDF alone starts).
+        checkpoint: HybridNet checkpoint path or shipped name (default
+            :func:`default_checkpoint`).
+        local_search: run step 2.
+        cpsat: run step 3.
+        search_share: share of the time left after step 1 that the local search may use when
+            CP-SAT follows.
+        neighbours, patience: see :class:`~hybridnet_rl.solvers.local_search.LocalSearch`.
+        num_workers: CP-SAT search workers.
+        order_retries: CP-SAT re-solves under the reference semantics (see
+            :class:`~hybridnet_rl.solvers.cpsat.CPSATSolver`); each may take the whole CP-SAT
+            limit again, so the default 0 keeps the budget.
+        duration_key, semantics, seed, restrict_same_time: see
+            :class:`~hybridnet_rl.solvers.base.Solver`. ``seed`` seeds the policy's sampling and
+            the moves once, at construction, so successive rounds draw differently.
+
+    Attributes:
+        stats: one dict per call: seconds per problem of each step, the local search's
+            iterations and evaluator throughput, and which step's schedule was returned.
+    """
+
+    def __init__(
+        self,
+        time_limit: float = 1.0,
+        samples: int = 16,
+        checkpoint: str | Path | None = None,
+        local_search: bool = True,
+        cpsat: bool = True,
+        search_share: float = 0.3,
+        neighbours: int = 64,
+        patience: int = 50,
+        num_workers: int = 1,
+        order_retries: int = 0,
+        **kwargs,
+    ) -> None:
+        super().__init__(**kwargs)
+        if not 0 < time_limit < float("inf"):
+            raise ValueError(f"time_limit must be a positive, finite number, got {time_limit}")
+        if samples < 0 or not 0 <= search_share <= 1:
+            raise ValueError("samples must be >= 0 and search_share in [0, 1]")
+        from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
+
+        self.time_limit = float(time_limit)
+        self.samples = samples
+        self.checkpoint = str(checkpoint or default_checkpoint())
+        self.policy = None
+        if samples:
+            self.policy = load_policy(resolve_checkpoint(self.checkpoint), policy="hybridnet")
+            self.policy.eval()
+        self.use_local_search = local_search
+        self.use_cpsat = cpsat
+        self.search_share = search_share
+        self.search = LocalSearch(
+            semantics=self.semantics,
+            duration_key=self.duration_key,
+            neighbours=neighbours,
+            patience=patience,
+            restrict_same_time=self.restrict_same_time,
+        )
+        self.num_workers = num_workers
+        self.order_retries = order_retries
+        self.generator = torch.Generator().manual_seed(self.seed)
+        self.stats: list[dict[str, float]] = []
+
+    @torch.no_grad()
+    def _starts(self, td: TensorDict, dur: torch.Tensor) -> torch.Tensor:
+        """``[B, samples + 1, N, 2]``: the policy's samples, then EDF's schedule."""
+        b = td.batch_size[0]
+        edf = edf_schedule(td, dur)["action"][:, None]
+        if not self.samples:
+            return edf
+        sampled = self.policy.rollout(td, "sample", self.samples, self.generator).action
+        return torch.cat((sampled.view(b, self.samples, *edf.shape[2:]), edf), 1)
+
+    def _best(self, plan: TensorDict, cand: torch.Tensor):
+        """Per problem the best of ``cand`` ``[B, K, N, 2]``: ``(action, key, index)``."""
+        b, k = cand.shape[:2]
+        key, second = self.search.score(
+            plan[torch.arange(b).repeat_interleave(k)], cand.flatten(0, 1)
+        )
+        pick = self.search.lexicographic_best(key.view(b, k), second.view(b, k))
+        rows = torch.arange(b)
+        return cand[rows, pick], key.view(b, k)[rows, pick], pick
+
+    def _cpsat(
+        self, td: TensorDict, hint: torch.Tensor, feasible: torch.Tensor, limit: float
+    ) -> TensorDict:
+        """CP-SAT hinted with ``hint``; only feasible hints are repaired (see ``repair_hint`` of
+        :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`: repairing an infeasible one can abort
+        the process)."""
+        out = None
+        for repair in (True, False):
+            rows = (feasible == repair).nonzero().squeeze(1)
+            if len(rows) == 0:
+                continue
+            solver = CPSATSolver(
+                time_limit=limit,
+                num_workers=self.num_workers,
+                order_retries=self.order_retries,
+                repair_hint=repair,
+                duration_key=self.duration_key,
+                semantics=self.semantics,
+                seed=self.seed,
+            )
+            part = solver.solve(td[rows], hint=hint[rows]).exclude("solver_incumbents")
+            if out is None:
+                b = td.batch_size[0]
+                out = TensorDict(
+                    {k: v.new_zeros((b, *v.shape[1:])) for k, v in part.items()}, batch_size=[b]
+                )
+            out[rows] = part
+        return out
+
+    def solve(self, td: TensorDict) -> TensorDict:
+        dur = planning_inputs(td, self.duration_key)
+        b = td.batch_size[0]
+        tic = time.perf_counter()
+        budget = self.time_limit * b
+        plan = self.search.plan(td)
+        action, key, pick = self._best(plan, self._starts(td, dur))
+        source = torch.where(pick == self.samples, 1, 0)
+        start_s = time.perf_counter() - tic
+        stats = {"start_s": start_s / b, "search_s": 0.0, "cpsat_s": 0.0}
+        if self.use_local_search:
+            left = budget - start_s
+            share = left * self.search_share if self.use_cpsat else left
+            res = self.search(td, action, max(share, 0.0), self.generator)
+            source = torch.where(res.key < key, 2, source)
+            action, key = res.action, res.key
+            stats.update(
+                search_s=res.seconds / b,
+                iterations=res.iterations,
+                schedules_per_s=res.schedules_per_s,
+            )
+        batched_s = (time.perf_counter() - tic) / b
+        status = torch.zeros(b, dtype=torch.int64)
+        bound = torch.full((b,), float("nan"))
+        cpsat_wall = torch.zeros(b)
+        limit = self.time_limit - batched_s
+        if self.use_cpsat and limit >= MIN_CPSAT_SECONDS:
+            out = self._cpsat(td, action, key <= plan["horizon"].double(), limit)
+            status, bound, cpsat_wall = out["solver_status"], out["solver_bound"], out["solve_time"]
+            found = found_schedule(status)
+            c_key, _ = self.search.score(plan, out["action"])
+            better = found & (c_key < key)
+            action = torch.where(better[:, None, None], out["action"], action)
+            key = torch.where(better, c_key, key)
+            source = torch.where(better, 3, source)
+            stats["cpsat_s"] = float(cpsat_wall.mean())
+        feasible = key <= plan["horizon"].double()
+        makespan = torch.where(feasible, key, float("inf"))
+        final = torch.where(makespan <= bound.double(), SolverStatus.OPTIMAL, SolverStatus.FEASIBLE)
+        proven_none = status == SolverStatus.INFEASIBLE
+        final = torch.where(feasible, final, torch.where(proven_none, status, SolverStatus.NONE))
+        for idx, name in enumerate(SOURCES):
+            stats[f"from {name}"] = int((source == idx).sum())
+        self.stats.append(stats)
+        return TensorDict(
+            {
+                "action": action,
+                "solver_status": final.long(),
+                "solver_bound": bound.float(),
+                "solve_time": batched_s + cpsat_wall.float(),
+                "search_source": source,
+            },
+            batch_size=td.batch_size,
+        )
