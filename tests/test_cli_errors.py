@@ -114,6 +114,7 @@ def _out(name: str) -> list[str]:
 
 
 SOLVE_GEN = ["solve", "--method", "edf", "--generate", "small:2", "--rounds", "1"]
+SEARCH_GEN = ["solve", "--method", "hybridnet-search", "--generate", "small:2", "--rounds", "1"]
 BENCH_GEN = ["benchmark", "--methods", "edf", "--generate", "small:2", "--rounds", "1"]
 SHOW = ["show", "{data}/problem_0001.txt", "--method", "edf"]
 
@@ -303,6 +304,16 @@ BAD: list[Case] = [
     Case("time_limit_inf", [*SOLVE_GEN, "--time-limit", "inf", *_out("r.json")], r"inf: must be"),
     Case("time_limit_zero", [*SOLVE_GEN, "--time-limit", "0", *_out("r.json")], r"0.0: must be"),
     Case("workers_zero", [*SOLVE_GEN, "--workers", "0", *_out("r.json")], r"--workers 0: must"),
+    Case(
+        "search_time_limit_negative",
+        [*SEARCH_GEN, "--time-limit", "-1", *_out("r.json")],
+        r"--time-limit -1.0: must be a positive, finite number$",
+    ),
+    Case(
+        "search_time_limit_nan",
+        [*SEARCH_GEN, "--time-limit", "nan", *_out("r.json")],
+        r"--time-limit nan: must be",
+    ),
     Case(
         "samples_zero",
         ["solve", "--method", "hybridnet", "--generate", "small:2", "--samples", "0"],
