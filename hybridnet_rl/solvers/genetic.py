@@ -11,6 +11,7 @@ from hybridnet_rl.schedule import evaluate_schedule
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
 from hybridnet_rl.solvers.edf import edf_schedule
+from hybridnet_rl.solvers.local_search import other_agent
 
 #: Problem keys the evaluator reads (the planning durations are passed separately).
 _EVAL_KEYS = ("task_mask", "agent_mask", "deadline", "wait", "wait_mask", "horizon")
@@ -33,12 +34,7 @@ def mutate_allocation(
     out = action.clone()
     rows = torch.arange(len(action))
     pos = (torch.rand(len(action), generator=gen) * n_real).long()
-    current = out[rows, pos, 1]
-    weight = agent_mask.float()
-    weight[rows, current] = 0.0
-    alone = weight.sum(1) == 0
-    weight[alone, current[alone]] = 1.0
-    out[rows, pos, 1] = torch.multinomial(weight, 1, generator=gen).squeeze(1)
+    out[rows, pos, 1] = other_agent(out[rows, pos, 1], agent_mask, gen)
     return out
 
 
