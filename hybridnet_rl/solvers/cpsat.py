@@ -140,8 +140,9 @@ def solve_cpsat(
             grow quadratically in tasks (about 3 s more on a 42-task problem).
         repair_hint: CP-SAT's ``repair_hint`` for a ``hint``. OR-Tools 9.15 with one worker
             has aborted the whole process (``Check failed: heuristics.fixed_search != nullptr``)
-            when the time limit stopped it repairing an infeasible hint (EDF's schedule of a
-            generated XL problem, limits near 0.6 s); pass ``False`` for infeasible hints.
+            with it on, at short time limits on generated XL problems (EDF's infeasible
+            schedule as the hint, limits near 0.6 s; and within ``hybridnet-search`` with a
+            feasible hint); ``False`` avoids that, at the risk of CP-SAT dropping the hint.
 
     Raises:
         ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT

@@ -140,34 +140,21 @@ class PolicySearchSolver(Solver):
         rows = torch.arange(b)
         return cand[rows, pick], key.view(b, k)[rows, pick], pick
 
-    def _cpsat(
-        self, td: TensorDict, hint: torch.Tensor, feasible: torch.Tensor, limit: float
-    ) -> TensorDict:
-        """CP-SAT hinted with ``hint``; only feasible hints are repaired (see ``repair_hint`` of
-        :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`: repairing an infeasible one can abort
-        the process)."""
-        out = None
-        for repair in (True, False):
-            rows = (feasible == repair).nonzero().squeeze(1)
-            if len(rows) == 0:
-                continue
-            solver = CPSATSolver(
-                time_limit=limit,
-                num_workers=self.num_workers,
-                order_retries=self.order_retries,
-                repair_hint=repair,
-                duration_key=self.duration_key,
-                semantics=self.semantics,
-                seed=self.seed,
-            )
-            part = solver.solve(td[rows], hint=hint[rows]).exclude("solver_incumbents")
-            if out is None:
-                b = td.batch_size[0]
-                out = TensorDict(
-                    {k: v.new_zeros((b, *v.shape[1:])) for k, v in part.items()}, batch_size=[b]
-                )
-            out[rows] = part
-        return out
+    def _cpsat(self, td: TensorDict, hint: torch.Tensor, limit: float) -> TensorDict:
+        """CP-SAT hinted with ``hint``, without hint repair: with it, OR-Tools 9.15 aborted the
+        process at short limits on XL problems (see ``repair_hint`` of
+        :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`). Where CP-SAT drops the hint, the
+        hinted schedule is still kept as the answer unless CP-SAT finds a better one."""
+        solver = CPSATSolver(
+            time_limit=limit,
+            num_workers=self.num_workers,
+            order_retries=self.order_retries,
+            repair_hint=False,
+            duration_key=self.duration_key,
+            semantics=self.semantics,
+            seed=self.seed,
+        )
+        return solver.solve(td, hint=hint)
 
     def solve(self, td: TensorDict) -> TensorDict:
         dur = planning_inputs(td, self.duration_key)
@@ -196,7 +183,7 @@ class PolicySearchSolver(Solver):
         cpsat_wall = torch.zeros(b)
         limit = self.time_limit - batched_s
         if self.use_cpsat and limit >= MIN_CPSAT_SECONDS:
-            out = self._cpsat(td, action, key <= plan["horizon"].double(), limit)
+            out = self._cpsat(td, action, limit)
             status, bound, cpsat_wall = out["solver_status"], out["solver_bound"], out["solve_time"]
             found = found_schedule(status)
             c_key, _ = self.search.score(plan, out["action"])
