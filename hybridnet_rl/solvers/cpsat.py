@@ -100,7 +100,7 @@ def solve_cpsat(
     deterministic_limit: float | None = None,
     probing_level: int | None = None,
     prefix_minimum: np.ndarray | None = None,
-    repair_hint: bool = True,
+    repair_hint: bool = False,
 ) -> CPSATResult:
     """Solve one problem to optimality (or until ``time_limit``) with CP-SAT.
 
@@ -142,7 +142,9 @@ def solve_cpsat(
             has aborted the whole process (``Check failed: heuristics.fixed_search != nullptr``)
             with it on, at short time limits on generated XL problems (EDF's infeasible
             schedule as the hint, limits near 0.6 s; and within ``hybridnet-search`` with a
-            feasible hint); ``False`` avoids that, at the risk of CP-SAT dropping the hint.
+            feasible hint). Hence off by default: without it no abort has been seen, at the
+            risk of CP-SAT dropping the hint (callers that take the hint's schedule as their
+            own fallback, as ``cpsat-edf`` and ``hybridnet-search`` do, lose nothing by that).
 
     Raises:
         ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT
@@ -398,7 +400,7 @@ class CPSATSolver(Solver):
         order_retries: int = 2,
         deterministic_limit: float | None = None,
         probing_level: int | None = None,
-        repair_hint: bool = True,
+        repair_hint: bool = False,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)

@@ -3,7 +3,9 @@
 On 100-200-task problems CP-SAT with one worker often finds no schedule of its own within
 seconds, while EDF has one in milliseconds. This method gives EDF's schedule to CP-SAT as a
 solution hint and returns the better of the two, so it is never worse than EDF: EDF's schedule
-is its first incumbent, and CP-SAT can only improve on it.
+is its first incumbent, and CP-SAT can only improve on it. The hint is not repaired (see
+``repair_hint`` of :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`: OR-Tools 9.15 can abort the
+process repairing one at short limits).
 """
 
 from __future__ import annotations
