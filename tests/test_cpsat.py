@@ -177,11 +177,12 @@ def test_hint_is_the_first_incumbent(hint, makespan):
     assert plain[0, 1].item() != 19.0
 
 
+@pytest.mark.parametrize("hint_edf", [False, True])
 @pytest.mark.parametrize("scale, count", [("small", 8), ("medium", 4)])
-def test_edf_hinted_cpsat_starts_from_edf(scale, count):
+def test_cpsat_edf_starts_from_edf(scale, count, hint_edf):
     td = get_generator(scale, seed=3)(count)
     edf = get_solver("edf")(td.clone())
-    hinted = get_solver("cpsat-edf", time_limit=5.0)(td.clone())
+    hinted = get_solver("cpsat-edf", time_limit=5.0, hint_edf=hint_edf)(td.clone())
     log = hinted["solver_incumbents"]
     edf_res = evaluate_schedule(td, edf["action"])
     ok = edf_res["feasible"]

@@ -1,11 +1,14 @@
-"""CP-SAT warm-started from EDF's schedule (``--method cpsat-edf``).
+"""CP-SAT with EDF's schedule as its first incumbent and its fallback (``--method cpsat-edf``).
 
 On 100-200-task problems CP-SAT with one worker often finds no schedule of its own within
-seconds, while EDF has one in milliseconds. This method gives EDF's schedule to CP-SAT as a
-solution hint and returns the better of the two, so it is never worse than EDF: EDF's schedule
-is its first incumbent, and CP-SAT can only improve on it. The hint is not repaired (see
-``repair_hint`` of :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`: OR-Tools 9.15 can abort the
-process repairing one at short limits).
+seconds, while EDF has one in milliseconds. This method runs both and returns the better, so it
+is never worse than EDF, and it is CP-SAT wherever CP-SAT finds something better.
+
+EDF's schedule is not given to CP-SAT as a solution hint by default (``hint_edf``): without hint
+repair (off by default, see ``repair_hint`` of :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`:
+OR-Tools 9.15 can abort the process repairing one) CP-SAT kept the hinted schedule and found
+worse ones than on its own (4 generated XL problems, 10 s: hinted 588 / 564 where unhinted
+found 473 / 439; with repair 497 / 440).
 """
 
 from __future__ import annotations
@@ -24,14 +27,20 @@ from hybridnet_rl.solvers.edf import EDFSolver
 
 
 @register_solver("cpsat-edf")
-class EDFHintedCPSATSolver(CPSATSolver):
-    """:class:`~hybridnet_rl.solvers.cpsat.CPSATSolver` started from EDF's schedule.
+class EDFFallbackCPSATSolver(CPSATSolver):
+    """:class:`~hybridnet_rl.solvers.cpsat.CPSATSolver` with EDF's schedule as its fallback.
 
-    Takes the same arguments. Where EDF's schedule is feasible (on the planning durations, under
-    the solver's semantics) and CP-SAT returns nothing better, EDF's schedule is the answer
+    Takes the same arguments, and ``hint_edf`` (give EDF's schedule to CP-SAT as a solution
+    hint too; see the module's note on why it is off by default). Where EDF's schedule is
+    feasible (on the planning durations, under the solver's semantics) and CP-SAT returns
+    nothing better, EDF's schedule is the answer
     (status ``FEASIBLE``, or ``OPTIMAL`` where CP-SAT's bound proves it). ``solve_time`` and the
     incumbent log include EDF's time; the time limit applies to CP-SAT alone.
     """
+
+    def __init__(self, *, hint_edf: bool = False, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.hint_edf = hint_edf
 
     def solve(self, td: TensorDict) -> TensorDict:
         b = td.batch_size[0]
@@ -41,7 +50,7 @@ class EDFHintedCPSATSolver(CPSATSolver):
             td, edf["action"], self.semantics, durations=planning_inputs(td, self.duration_key)
         )
         edf_seconds = (time.perf_counter() - tic) / b
-        out = super().solve(td, hint=edf["action"])
+        out = super().solve(td, hint=edf["action"] if self.hint_edf else None)
         mine = out["solver_incumbents"]
         mine[..., 0] += edf_seconds
         edf_ok = edf_res["feasible"]
