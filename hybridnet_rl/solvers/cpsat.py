@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -86,6 +88,20 @@ def _scaled(values: np.ndarray, what: str) -> None:
         )
 
 
+def _as_problem_error(solve: Callable[..., CPSATResult]) -> Callable[..., CPSATResult]:
+    """OR-Tools' own range and type checks (OverflowError, TypeError) as one ProblemError."""
+
+    @functools.wraps(solve)
+    def checked(*args, **kwargs) -> CPSATResult:
+        try:
+            return solve(*args, **kwargs)
+        except (OverflowError, TypeError) as err:
+            raise ProblemError(f"CP-SAT cannot represent this problem: {err}") from None
+
+    return checked
+
+
+@_as_problem_error
 def solve_cpsat(
     dur: np.ndarray,
     deadline: np.ndarray,
@@ -142,51 +158,14 @@ def solve_cpsat(
             has aborted the whole process (``Check failed: heuristics.fixed_search != nullptr``)
             with it on, at short time limits on generated XL problems (EDF's infeasible
             schedule as the hint, limits near 0.6 s; and within ``hybridnet-search`` with a
-            feasible hint). Hence off by default: without it no abort has been seen, at the
-            risk of CP-SAT dropping the hint (callers that take the hint's schedule as their
-            own fallback, as ``cpsat-edf`` and ``hybridnet-search`` do, lose nothing by that).
+            feasible hint). Hence off by default: without it no abort has been seen, but
+            CP-SAT may drop the hint or stay near it (``cpsat-edf`` measured worse schedules
+            with EDF's unrepaired hint than without a hint, so it gives none by default).
 
     Raises:
         ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT
             rejects the model.
     """
-    try:
-        return _solve(
-            dur,
-            deadline,
-            waits,
-            horizon,
-            time_limit,
-            num_workers,
-            seed,
-            time_scale,
-            hint,
-            max_makespan,
-            deterministic_limit,
-            probing_level,
-            prefix_minimum,
-            repair_hint,
-        )
-    except (OverflowError, TypeError) as err:  # OR-Tools' own range and type checks
-        raise ProblemError(f"CP-SAT cannot represent this problem: {err}") from None
-
-
-def _solve(
-    dur,
-    deadline,
-    waits,
-    horizon,
-    time_limit,
-    num_workers,
-    seed,
-    time_scale,
-    hint,
-    max_makespan,
-    det_limit,
-    probing_level,
-    prefix_minimum,
-    repair_hint,
-):
     tic = time.perf_counter()
     n, m = dur.shape
     _scaled(dur * time_scale, "durations")
@@ -242,8 +221,8 @@ def _solve(
     solver.parameters.max_time_in_seconds = float(time_limit)
     solver.parameters.num_workers = int(num_workers)
     solver.parameters.random_seed = int(seed)
-    if det_limit is not None:
-        solver.parameters.max_deterministic_time = float(det_limit)
+    if deterministic_limit is not None:
+        solver.parameters.max_deterministic_time = float(deterministic_limit)
     if probing_level is not None:
         solver.parameters.cp_model_probing_level = int(probing_level)
     if hint is not None and repair_hint:
