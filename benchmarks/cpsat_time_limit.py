@@ -115,7 +115,7 @@ def main() -> None:
     load = os.getloadavg()[0]
     lines = [
         "# CP-SAT against its time limit"
-        + ("" if args.method == "cpsat" else f" ({args.method}: started from EDF's schedule)"),
+        + ("" if args.method == "cpsat" else f" ({args.method}: EDF's schedule as fallback)"),
         "",
         f"`python benchmarks/cpsat_time_limit.py --xl {args.xl} --xxl {args.xxl} "
         f"--limits {args.limits} --workers {args.workers}"
