@@ -194,7 +194,8 @@ def test_reference_feasibility_equals_exact(name):
     )
     ref_ok = evaluate_schedule(td, ref["action"], "reference")["feasible"]
     assert torch.equal(ref_ok, ref_ok & found_schedule(ref["solver_status"]))
-    proven = ref["solver_status"] == SolverStatus.INFEASIBLE
+    # exact-feasible problems that CP-SAT proves no schedule of passes the prefix rule
+    proven = (ref["solver_status"] == SolverStatus.INFEASIBLE) & ex_ok
     assert proven.nonzero().flatten().tolist() == PROVEN_INFEASIBLE[name]
     missed = (ex_ok & ~proven & ~ref_ok).nonzero()
     assert torch.equal(ref_ok, ex_ok & ~proven), f"fails the prefix rule: {missed}"
