@@ -129,6 +129,18 @@ def check_seed(seed: int, flag: str = "--seed") -> None:
         raise UserError(f"{flag} {seed}: a seed must be a non-negative integer")
 
 
+def check_time_limit(time_limit: float) -> None:
+    """Refuse a ``--time-limit`` that is not a positive, finite number of seconds."""
+    if not 0 < time_limit < math.inf:  # also nan
+        raise UserError(f"--time-limit {time_limit}: must be a positive, finite number")
+
+
+def check_workers(workers: int) -> None:
+    """Refuse a ``--workers`` count below 1."""
+    if workers < 1:
+        raise UserError(f"--workers {workers}: must be at least 1")
+
+
 def _check_parents(path: Path, flag: str) -> None:
     """Refuse ``path`` when its nearest existing ancestor is a file or not writable."""
     parent = next(p for p in path.absolute().parents if p.exists())
@@ -161,10 +173,10 @@ def check_run_arguments(args: argparse.Namespace) -> None:
     if args.samples < 1:
         raise UserError(f"--samples must be at least 1, got {args.samples}")
     check_seed(args.seed)
-    if args.time_limit is not None and not (0 < args.time_limit < math.inf):
-        raise UserError(f"--time-limit {args.time_limit}: must be a positive, finite number")
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers {args.workers}: must be at least 1")
+    if args.time_limit is not None:
+        check_time_limit(args.time_limit)
+    if args.workers is not None:
+        check_workers(args.workers)
 
 
 def parse_generate(spec: str) -> tuple[str, int, int]:

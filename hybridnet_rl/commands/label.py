@@ -11,13 +11,14 @@ change); the same ``--out`` with other problems, time limit or chunk size is ref
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from hybridnet_rl.commands.common import (
     add_team_arguments,
     check_out_folder,
     check_seed,
+    check_time_limit,
+    check_workers,
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
@@ -66,10 +67,8 @@ def label_config(args: argparse.Namespace) -> LabelConfig:
     if args.num < 1:
         raise UserError(f"--num {args.num}: must be at least 1")
     check_seed(args.seed)
-    if not 0 < args.time_limit < math.inf:
-        raise UserError(f"--time-limit {args.time_limit}: must be a positive, finite number")
-    if args.workers < 1:
-        raise UserError(f"--workers {args.workers}: must be at least 1")
+    check_time_limit(args.time_limit)
+    check_workers(args.workers)
     if args.chunk_size < 1:
         raise UserError(f"--chunk-size {args.chunk_size}: must be at least 1")
     generator = generator_from_args(args, args.preset, args.seed, learning=args.learning)
