@@ -183,14 +183,22 @@ def test_imitation_loss_decreases_on_a_tiny_labelled_set(label_dir):
         out["loss_imitation"].backward()
         optim.step()
         losses.append(out["loss_imitation"].item())
-    assert losses[-1] < losses[0] - 0.5, losses
+    assert losses[-1] < 0.9 * losses[0], losses  # per pair, so relative
     # the same teacher-forcing path as self-imitation: its loss of one sample is the same
     batch["next", "reward"] = torch.zeros(len(batch), 1)
     batch["next", "feasible"] = torch.ones(len(batch), 1, dtype=torch.bool)
     with torch.no_grad():
         mine = loss_fn(batch.unsqueeze(1))["loss_imitation"]
-        theirs = SelfImitationLoss(policy, num_samples=1)(batch.unsqueeze(1))["loss_imitation"]
-    torch.testing.assert_close(mine, theirs)
+        theirs = torch.stack(
+            [
+                SelfImitationLoss(policy, num_samples=1)(row.unsqueeze(0).unsqueeze(1))[
+                    "loss_imitation"
+                ]
+                / row["task_mask"].sum()
+                for row in batch
+            ]
+        ).mean()
+    torch.testing.assert_close(mine, theirs)  # ImitationLoss is per pair
 
 
 def test_sampler_draws_only_problems_with_a_schedule(label_dir):
@@ -201,6 +209,39 @@ def test_sampler_draws_only_problems_with_a_schedule(label_dir):
     assert torch.equal(sampler(4)["problem_index"], first["problem_index"])
     assert len(sampler(50)) == 50  # more than the set: drawn with replacement
     assert set(sampler.batch([]).keys()) == set(first.keys())
+
+
+@pytest.fixture(scope="module")
+def other_label_dir(tmp_path_factory):
+    """A second set of another task range and team (a curriculum of two label sets)."""
+    folder = tmp_path_factory.mktemp("labels") / "other"
+    generator = ProblemGenerator(num_tasks=(3, 4), num_robots=1, num_humans=1)
+    write_label_set(folder, LabelConfig.of(generator, 0, 4, 10.0, 4), progress=False)
+    return folder
+
+
+def test_sampler_takes_turns_over_label_sets(label_dir, other_label_dir):
+    sampler = LabelSampler([label_dir, other_label_dir], seed=0)
+    widths = set()
+    for seed in range(12):
+        sampler.reseed(seed)
+        batch = sampler(3)
+        width = batch["durations"].shape[-2]
+        assert width == sampler.batch([])["durations"].shape[-2]  # one set per batch
+        widths.add(width)
+    assert widths == {7, 4}  # both sets are drawn
+    sampler.reseed(5)
+    sampler.select(6)  # a block of step 6 draws from step 6's set
+    assert sampler.current == sampler.pick_set(6)
+
+
+def test_sampler_refuses_sets_of_different_duration_ranges(label_dir, tmp_path):
+    generator = ProblemGenerator(num_tasks=3, num_robots=1, num_humans=1, duration_range=(2, 9))
+    write_label_set(tmp_path / "d", LabelConfig.of(generator, 0, 2, 10.0, 2), progress=False)
+    with pytest.raises(LabelError, match="duration ranges differ"):
+        LabelSampler([label_dir, tmp_path / "d"])
+    with pytest.raises(LabelError, match="no label folder"):
+        LabelSampler([])
 
 
 def test_imitation_recipe_smoke_run(label_dir, tmp_path):
@@ -243,7 +284,8 @@ def _run_config(**trainer) -> dict:
     [
         ({"objective": "imitation"}, r"trainer.labels=null: trainer.objective=imitation fits"),
         ({"labels": "x"}, r"trainer.labels=x: only read by trainer.objective=imitation"),
-        ({"objective": "imitation", "labels": 3}, r"trainer.labels=3: must be a folder"),
+        ({"objective": "imitation", "labels": 3}, r"trainer.labels=3: must be a folder or a"),
+        ({"objective": "imitation", "labels": []}, r"trainer.labels=\[\]: must be a folder or"),
         ({"objective": "imitation", "labels": "{tmp}/none"}, r"none: not a label folder"),
         ({"objective": "imitating"}, r"trainer.objective=imitating: must be one of"),
     ],

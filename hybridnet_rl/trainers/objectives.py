@@ -177,8 +177,9 @@ class ImitationLoss(_PolicyLoss):
     The batch holds labelled problems (``hybridnet-rl label``) whose ``action`` is CP-SAT's
     schedule in the canonical order of :mod:`hybridnet_rl.labels`: by earliest start time
     under the exact evaluator, then finish time, then task id. The policy decodes that list
-    step by step (agent, then task), and the loss is ``-(log pi_agent + log pi_task)`` summed
-    over the schedule's pairs, averaged over problems, minus an optional entropy bonus. Only
+    step by step (agent, then task), and the loss is ``-(log pi_agent + log pi_task)`` averaged
+    over the schedule's pairs and then over problems, minus an optional entropy bonus (per
+    pair too), so that label sets of any task count weigh alike. Only
     the first round is scored: labels are schedules of the problem as generated.
 
     Args:
@@ -214,7 +215,8 @@ class ImitationLoss(_PolicyLoss):
         first = tensordict[:, 0] if tensordict.batch_dims == 2 else tensordict
         out = teacher_forced(self.actor_network, first, first.get(self.tensor_keys.action))
         pairs = first["task_mask"].sum(-1).clamp(min=1)
-        loss = -(out.log_prob + self.entropy_coef * out.entropy).mean()
+        # per pair, so that a step of 200-task labels weighs as much as one of 10-task labels
+        loss = -((out.log_prob + self.entropy_coef * out.entropy) / pairs).mean()
         return TensorDict(
             {
                 "loss_imitation": loss,

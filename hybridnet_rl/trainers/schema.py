@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from hybridnet_rl.checkpoints import CheckpointError, read_policy_state, resolve_checkpoint
@@ -130,7 +130,7 @@ RULES: dict[str, Callable] = {
     "trainer.gamma": _within(0.0, 1.0),
     "trainer.baseline": _one_of(BASELINES),
     "trainer.objective": _one_of(OBJECTIVES),
-    "trainer.labels": lambda v: None if v is None or isinstance(v, str) else "must be a folder",
+    "trainer.labels": lambda v: _label_folders_error(v),
     "policy.hidden_dim": _at_least(1),
     "policy.num_heads": _at_least(1),
     "policy.num_layers": _at_least(1),
@@ -307,6 +307,15 @@ def _check_generator(node: Mapping) -> None:
         raise _fail(f"env.generator.{key}", node.get(key), cause)
 
 
+def _label_folders_error(value) -> str | None:
+    """Why ``trainer.labels`` is neither ``None``, a folder nor a non-empty list of folders."""
+    if value is None or isinstance(value, str):
+        return None
+    if isinstance(value, Sequence) and value and all(isinstance(v, str) for v in value):
+        return None
+    return "must be a folder or a non-empty list of folders"
+
+
 def _check_labels(trainer: Mapping, files: bool) -> None:
     """``trainer.labels`` is given exactly for the objectives that read it (``files``: and is
     a complete label set with at least one schedule)."""
@@ -328,7 +337,9 @@ def _check_labels(trainer: Mapping, files: bool) -> None:
         try:
             LabelSampler(labels)
         except LabelError as err:
-            cause = str(err).removeprefix(f"{labels}: ").removeprefix(f"{Path(labels)}: ")
+            cause = str(err)
+            if isinstance(labels, str):
+                cause = cause.removeprefix(f"{labels}: ").removeprefix(f"{Path(labels)}: ")
             raise _fail("trainer.labels", labels, cause) from None
 
 

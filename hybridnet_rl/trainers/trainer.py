@@ -116,7 +116,8 @@ class HybridNetTrainer(Trainer):
             the CP-SAT schedules of ``labels``; each step draws ``num_problems`` of its
             problems that have one and plays their labels for one round, whatever
             ``env.rounds`` and ``num_samples`` say; no baseline).
-        labels: the label folder of ``imitation`` (written by ``hybridnet-rl label``).
+        labels: the label folder of ``imitation`` (written by ``hybridnet-rl label``), or a
+            list of folders that take turns by step (:class:`LabelSampler`).
         steps: optimizer steps in total.
         baseline: baseline name (:data:`~hybridnet_rl.trainers.baselines.BASELINES`) or instance.
         baseline_options: keyword arguments of a named baseline.
@@ -161,7 +162,7 @@ class HybridNetTrainer(Trainer):
         num_blocks: int = 1,
         num_samples: int = 8,
         objective: str = "reinforce",
-        labels: str | Path | None = None,
+        labels: str | Path | list[str | Path] | None = None,
         steps: int = 1000,
         baseline: str | Baseline = "batch_mean",
         baseline_options: dict | None = None,
