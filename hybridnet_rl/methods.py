@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
+from hybridnet_rl.checkpoints import default_policy_checkpoint, load_policy, resolve_checkpoint
 from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy
 from hybridnet_rl.solvers.base import SOLVERS, Solver, get_solver
@@ -98,6 +98,7 @@ def build_method(
     """
     settings = RunSettings() if settings is None else settings
     if name in POLICIES:
+        checkpoint = checkpoint if checkpoint is not None else default_policy_checkpoint(name)
         if checkpoint is None:
             warnings.warn(f"{name}: no --checkpoint given, using an untrained policy", stacklevel=2)
             policy = POLICIES[name]()

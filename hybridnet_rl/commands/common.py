@@ -115,7 +115,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         help="seconds per problem of CP-SAT and hybridnet-search (default 20 and 1)",
     )
     parser.add_argument("--workers", type=int, default=None, help="CP-SAT search workers")
-    parser.add_argument("--checkpoint", default=None, help="policy checkpoint path or name")
+    parser.add_argument(
+        "--checkpoint",
+        default=None,
+        help="policy checkpoint path or name (hybridnet: the shipped generalist by default)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
         "--device", default="cpu", help="where policies and the evaluator run (cpu, cuda, ...)"

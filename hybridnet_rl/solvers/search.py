@@ -33,9 +33,8 @@ from hybridnet_rl.solvers.cpsat import CPSATSolver
 from hybridnet_rl.solvers.edf import edf_schedule
 from hybridnet_rl.solvers.local_search import LocalSearch
 
-#: Shipped checkpoints tried in order when none is given: the generalist once it ships, else the
-#: paper's medium-scale policy.
-DEFAULT_CHECKPOINTS: tuple[str, ...] = ("hybridnet", "hybridnet-medium")
+#: The checkpoint when none is given and the generalist is not shipped: the paper's medium one.
+FALLBACK_CHECKPOINT: str = "hybridnet-medium"
 #: CP-SAT is skipped when less than this many seconds per problem remain for it.
 MIN_CPSAT_SECONDS: float = 0.01
 #: Where the returned schedule came from (``search_source``).
@@ -43,11 +42,11 @@ SOURCES: tuple[str, ...] = ("policy", "edf", "local search", "cp-sat")
 
 
 def default_checkpoint() -> str:
-    """The first of :data:`DEFAULT_CHECKPOINTS` that is shipped."""
-    from hybridnet_rl.checkpoints import shipped_checkpoints
+    """The ``hybridnet`` method's default checkpoint (the generalist), else
+    :data:`FALLBACK_CHECKPOINT`."""
+    from hybridnet_rl.checkpoints import default_policy_checkpoint
 
-    shipped = shipped_checkpoints()
-    return next((name for name in DEFAULT_CHECKPOINTS if name in shipped), DEFAULT_CHECKPOINTS[-1])
+    return default_policy_checkpoint("hybridnet") or FALLBACK_CHECKPOINT
 
 
 @register_solver("hybridnet-search")

@@ -52,7 +52,9 @@ class LabelSampler:
     """
 
     def __init__(
-        self, labels: LabelSet | str | Path | Sequence[LabelSet | str | Path], seed: int | None = None
+        self,
+        labels: LabelSet | str | Path | Sequence[LabelSet | str | Path],
+        seed: int | None = None,
     ) -> None:
         given = [labels] if isinstance(labels, (LabelSet, str, Path)) else list(labels)
         if not given:
