@@ -1,7 +1,8 @@
 """``hybridnet-rl demo``: generate problems, solve them with every method, table + Gantt chart.
 
-Uses the shipped HybridNet checkpoint of the chosen scale when the package has one (or the one
-``--checkpoint`` names). The Gantt chart shows the first problem the first method scheduled
+Runs HybridNet with the shipped generalist checkpoint ``hybridnet`` (any scale and team), else
+the shipped checkpoint of the chosen scale when the package has one, or the one ``--checkpoint``
+names. The Gantt chart shows the first problem the first method scheduled
 feasibly, or says in its title that none was.
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.checkpoints import CHECKPOINT_DIR
+from hybridnet_rl.checkpoints import CHECKPOINT_DIR, default_policy_checkpoint
 from hybridnet_rl.commands.benchmark import build_methods, solve_all, summarize
 from hybridnet_rl.commands.common import (
     add_run_arguments,
@@ -42,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     check_out_folder(args.out)
     settings = run_settings(args)
     shipped = CHECKPOINT_DIR / f"hybridnet-{args.scale}.pt"
-    checkpoint = args.checkpoint or (str(shipped) if shipped.is_file() else None)
+    checkpoint = args.checkpoint or default_policy_checkpoint("hybridnet")
+    checkpoint = checkpoint or (str(shipped) if shipped.is_file() else None)
     methods = list(BASELINES)
     if checkpoint is not None:
         methods.insert(0, "hybridnet")

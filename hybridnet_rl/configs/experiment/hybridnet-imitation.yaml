@@ -6,21 +6,21 @@
 # step (trainer.labels is a list); the loss is per scheduled pair, so every size weighs alike.
 # The policy has the scale-invariant features, so one set of weights serves every task count.
 # Label first (each command resumable: rerun it after a kill), then train (resumable with
-# `hybridnet-rl train --resume runs/hybridnet-generalist-imitation`):
+# `hybridnet-rl train --resume runs/hybridnet-imitation`):
 #   hybridnet-rl label --preset small --num 1024 --seed 1 --time-limit 1 --workers 2 --out labels/small
 #   hybridnet-rl label --preset medium --num 1024 --seed 1 --time-limit 2 --workers 2 --out labels/medium
 #   hybridnet-rl label --preset large --num 768 --seed 1 --time-limit 2 --workers 2 --out labels/large
 #   hybridnet-rl label --tasks 20:60 --robots 1 --humans 2 --num 256 --seed 1 --time-limit 2 --workers 2 --out labels/n20-60-r1-h2
 #   hybridnet-rl label --tasks 20:60 --robots 3 --humans 3 --num 256 --seed 1 --time-limit 2 --workers 2 --out labels/n20-60-r3-h3
 #   hybridnet-rl label --preset xl --num 256 --seed 1 --time-limit 4 --workers 2 --out labels/xl
-#   hybridnet-rl train experiment=hybridnet-generalist-imitation
+#   hybridnet-rl train experiment=hybridnet-imitation
 # Validation: 48 generated problems of the same six components (seed 1234, not the labels'
 # stream), greedy and best of 16, exact semantics, one round; never the paper's test sets.
 defaults:
   - override /env: mix
   - override /policy: hybridnet
 
-name: hybridnet-generalist-imitation
+name: hybridnet-imitation
 env:
   semantics: exact
   rounds: 1
@@ -45,10 +45,10 @@ trainer:
     - labels/n20-60-r3-h3
     - labels/xl
   num_problems: 32
-  steps: 1200
+  steps: 2000
   lr: 1.0e-3
-  lr_decay_every: 600
-  val_every: 200
+  lr_decay_every: 800
+  val_every: 250
   checkpoint_every: 50
   validation:
     num_problems: 48
