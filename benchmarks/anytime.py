@@ -9,6 +9,11 @@ run (``benchmarks/results/anytime*``) used the settings below on the shared 2-co
 thread; the CPU budget set the problem counts, the CP-SAT caps and the largest K at XL and XXL.
 
     nice python benchmarks/anytime.py [--scales small,medium] [--out benchmarks/results]
+        [--cache DIR] [--cpsat-only]
+
+``--cache DIR`` keeps CP-SAT's longest run per scale (most of the benchmark's time) and reuses it
+on the same problems; ``--cpsat-only`` only fills that cache, so a later run adding methods
+reads CP-SAT's curve, wall times included, from the run that filled it.
 
 Single scales are also ``hybridnet-rl benchmark --anytime --generate xl:10 --methods
 edf,genetic,hybridnet:hybridnet-medium-greedy-rollout --time-limit 20 --samples 16 --out DIR``.
@@ -46,21 +51,32 @@ SETTINGS: dict[str, ScaleSettings] = {
         20,
         60.0,
         (0, 1, 2, 5, 10, 20, 50, 100),
-        {"hybridnet:hybridnet-small": 256, "hetgat:hetgat-small-batch-mean": 64},
+        {
+            "hybridnet:hybridnet": 256,
+            "hybridnet-search": 16,
+            "hybridnet:hybridnet-small": 256,
+            "hetgat:hetgat-small-batch-mean": 64,
+        },
     ),
     "medium": ScaleSettings(
         20,
         60.0,
         (0, 1, 2, 5, 10, 20, 50, 100),
-        {"hybridnet:hybridnet-medium": 256, "hetgat:hetgat-small-batch-mean": 16},
+        {
+            "hybridnet:hybridnet": 256,
+            "hybridnet-search": 16,
+            "hybridnet:hybridnet-medium": 256,
+            "hetgat:hetgat-small-batch-mean": 16,
+        },
     ),
     "large": ScaleSettings(
         10,
         60.0,
         (0, 1, 2, 5, 10, 20, 50, 100),
         {
+            "hybridnet:hybridnet": 256,
+            "hybridnet-search": 16,
             "hybridnet:hybridnet-medium-greedy-rollout": 256,
-            "hybridnet:hybridnet-small-greedy-rollout": 256,
         },
     ),
     "xl": ScaleSettings(
@@ -68,21 +84,31 @@ SETTINGS: dict[str, ScaleSettings] = {
         60.0,
         (0, 1, 5, 20, 50),
         {
+            "hybridnet:hybridnet": 256,
+            "hybridnet-search": 16,
             "hybridnet:hybridnet-medium-greedy-rollout": 256,
-            "hybridnet:hybridnet-small-greedy-rollout": 256,
         },
     ),
     "xxl": ScaleSettings(
-        5, 60.0, (0, 1, 5, 20, 50), {"hybridnet:hybridnet-medium-greedy-rollout": 256}
+        5,
+        60.0,
+        (0, 1, 5, 20, 50),
+        {
+            "hybridnet:hybridnet": 256,
+            "hybridnet-search": 16,
+            "hybridnet:hybridnet-medium-greedy-rollout": 256,
+        },
     ),
 }
 
 
-def run_scale(scale: str, s: ScaleSettings, seed: int, progress: bool) -> tuple[str, list]:
+def run_scale(
+    scale: str, s: ScaleSettings, seed: int, progress: bool, cache, cpsat_only: bool = False
+) -> tuple[str, list]:
     gen = get_generator(scale, seed=seed)
     problems = gen(s.count)
-    methods = [MethodSpec("edf"), MethodSpec("genetic")]
-    for text, k in s.policies.items():
+    methods = [] if cpsat_only else [MethodSpec("edf"), MethodSpec("genetic")]
+    for text, k in ({} if cpsat_only else s.policies).items():
         spec = MethodSpec.parse(text)
         spec.max_samples = k
         methods.append(spec)
@@ -95,6 +121,7 @@ def run_scale(scale: str, s: ScaleSettings, seed: int, progress: bool) -> tuple[
         settings=RunSettings(seed=seed),
         progress=progress,
         log=lambda line: print(f"[{scale}] {line}", flush=True),
+        cache_dir=cache,
     )
     title = (
         f"{scale}: {s.count} generated problems ({gen.describe()}, seed {seed}), 1 round, exact "
@@ -110,6 +137,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     parser.add_argument("--progress", action="store_true")
+    parser.add_argument("--cache", type=Path, default=None, help="keep/reuse CP-SAT's runs here")
+    parser.add_argument("--cpsat-only", action="store_true", help="only fill --cache")
     parser.add_argument(
         "--quick", action="store_true", help="smoke run: 2 problems, CP-SAT 0.5 s, K <= 2"
     )
@@ -121,7 +150,9 @@ def main() -> None:
         s = SETTINGS[scale]
         if args.quick:
             s = ScaleSettings(2, 0.5, (0, 1), {policy: 2 for policy in s.policies})
-        title, points = run_scale(scale, s, args.seed, args.progress)
+        title, points = run_scale(scale, s, args.seed, args.progress, args.cache, args.cpsat_only)
+        if args.cpsat_only:
+            continue
         sections.append(markdown(points, title))
         plot(points, args.out / f"anytime_{scale}.png", title)
         payload[scale] = {"title": title, "points": [vars(p) for p in points]}

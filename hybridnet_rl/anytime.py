@@ -20,9 +20,12 @@ where CP-SAT proved optimality. Problems CP-SAT proves infeasible are left out o
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import torch
 from tensordict import TensorDict
@@ -37,6 +40,9 @@ from hybridnet_rl.solvers.base import SolverStatus
 #: CP-SAT time limits of the curve (seconds per problem), cut at ``max_time_limit``.
 CPSAT_LIMITS: tuple[float, ...] = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 30.0, 60.0)
 GA_GENERATIONS: tuple[int, ...] = (0, 1, 2, 5, 10, 20, 50, 100)
+#: The policy-plus-search method, run at each of :data:`SEARCH_LIMITS` (seconds per problem).
+SEARCH = "hybridnet-search"
+SEARCH_LIMITS: tuple[float, ...] = (0.1, 0.3, 1.0, 3.0)
 #: Time budgets (seconds per problem) of the "best choice" table.
 BUDGETS: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 60.0)
 
@@ -63,6 +69,8 @@ class MethodSpec:
 
     @property
     def label(self) -> str:
+        if self.name == SEARCH:  # apart from the policy row of the same checkpoint
+            return SEARCH if self.checkpoint is None else f"{SEARCH} ({self.checkpoint})"
         return self.checkpoint or self.name
 
     @classmethod
@@ -133,6 +141,38 @@ def run_cpsat(
     return CPSATRun(result, bound, logs)
 
 
+def cached_cpsat(
+    problems: TensorDict,
+    time_limit: float,
+    settings: RunSettings,
+    run: Callable,
+    cache_dir: str | Path | None,
+) -> CPSATRun:
+    """:func:`run_cpsat`, or its result stored in ``cache_dir`` by an earlier call on the same
+    problems, limit and settings (CP-SAT's run dominates the benchmark's time, and it does
+    not change when other methods are added). Wall times are those of the stored run."""
+    if cache_dir is None:
+        return run_cpsat(problems, time_limit, settings, run)
+    from hybridnet_rl.paper.runs import problems_fingerprint  # the reproduction's cache key
+
+    payload = {
+        "problems": problems_fingerprint(problems),
+        "time_limit": float(time_limit),
+        "settings": {k: v for k, v in asdict(settings).items() if k != "seed"},
+    }
+    key = hashlib.sha1(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:20]
+    path = Path(cache_dir) / f"anytime-cpsat-{key}.pt"
+    if path.is_file():
+        stored = torch.load(path, weights_only=True)
+        return CPSATRun(RunResult(**stored["result"]), stored["bound"], stored["incumbents"])
+    longest = run_cpsat(problems, time_limit, settings, run)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    result = {f.name: getattr(longest.result, f.name) for f in fields(longest.result)}
+    stored = {"result": result, "bound": longest.bound, "incumbents": longest.incumbents}
+    torch.save(stored, path)
+    return longest
+
+
 def cpsat_points(longest: CPSATRun, limits: Sequence[float]) -> list[Point]:
     """The CP-SAT curve, read off the incumbent logs of its longest run.
 
@@ -171,13 +211,15 @@ def anytime_points(
     settings: RunSettings | None = None,
     progress: bool = True,
     log: Callable[[str], None] = print,
+    cache_dir: str | Path | None = None,
 ) -> list[Point]:
     """Every point of every method on ``problems``, CP-SAT first.
 
     CP-SAT always runs (its bound anchors every gap), at the limits of :data:`CPSAT_LIMITS` up
     to ``max_time_limit``; policies run greedy and at K = 1, 2, 4, ... up to ``max_samples`` (or
     their own ``MethodSpec.max_samples``). Every run is one round under ``settings`` (default
-    ``RunSettings()``, ``rounds`` set to 1).
+    ``RunSettings()``, ``rounds`` set to 1). ``cache_dir``: reuse CP-SAT's run stored there
+    (:func:`cached_cpsat`).
     """
     settings = (RunSettings() if settings is None else settings).replace(rounds=1)
 
@@ -189,7 +231,7 @@ def anytime_points(
         )
 
     limits = [t for t in CPSAT_LIMITS if t < max_time_limit] + [max_time_limit]
-    longest = run_cpsat(problems, max_time_limit, settings, run)
+    longest = cached_cpsat(problems, max_time_limit, settings, run, cache_dir)
     points = cpsat_points(longest, limits)
     log("cpsat: done")
     for spec in methods:
@@ -211,6 +253,13 @@ def anytime_points(
                 result = run(method, problems, f"{spec.label} K={k}", max(1, min(50, 2048 // k)))
                 points.append(_point(spec.label, f"K = {k}", result, longest.bound))
                 k *= 2
+        elif spec.name == SEARCH:
+            for limit in [t for t in SEARCH_LIMITS if t <= max_time_limit]:
+                method = build_method(
+                    SEARCH, settings, checkpoint=spec.checkpoint, time_limit=limit
+                )
+                result = run(method, problems, f"{spec.label} {limit:g}s")
+                points.append(_point(spec.label, f"{limit:g} s budget", result, longest.bound))
         else:
             result = run(build_method(spec.name, settings), problems, spec.name)
             points.append(_point(spec.name, "-", result, longest.bound))

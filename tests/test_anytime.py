@@ -77,3 +77,25 @@ def test_benchmark_anytime_bad_methods_are_one_line(tmp_path, capsys, methods, m
     assert main([*argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
+
+
+def test_cpsat_run_is_cached_and_search_runs_at_each_budget(tmp_path):
+    from hybridnet_rl.anytime import MethodSpec, anytime_points
+    from hybridnet_rl.generator import get_generator
+
+    problems = get_generator("small", seed=3)(2)
+    search = MethodSpec("hybridnet-search", "hybridnet-small")
+    common = {"max_time_limit": 0.3, "progress": False, "log": lambda line: None}
+    first = anytime_points(problems, [search], cache_dir=tmp_path, **common)
+    assert len(list(tmp_path.glob("anytime-cpsat-*.pt"))) == 1
+    labels = [(p.method, p.setting) for p in first if p.method != "cpsat"]
+    assert labels == [
+        ("hybridnet-search (hybridnet-small)", "0.1 s budget"),
+        ("hybridnet-search (hybridnet-small)", "0.3 s budget"),
+    ]
+    # the second call reads CP-SAT's run back: the same curve, wall times included
+    again = anytime_points(problems, [], cache_dir=tmp_path, **common)
+    assert again == [p for p in first if p.method == "cpsat"]
+    other = get_generator("small", seed=4)(2)
+    anytime_points(other, [], cache_dir=tmp_path, **common)
+    assert len(list(tmp_path.glob("anytime-cpsat-*.pt"))) == 2  # other problems, other run

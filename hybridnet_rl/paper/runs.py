@@ -58,6 +58,11 @@ def fingerprint(*tensors: torch.Tensor) -> str:
     return digest.hexdigest()[:16]
 
 
+def problems_fingerprint(problems: TensorDict) -> str:
+    """Content hash of what a problem batch's results depend on (cache keys)."""
+    return fingerprint(problems["durations"], problems["file_durations"], problems["deadline"])
+
+
 def _file_fingerprint(path: str | None) -> str | None:
     if path is None:
         return None
@@ -115,9 +120,7 @@ class Runner:
             "spec": spec.key,
             "options": spec.options,
             "checkpoint": _file_fingerprint(spec.checkpoint),
-            "problems": fingerprint(
-                problems["durations"], problems["file_durations"], problems["deadline"]
-            ),
+            "problems": problems_fingerprint(problems),
             # Rounds and seeds come from the spec; every other setting can change a result.
             "settings": {k: v for k, v in asdict(settings).items() if k not in ("rounds", "seed")},
         }
