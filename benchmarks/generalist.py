@@ -5,7 +5,8 @@
         [--out benchmarks/results]
 
 Per scale, through :func:`hybridnet_rl.evaluation.run_method`: the generalist at best of K,
-the shipped paper-row checkpoint that did best there before it (:data:`BEFORE`), EDF, the GA
+the same after its first training phase only (what self-imitation added), the shipped
+paper-row checkpoint that did best there before it (:data:`BEFORE`), EDF, the GA
 and CP-SAT (:data:`CPSAT_LIMITS`; none on large, where 200 problems at 20 s take the paper
 tables' hour: their CP-SAT row is the reference there). Sets as in
 ``benchmarks/search_ablation.py``: ``paper:small`` and ``paper:medium`` and the generated large
@@ -36,6 +37,8 @@ from hybridnet_rl.methods import build_method
 from hybridnet_rl.problem import problem_batch
 
 GENERALIST = "hybridnet"
+#: The generalist after its first phase (fitting CP-SAT's schedules), for the ablation.
+IMITATION = "hybridnet-imitation"
 #: The best shipped paper-row checkpoint per scale before the generalist (issue 14's table).
 BEFORE = {
     "small": "hybridnet-small",
@@ -65,6 +68,12 @@ def rows(scale: str, samples: int) -> list[tuple[str, str, dict, bool]]:
             f"HybridNet generalist K={samples} ({GENERALIST})",
             "hybridnet",
             {"samples": samples, "checkpoint": GENERALIST},
+            True,
+        ),
+        (
+            f"phase 1 only (imitation), K={samples} ({IMITATION})",
+            "hybridnet",
+            {"samples": samples, "checkpoint": IMITATION},
             True,
         ),
         (

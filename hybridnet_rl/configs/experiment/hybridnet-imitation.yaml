@@ -45,7 +45,7 @@ trainer:
     - labels/n20-60-r3-h3
     - labels/xl
   num_problems: 32
-  steps: 2000
+  steps: 1200
   lr: 1.0e-3
   lr_decay_every: 800
   val_every: 250

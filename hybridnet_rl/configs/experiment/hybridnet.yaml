@@ -1,0 +1,30 @@
+# @package _global_
+# Recipe of the shipped generalist `hybridnet` checkpoint (issue 14; its best.pt), the default
+# of `--checkpoint` for the hybridnet method. Phase 2 after experiment=hybridnet-imitation (its
+# recipe labels the problems and fits CP-SAT's schedules), run from the same folder:
+#   hybridnet-rl train experiment=hybridnet
+# Self-imitation on the same six task ranges and teams (10-110 tasks, 1-4 robots, 2-4 humans):
+# every step samples K schedules of each of 16 fresh generated problems and fits the best one,
+# so the policy learns from its own best schedules where the labels stop (problems CP-SAT left
+# without a schedule, and the scored objective with its infeasibility penalty).
+# Under the reference semantics (the paper's prefix rule; its feasible schedules are feasible
+# under the exact rule too, and EDF loses little to it: on 20 generated problems each, the same
+# feasibility on medium and large, 30 against 35 % on xl), one round as every shipped recipe.
+# Validated on the phase-1 recipe's 48 generated problems; never on the paper's test sets.
+defaults:
+  - hybridnet-imitation
+
+name: hybridnet
+env:
+  semantics: reference
+trainer:
+  objective: self_imitation
+  labels: null
+  init_checkpoint: runs/hybridnet-imitation/best.pt
+  num_problems: 16
+  num_samples: 32
+  steps: 300
+  lr: 5.0e-4
+  lr_decay_every: 150
+  val_every: 100
+  checkpoint_every: 25
