@@ -76,6 +76,37 @@ def test_floyd_warshall_matches_scipy(source):
     assert checked >= 2
 
 
+def _clamped_floyd_warshall(weights: torch.Tensor) -> torch.Tensor:
+    """The clamp at every step, as ``floyd_warshall`` was written before it skipped it."""
+    dist, lower = weights.clone(), distance_floor(weights)
+    for k in range(dist.shape[-1]):
+        dist = torch.maximum(
+            torch.minimum(dist, dist[:, :, k : k + 1] + dist[:, k : k + 1, :]), lower
+        )
+    return dist
+
+
+def test_floyd_warshall_equals_the_clamp_at_every_step():
+    td = problem_batch(random_specs([5, 12, 8], 1))
+    w = weights_of(td)
+    assert torch.equal(floyd_warshall(w), _clamped_floyd_warshall(w))
+    # an inconsistent network (task 0 lasts 10 but must finish by 5): a negative diagonal, and
+    # as the cycle's -5 is far above the floor, the clamp does not act
+    spec = ProblemSpec(np.full((3, 2), 10.0), np.array([5, np.inf, np.inf]))
+    w = weights_of(problem_batch([spec]))
+    dist = floyd_warshall(w)
+    assert (torch.diagonal(dist, dim1=1, dim2=2) < 0).any()
+    assert torch.equal(dist, _clamped_floyd_warshall(w))
+    # every edge -1: paths through the cycles double in length at each step, past the floor
+    w = torch.full((2, 12, 12), -1.0)
+    w[1] = torch.where(
+        torch.rand(12, 12, generator=torch.Generator().manual_seed(0)) < 0.5, 1.0, w[1]
+    )
+    dist = floyd_warshall(w)
+    assert (dist == distance_floor(w)).any()
+    assert torch.equal(dist, _clamped_floyd_warshall(w))
+
+
 def test_reference_half_graph_values():
     # Values quoted from the reference (docs/reference-semantics.md §4.1), file durations.
     td = problem_batch(load_data("paper:small", limit=1))

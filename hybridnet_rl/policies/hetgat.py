@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import torch
 import torch.nn.functional as F
-from torch import nn
+from torch import Tensor, nn
 
 from hybridnet_rl.policies.graph import NODE_DIMS, RELATIONS, HetGraph
+from hybridnet_rl.policies.products import parameter_products
 
 #: The relation whose projection embeds a destination node of each type in attention scores.
 SELF_RELATION: dict[str, str] = {"task": "temporal", "agent": "com", "state": "sin"}
@@ -63,8 +64,9 @@ class HetGATLayer(nn.Module):
     def output_dim(self) -> int:
         return self.num_heads * self.out_dim if self.concat else self.out_dim
 
-    def _fused(self, specs: list[tuple[nn.Linear, torch.Tensor | None]], x: torch.Tensor):
-        """One matmul for several projections of the same input (``attn``: fold into scores)."""
+    def _fused(self, specs: list[tuple[nn.Linear, torch.Tensor | None]]) -> tuple[Tensor, Tensor]:
+        """Weight and bias of one matmul for several projections of the same input (``attn``:
+        folded into scores)."""
         h, o = self.num_heads, self.out_dim
         weights, biases = [], []
         for lin, attn in specs:
@@ -74,26 +76,45 @@ class HetGATLayer(nn.Module):
             else:  # attn . (W x + b) per head
                 weights.append(torch.einsum("ho,hoi->hi", attn, lin.weight.view(h, o, -1)))
                 biases.append((lin.bias.view(h, o) * attn).sum(-1))
-        return F.linear(x, torch.cat(weights), torch.cat(biases))
+        return torch.cat(weights), torch.cat(biases)
 
-    def forward(self, x: dict[str, torch.Tensor], graph: HetGraph) -> dict[str, torch.Tensor]:
-        """Map node features ``x`` (type -> ``[B, n, in]``) to type -> ``[B, n, output_dim]``."""
+    def _derived(self) -> dict:
+        """The products of the parameters that :meth:`forward` multiplies features with: per
+        node type the fused score and projection weights and the score keys they hold, per
+        relation with edge features the edge-score vector and bias and the message weight."""
         h, o = self.num_heads, self.out_dim
-        scores, proj = {}, {}
-        for kind, feats in x.items():
-            b, n, _ = feats.shape
+        attn = {"src": self.attn_src, "dst": self.attn_dst}
+        out: dict = {}
+        for kind in SELF_RELATION:
             keys = [("src", r) for r, (s, _, _) in RELATIONS.items() if s == kind]
             keys += [("dst", r) for r, (_, d, _) in RELATIONS.items() if d == kind]
-            attn = {"src": self.attn_src, "dst": self.attn_dst}
             specs = [
                 (self.fc[r if side == "src" else SELF_RELATION[kind]], attn[side][r])
                 for side, r in keys
             ]
-            fused = self._fused(specs, feats).view(b, n, len(keys), h)
-            scores.update({key: fused[:, :, i].transpose(1, 2) for i, key in enumerate(keys)})
             rels = [r for r, (s, _, _) in RELATIONS.items() if s == kind]
-            fused = self._fused([(self.fc[r], None) for r in rels], feats)
-            fused = fused.view(b, n, len(rels), h, o)
+            proj = self._fused([(self.fc[r], None) for r in rels])
+            out[kind] = (keys, self._fused(specs), rels, proj)
+        for rel, lin in self.edge_fc.items():
+            a_e = self.attn_edge[rel]
+            w_e, b_e = lin.weight.view(h, o, -1), lin.bias.view(h, o)
+            vec = torch.einsum("hoe,ho->he", w_e, a_e)
+            # sum_s alpha (W_e e + b_e) = [W_e | b_e] [sum_s alpha e ; sum_s alpha]
+            value = torch.cat([w_e, b_e.unsqueeze(-1)], -1).transpose(1, 2)
+            out[rel] = (vec, (b_e * a_e).sum(-1), value)
+        return out
+
+    def forward(self, x: dict[str, torch.Tensor], graph: HetGraph) -> dict[str, torch.Tensor]:
+        """Map node features ``x`` (type -> ``[B, n, in]``) to type -> ``[B, n, output_dim]``."""
+        h, o = self.num_heads, self.out_dim
+        derived = parameter_products(self, self._derived)
+        scores, proj = {}, {}
+        for kind, feats in x.items():
+            b, n, _ = feats.shape
+            keys, (w, bias), rels, (w_proj, b_proj) = derived[kind]
+            fused = F.linear(feats, w, bias).view(b, n, len(keys), h)
+            scores.update({key: fused[:, :, i].transpose(1, 2) for i, key in enumerate(keys)})
+            fused = F.linear(feats, w_proj, b_proj).view(b, n, len(rels), h, o)
             proj.update({r: fused[:, :, i].transpose(1, 2) for i, r in enumerate(rels)})
         result = {}
         for kind, mask in graph.mask.items():
@@ -104,22 +125,18 @@ class HetGATLayer(nn.Module):
                 score = scores["src", rel].unsqueeze(-2) + scores["dst", rel].unsqueeze(-1)
                 edge = graph.edge_attr.get(rel)  # [B, n_dst, n_src, e]
                 if edge is not None:
-                    lin, a_e = self.edge_fc[rel], self.attn_edge[rel]
-                    w_e, b_e = lin.weight.view(h, o, -1), lin.bias.view(h, o)
-                    vec = torch.einsum("hoe,ho->he", w_e, a_e)
-                    score = score + F.linear(edge, vec, (b_e * a_e).sum(-1)).permute(0, 3, 1, 2)
+                    vec, vec_bias, value = derived[rel]
+                    score = score + F.linear(edge, vec, vec_bias).permute(0, 3, 1, 2)
                 adj = graph.adj[rel].unsqueeze(1)  # [B, 1, n_dst, n_src]
                 score = F.leaky_relu(score, NEGATIVE_SLOPE).masked_fill(~adj, float("-inf"))
                 alpha = torch.where(adj, torch.softmax(score, dim=-1), 0.0)  # no edge: nothing
                 alphas.append(alpha)
                 values.append(proj[rel])
                 if edge is not None:
-                    # sum_s alpha (W_e e + b_e) = [W_e | b_e] [sum_s alpha e ; sum_s alpha]: the
-                    # attention-weighted edge mean joins the sources, [W_e | b_e] their values
+                    # the attention-weighted edge mean joins the sources, [W_e | b_e] their values
                     mean_edge = (alpha.unsqueeze(-1) * edge.unsqueeze(1)).sum(-2)
                     alphas.append(torch.cat([mean_edge, alpha.sum(-1, keepdim=True)], -1))
-                    weight = torch.cat([w_e, b_e.unsqueeze(-1)], -1).transpose(1, 2)
-                    values.append(weight.unsqueeze(0).expand(alpha.shape[0], -1, -1, -1))
+                    values.append(value.unsqueeze(0).expand(alpha.shape[0], -1, -1, -1))
             # every relation into this type in one product: [B, H, n, S] @ [B, H, S, o]
             msg = (torch.cat(alphas, -1) @ torch.cat(values, 2)).transpose(1, 2)  # [B, n, H, o]
             msg = msg.flatten(2) if self.concat else msg.mean(2)

@@ -87,9 +87,21 @@ def distance_floor(weights: torch.Tensor) -> torch.Tensor:
 
 
 def floyd_warshall(weights: torch.Tensor) -> torch.Tensor:
-    """All-pairs shortest paths ``[B, V, V]`` of a batch of dense edge-weight matrices."""
-    dist = weights.clone()
+    """All-pairs shortest paths ``[B, V, V]`` of a batch of dense edge-weight matrices, each
+    step clamped from below at :func:`distance_floor`.
+
+    The clamp only acts where a negative cycle drives distances below the floor. Distances only
+    decrease from one step to the next, so if none of the unclamped final distances is below the
+    floor, none was at any step and the clamp never acted: the network is then solved without
+    it, in place (two operations per step instead of three), and solved again with it otherwise.
+    """
     lower = distance_floor(weights)
+    dist = weights.clone()
+    for k in range(dist.shape[-1]):
+        torch.minimum(dist, dist[:, :, k : k + 1] + dist[:, k : k + 1, :], out=dist)
+    if bool((dist >= lower).all()):
+        return dist
+    dist = weights.clone()
     for k in range(dist.shape[-1]):
         dist = torch.minimum(dist, dist[:, :, k : k + 1] + dist[:, k : k + 1, :])
         dist = torch.maximum(dist, lower)
