@@ -22,13 +22,16 @@ from torchrl.modules import ProbabilisticActor
 
 from hybridnet_rl.policies.actor import make_actor
 from hybridnet_rl.policies.decoding import (
+    DeadlineMask,
     Decoded,
+    PickLog,
+    StepNoise,
     best_of,
+    block_steps,
     check_forced,
+    choose,
     deadline_limit,
-    decode_masks,
     decode_state,
-    pick,
 )
 from hybridnet_rl.policies.graph import OBS_KEYS
 from hybridnet_rl.policies.hetgat import HetGATEncoder
@@ -164,26 +167,53 @@ class SchedulingPolicy(nn.Module, abc.ABC):
                 parts.append(self.decode(obs_part, enc_part, mode, chunk, generator))
             return Decoded.cat(parts)
         state = decode_state(obs, timed=self.deadline_mask)
+        n, m = state.task_mask.shape[1], state.agent_mask.shape[1]
         forced = check_forced(action, state) if mode == "teacher" else None
-        limit = deadline_limit(obs) if self.deadline_mask else None
+        if forced is not None:  # rows that are done are forced to (0, 0), which nothing reads
+            forced_task = forced[..., 0].clamp(min=0).unbind(1)
+            forced_agent = forced[..., 1].clamp(min=0).unbind(1)
+        deadline = DeadlineMask(state, deadline_limit(obs)) if self.deadline_mask else None
         carry = self.start_decoding(obs, enc, state)
-        lp_a = lp_t = ent = obs["estimated_durations"].new_zeros(rows)
-        for step in range(state.task_mask.shape[1]):
+        noise = (
+            StepNoise(rows, (m, n), n, obs["estimated_durations"], generator)
+            if mode == "sample"
+            else None
+        )
+        like = obs["estimated_durations"].new_zeros(rows)
+        log = PickLog(like, state.agent_mask, block_steps(rows, n + m, n))
+        steps = torch.arange(n, device=like.device).unsqueeze(-1)
+        done_at = (steps >= state.num_tasks).unsqueeze(-1).unbind(0)  # [R, 1] per step
+        agent_closed = ~state.agent_mask
+        agent_base = state.rows * m
+        for step in range(n):
             active = state.active
-            agent_ok, task_ok = decode_masks(state, limit)
-            f_agent = f_task = None
-            if forced is not None:
-                f_task, f_agent = forced[:, step, 0].clamp(min=0), forced[:, step, 1].clamp(min=0)
+            noise_agent, noise_task = noise.next() if noise is not None else (None, None)
+            f_agent = forced_agent[step] if forced is not None else None
+            f_task = forced_task[step] if forced is not None else None
+            eligible = state.eligible(done_at[step])
+            if deadline is None:
+                # some task is always eligible, so the agent mask is the real agents
+                agent_ok, closed = None, agent_closed
+            else:
+                task_ok = deadline(eligible)  # [R, M, N]
+                agent_ok = task_ok.any(-1)
+                closed = ~agent_ok
             logits = self.agent_logits(carry, state)
-            agent, lpa, ea = pick(logits, agent_ok, mode, f_agent, generator)
+            lpa = torch.log_softmax(logits.masked_fill(closed, float("-inf")), -1)
+            agent = choose(lpa, mode, noise_agent, f_agent)
             logits = self.task_logits(carry, state, agent)
-            task, lpt, et = pick(logits, task_ok[state.rows, :, agent], mode, f_task, generator)
-            zero = torch.zeros_like(lpa)
-            lp_a = lp_a + torch.where(active, lpa, zero)
-            lp_t = lp_t + torch.where(active, lpt, zero)
-            ent = ent + torch.where(active, ea + et, zero)
+            if deadline is not None:
+                task_open = task_ok.flatten(0, 1).index_select(0, agent_base + agent)
+            elif forced is not None:  # a forced agent may be one the mask closes
+                task_open = eligible & state.agent_mask.gather(1, agent.unsqueeze(-1))
+            else:
+                task_open = eligible
+            lpt = torch.log_softmax(torch.where(task_open, logits, float("-inf")), -1)
+            task = choose(lpt, mode, noise_task, f_task)
+            log.add(active, (lpa, agent_ok, agent), (lpt, task_open, task))
             self.advance(carry, state, task, agent)
             state.place(task, agent, active)
+        lp_a, lp_t, ent = log.result()
         return Decoded(state.action, lp_a, lp_t, ent)
 
     @staticmethod

@@ -28,6 +28,7 @@ from hybridnet_rl.schedule import evaluate_schedule
 from hybridnet_rl.solvers.partial import PartialSchedule
 
 MODES: tuple[str, ...] = ("sample", "greedy", "teacher")
+INF = float("inf")
 #: Key of the whole schedule's log-probability (torchrl's default ``log_prob_key``).
 LOG_PROB_KEY = "sample_log_prob"
 
@@ -73,33 +74,132 @@ class Decoded:
         return td
 
 
-def pick(
-    logits: torch.Tensor,
-    mask: torch.Tensor,
-    mode: str,
-    forced: torch.Tensor | None = None,
-    generator: torch.Generator | None = None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """One categorical decision per row over ``mask``ed ``logits`` ``[R, C]``.
+#: Elements of one block of the per-step records and the sampling noise (8 MB in float32): the
+#: records of a whole decode at K = 16 and N = 200, a few steps of 4,096 rows.
+BLOCK_ELEMENTS = 1 << 21
 
-    Returns the chosen index, its log-probability (``-inf`` if a forced choice is masked) and
-    the entropy. Every row's mask must allow at least one choice.
+
+def block_steps(rows: int, width: int, steps: int) -> int:
+    """Steps per block when each step records ``rows x width`` elements."""
+    return max(1, min(steps, BLOCK_ELEMENTS // max(rows * width, 1)))
+
+
+class StepNoise:
+    """The ``Exp(1)`` noise of the sampling picks, drawn for a block of steps at a time.
+
+    ``torch.multinomial(p, 1)`` draws ``q ~ Exp(1)`` in ``p``'s shape and returns
+    ``argmax(p / q)``; the draws of a tensor are sequential in the generator, so drawing the
+    agent and then the task noise of every step of a block in one call (in that order) takes the
+    numbers one call per pick would have: the picks are those of ``multinomial``, bit for bit.
+
+    Args:
+        rows: ``R``.
+        widths: the choices of each pick of a step (``M`` agents, ``N`` tasks).
+        steps: steps of the decode.
+        like: a tensor of the logits' dtype and device.
+        generator: the sampling's random generator (``None``: torch's default one).
     """
-    masked = ~mask
-    logp = torch.log_softmax(logits.masked_fill(masked, float("-inf")), dim=-1)
-    probs = logp.exp()
+
+    def __init__(
+        self,
+        rows: int,
+        widths: tuple[int, ...],
+        steps: int,
+        like: torch.Tensor,
+        generator: torch.Generator | None,
+    ) -> None:
+        self.rows, self.widths, self.left = rows, widths, steps
+        self.like, self.generator = like, generator
+        self.block = block_steps(rows, sum(widths), steps)
+        self._queue: list[tuple[torch.Tensor, ...]] = []
+
+    def next(self) -> tuple[torch.Tensor, ...]:
+        """One ``[R, width]`` noise tensor per pick of the next step."""
+        if not self._queue:
+            count = min(self.block, self.left)
+            self.left -= count
+            sizes = [self.rows * w for w in self.widths]
+            noise = self.like.new_empty(count, sum(sizes)).exponential_(generator=self.generator)
+            self._queue = [
+                tuple(
+                    part.view(self.rows, w)
+                    for part, w in zip(row.split(sizes), self.widths, strict=True)
+                )
+                for row in noise.unbind(0)
+            ][::-1]
+        return self._queue.pop()
+
+
+def choose(
+    logp: torch.Tensor, mode: str, noise: torch.Tensor | None, forced: torch.Tensor | None
+) -> torch.Tensor:
+    """One categorical decision per row from masked log-probabilities ``logp`` ``[R, C]``: a
+    sample (``multinomial``'s, given its ``noise``), the mode, or the ``forced`` choice."""
     if mode == "sample":
-        choice = torch.multinomial(probs, 1, generator=generator).squeeze(-1)
-    elif mode == "greedy":
-        choice = logp.argmax(-1)
-    elif mode == "teacher":
-        choice = forced
-    else:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    chosen = logp.gather(1, choice.unsqueeze(-1)).squeeze(-1)
-    # masked entries have p = 0 and log p = -inf; zero the log first so no inf reaches a gradient
-    entropy = -(probs * logp.masked_fill(masked, 0.0)).sum(-1)
-    return choice, chosen, entropy
+        return (logp.exp() / noise).argmax(-1)
+    if mode == "greedy":
+        return logp.argmax(-1)
+    if mode == "teacher":
+        return forced
+    raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+
+
+class PickLog:
+    """The picks of a decode, summed into its log-probabilities and entropy.
+
+    A step adds each pick's masked log-probabilities ``[R, C]``, its mask (``None``: the fixed
+    ``agent_mask``) and the choice; the chosen log-probability and the entropy
+    ``-sum p log p`` of every pick are then computed for a block of steps at once (they are
+    per-row reductions, equal in a stacked tensor), and the rows' totals add them up step by
+    step, in the order one sum per step would (a masked choice has log-probability ``-inf``;
+    rows that are done add nothing).
+
+    Args:
+        like: ``[R]`` tensor of the totals' dtype and device.
+        agent_mask: ``[R, M]`` the mask of the agent picks that add ``None``.
+        block: steps per block.
+    """
+
+    def __init__(self, like: torch.Tensor, agent_mask: torch.Tensor, block: int) -> None:
+        self.totals = like.new_zeros(3, like.shape[0])
+        self.agent_mask, self.block = agent_mask, block
+        self._steps: list[tuple] = []
+
+    def add(
+        self,
+        active: torch.Tensor,
+        agent: tuple[torch.Tensor, torch.Tensor | None, torch.Tensor],
+        task: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
+    ) -> None:
+        """Record one step: ``active`` ``[R]`` and per pick ``(logp, mask, choice)``."""
+        self._steps.append((active, agent, task))
+        if len(self._steps) == self.block:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._steps:
+            return
+        actives, agents, tasks = zip(*self._steps, strict=True)
+        self._steps = []
+        chosen, entropy = [], []
+        for picks in (agents, tasks):
+            logp, masks, choice = zip(*picks, strict=True)
+            logp = torch.stack(logp)  # [G, R, C]
+            mask = self.agent_mask if masks[0] is None else torch.stack(masks)
+            choice = torch.stack(choice).unsqueeze(-1)
+            chosen.append(logp.gather(2, choice).squeeze(-1))
+            # masked entries have p = 0 and log p = -inf; zero the log first so no inf
+            # reaches a gradient
+            entropy.append(-(logp.exp() * logp.masked_fill(~mask, 0.0)).sum(-1))
+        per_step = torch.stack([chosen[0], chosen[1], entropy[0] + entropy[1]], 1)
+        per_step = torch.where(torch.stack(actives).unsqueeze(1), per_step, 0.0)
+        for row in per_step.unbind(0):
+            self.totals = self.totals + row
+
+    def result(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``log_prob_agent``, ``log_prob_task`` and ``entropy`` ``[R]``."""
+        self._flush()
+        return tuple(self.totals.unbind(0))
 
 
 def decode_state(obs: dict[str, torch.Tensor], timed: bool = False) -> PartialSchedule:
@@ -111,56 +211,59 @@ def decode_state(obs: dict[str, torch.Tensor], timed: bool = False) -> PartialSc
     )
 
 
-def decode_masks(
-    state: PartialSchedule, limit: torch.Tensor | None = None
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """``agent_ok [R, M]`` and ``task_ok [R, N, M]`` for the next decision.
-
-    ``limit`` ``[R, N]`` (each task's deadline, capped at the horizon) enables the deadline-aware
-    mask. Rows that are done get a harmless all-real mask, so every row has a valid choice.
-    """
-    eligible = state.ready()
-    done = ~eligible.any(-1, keepdim=True)
-    eligible = torch.where(done, state.task_mask, eligible)
-    task_ok = eligible.unsqueeze(-1) & state.agent_mask.unsqueeze(1)
-    if limit is not None:
-        ok = _pair_ok(state, eligible, limit)
-        keep = ok.flatten(1).any(-1).view(-1, 1, 1)
-        task_ok = torch.where(keep, ok, task_ok)
-    return task_ok.any(1), task_ok
-
-
 def deadline_limit(obs: dict[str, torch.Tensor]) -> torch.Tensor:
     """``[R, N]`` latest finish of each task: its deadline, capped at the horizon."""
     return torch.minimum(obs["deadline"], obs["horizon"].unsqueeze(-1))
 
 
-def _pair_ok(state: PartialSchedule, eligible: torch.Tensor, limit: torch.Tensor) -> torch.Tensor:
-    est = state.durations
-    amask = state.agent_mask.unsqueeze(1)
-    finish = state.earliest_finish()  # [R, N, M]
-    limit = limit.unsqueeze(-1)
-    reachable = (state.task_mask & ~state.scheduled).unsqueeze(-1) & (
-        finish.amin(-1, keepdim=True) <= limit
-    )
-    # a reachable task j needs agent a if no other agent can finish it in time; then a must
-    # be free again by limit_j - d(j, a)
-    needs = reachable & (_min_of_others(finish, -1) > limit)
-    latest_end = torch.where(needs, limit - est, float("inf"))
-    others_ok = finish <= _min_of_others(latest_end, 1)  # excluding the candidate itself
-    return (finish <= limit) & others_ok & eligible.unsqueeze(-1) & amask
+class DeadlineMask:
+    """The deadline-aware mask of a decode's rows, agent-major: ``[R, M, N]`` pairs.
+
+    With ``fin_ok(i, a)``: ``f(i, a) <= limit_i`` (deadline capped at the horizon), a pair passes
+    if ``fin_ok(i, a)``, ``a`` would still be free in time for every other open task ``j`` that
+    only ``a`` can finish in time (``f(i, a) <= limit_j - d(j, a)``) and ``i`` is eligible. "Only
+    ``a``" is ``fin_ok(j, a)`` on exactly one agent, an exact count of comparisons; no such task
+    (the usual case) passes every pair, so that test is then skipped.
+
+    Args:
+        state: the decode's timed partial schedule.
+        limit: ``[R, N]`` (:func:`deadline_limit`).
+    """
+
+    def __init__(self, state: PartialSchedule, limit: torch.Tensor) -> None:
+        self.state = state
+        real = state.agent_mask.unsqueeze(-1)  # [R, M, 1]
+        est = state.durations.transpose(1, 2)  # [R, M, N]
+        # f(i, a) = max(release_i, free_a) + d(i, a): + inf on padded agents gives their inf
+        self._duration = torch.where(real, est, INF)
+        self._limit = limit.unsqueeze(1)
+        self._latest_end = self._limit - est
+        self._real = real
+
+    def __call__(self, eligible: torch.Tensor) -> torch.Tensor:
+        """``task_ok [R, M, N]`` for the ``eligible`` tasks ``[R, N]``: the pairs that pass, or in
+        a row where none does, every eligible task on every real agent."""
+        state = self.state
+        finish = torch.maximum(state.release().unsqueeze(1), state.agent_free.unsqueeze(-1))
+        finish = finish + self._duration
+        fin_ok = finish <= self._limit
+        needs = fin_ok & (fin_ok.sum(1, keepdim=True) == 1) & state.open.unsqueeze(1)
+        if bool(needs.any()):
+            latest_end = torch.where(needs, self._latest_end, INF)
+            fin_ok = fin_ok & (finish <= _min_of_others(latest_end))
+        plain = eligible.unsqueeze(1) & self._real
+        ok = fin_ok & plain
+        return torch.where(ok.any((1, 2), keepdim=True), ok, plain)
 
 
-def _min_of_others(x: torch.Tensor, dim: int) -> torch.Tensor:
-    """Each entry replaced by the minimum of the other entries along ``dim`` (``inf`` if none)."""
-    if x.shape[dim] == 1:
-        return torch.full_like(x, float("inf"))
-    low, idx = x.topk(2, dim=dim, largest=False)
-    first, second = low.narrow(dim, 0, 1), low.narrow(dim, 1, 1)
-    shape = [1] * x.dim()
-    shape[dim] = x.shape[dim]
-    position = torch.arange(x.shape[dim], device=x.device).view(shape)
-    return torch.where(position == idx.narrow(dim, 0, 1), second, first)
+def _min_of_others(x: torch.Tensor) -> torch.Tensor:
+    """Each entry replaced by the minimum of the other entries along the last dim (``inf`` if
+    none)."""
+    if x.shape[-1] == 1:
+        return torch.full_like(x, INF)
+    low, idx = x.topk(2, dim=-1, largest=False)
+    position = torch.arange(x.shape[-1], device=x.device)
+    return torch.where(position == idx[..., :1], low[..., 1:], low[..., :1])
 
 
 def check_forced(action: torch.Tensor, state: PartialSchedule) -> torch.Tensor:

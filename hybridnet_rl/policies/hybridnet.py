@@ -16,10 +16,12 @@ softmax: the task choice could then not depend on the agent, against the paper's
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances
+from hybridnet_rl.policies.products import parameter_products
 from hybridnet_rl.solvers.partial import PartialSchedule
 
 
@@ -53,8 +55,20 @@ class Selector(nn.Module):
         """Logits from the summed part projections ``pre`` ``[..., width]``."""
         return self.head(pre).squeeze(-1)
 
+    def head_layers(self) -> list[tuple[Tensor, Tensor]]:
+        """``(weight, bias)`` of the head's linear layers, each after a ReLU, for
+        :func:`score_with` (a decode step calls the head without the modules' overhead)."""
+        return [(lin.weight, lin.bias) for lin in self.head if isinstance(lin, nn.Linear)]
+
     def forward(self, *xs: torch.Tensor) -> torch.Tensor:
         return self.score(sum(self.project(i, x) for i, x in enumerate(xs)))
+
+
+def score_with(layers: list[tuple[Tensor, Tensor]], pre: Tensor) -> Tensor:
+    """:meth:`Selector.score` from its :meth:`~Selector.head_layers`."""
+    for weight, bias in layers:
+        pre = F.linear(torch.relu(pre), weight, bias)
+    return pre.squeeze(-1)
 
 
 class HybridNetPolicy(SchedulingPolicy):
@@ -89,32 +103,59 @@ class HybridNetPolicy(SchedulingPolicy):
             "state_embedding": h["state"][:, 0],
         }
 
+    def _state_weight(self) -> Tensor:
+        """The agent selector's and the task selector's projections of ``h_s`` in one matmul
+        (concatenated output columns: each column is the product it was alone)."""
+        parts = (self.agent_selector.parts[1].weight, self.task_selector.parts[2].weight)
+        return torch.cat(parts)
+
     def start_decoding(self, obs: dict, enc: dict, state: PartialSchedule) -> dict:
         split = self.lstm_dim
         h_t = enc["task_embedding"][..., :split]
-        h_a, c_a = enc["agent_embedding"].split(split, -1)
+        rows, tasks = h_t.shape[:2]
+        # every agent's (h, c) side by side, so that one index picks both and one copy sets both
+        agents = enc["agent_embedding"].clone()
         h_s, c_s = enc["state_embedding"].split(split, -1)
-        agent_ids = torch.arange(h_a.shape[1], device=h_t.device)
-        task_pre = self.task_selector.project(0, h_t)  # fixed over the decoding
-        return dict(h_t=h_t, h_a=h_a, c_a=c_a, h_s=h_s, c_s=c_s, ids=agent_ids, pre=task_pre)
+        agent_first = self.agent_selector.parts[0]
+        return dict(
+            h_t=h_t.reshape(rows * tasks, split),
+            agents=agents,
+            h_s=h_s,
+            c_s=c_s,
+            task_base=state.rows * tasks,
+            agent_base=state.rows * agents.shape[1],
+            pre=self.task_selector.project(0, h_t),  # fixed over the decoding
+            # the parameters a step reads, looked up once
+            agent_first=(agent_first.weight, agent_first.bias),
+            task_agent=self.task_selector.parts[1].weight,
+            state_weight=parameter_products(self, self._state_weight),
+            agent_head=self.agent_selector.head_layers(),
+            task_head=self.task_selector.head_layers(),
+        )
 
     def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
-        return self.agent_selector(carry["h_a"], carry["h_s"].unsqueeze(1))
+        h_a = carry["agents"][..., : self.lstm_dim]
+        both = F.linear(carry["h_s"], carry["state_weight"])
+        width = both.shape[-1] // 2
+        carry["state_task"] = both[:, width:]
+        pre = F.linear(h_a, *carry["agent_first"]) + both[:, :width].unsqueeze(1)
+        return score_with(carry["agent_head"], pre)
 
     def task_logits(self, carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
-        h_sel = carry["h_sel"] = carry["h_a"][state.rows, agent]
-        carry["c_sel"] = carry["c_a"][state.rows, agent]
-        pre = self.task_selector.project(1, h_sel) + self.task_selector.project(2, carry["h_s"])
-        return self.task_selector.score(carry["pre"] + pre.unsqueeze(1))
+        at = carry["agent_at"] = carry["agent_base"] + agent
+        chosen = carry["agents"].flatten(0, 1).index_select(0, at)
+        h_sel = carry["h_sel"] = chosen[:, : self.lstm_dim]
+        carry["c_sel"] = chosen[:, self.lstm_dim :]
+        pre = F.linear(h_sel, carry["task_agent"]) + carry["state_task"]
+        return score_with(carry["task_head"], carry["pre"] + pre.unsqueeze(1))
 
     def advance(self, carry: dict, state: PartialSchedule, task: Tensor, agent: Tensor) -> None:
+        # rows that are done update their states too: nothing reads them any more
         h_sel = carry["h_sel"]
-        x = torch.cat([carry["h_t"][state.rows, task], h_sel], dim=-1)
-        h_s, c_s = carry["h_s"], carry["c_s"]
-        new_hs, new_cs = self.state_lstm(x, (h_s, c_s))
+        h_task = carry["h_t"].index_select(0, carry["task_base"] + task)
+        x = torch.cat([h_task, h_sel], dim=-1)
+        carry["h_s"], carry["c_s"] = self.state_lstm(x, (carry["h_s"], carry["c_s"]))
         new_ha, new_ca = self.agent_lstm(x, (h_sel, carry["c_sel"]))
-        keep = state.active.unsqueeze(-1)
-        carry["h_s"], carry["c_s"] = torch.where(keep, new_hs, h_s), torch.where(keep, new_cs, c_s)
-        chosen = ((carry["ids"] == agent.unsqueeze(-1)) & keep).unsqueeze(-1)
-        carry["h_a"] = torch.where(chosen, new_ha.unsqueeze(1), carry["h_a"])
-        carry["c_a"] = torch.where(chosen, new_ca.unsqueeze(1), carry["c_a"])
+        agents = carry["agents"]
+        new = torch.cat([new_ha, new_ca], -1)
+        carry["agents"] = agents.flatten(0, 1).index_copy(0, carry["agent_at"], new).view_as(agents)

@@ -10,6 +10,12 @@ earliest-start times, since each agent runs its tasks in list order).
 A task is *ready* when every wait predecessor is scheduled, so waits can never close a cycle. If
 a row's waits are themselves cyclic, no unscheduled task may be ready; every unscheduled task then
 counts as ready, so a scheduler never stalls and the evaluator reports the cycle.
+
+A placement is a handful of in-place updates of flat buffers (the decoders place ``N`` pairs in
+``N`` small steps, where the count of tensor operations is the cost): each buffer has one spare
+slot past its ``R`` rows where the rows that are not active write, so no update needs a mask,
+and a wait predecessor's finish raises its successors' release times once, when it is placed,
+instead of every task's release being recomputed from all its predecessors at every step.
 """
 
 from __future__ import annotations
@@ -29,10 +35,11 @@ class PartialSchedule:
         wait_mask: ``[R, N, N]`` bool, the entries of ``wait`` that hold a constraint.
         durations: ``[R, N, M]`` planning durations; ``None`` = do not track times.
 
-    Attributes:
+    Attributes (views of the state, updated in place by :meth:`place`):
         action: ``[R, N, 2]`` the pairs placed so far in list order, ``-1`` beyond them.
         assigned: ``[R, N]`` agent of each scheduled task, ``-1`` otherwise.
         last_task: ``[R, M]`` each agent's latest task, ``-1`` if none.
+        pending: ``[R, N]`` unscheduled wait predecessors of each task.
         start, finish: ``[R, N]`` planned times of the scheduled tasks (``nan`` otherwise).
         agent_free: ``[R, M]`` when each agent finishes its latest task (0 if none).
         step: pairs placed so far (list position of the next one).
@@ -54,15 +61,74 @@ class PartialSchedule:
         self.durations = durations
         self.num_tasks = task_mask.sum(-1)
         self.rows = torch.arange(r, device=dev)
-        self.pending = self.wait_mask.sum(-1)  # unscheduled wait predecessors per task
-        self.assigned = torch.full((r, n), -1, dtype=torch.long, device=dev)
-        self.last_task = torch.full((r, m), -1, dtype=torch.long, device=dev)
-        self.action = torch.full((r, n, 2), -1, dtype=torch.long, device=dev)
         self.step = 0
+        # flat buffers of R rows and one spare slot (index R * N, R * M) for inactive rows
+        self._task_base, self._agent_base = self.rows * n, self.rows * m
+        self._spare_task = torch.tensor(r * n, device=dev)
+        self._spare_agent = torch.tensor(r * m, device=dev)
+
+        def buffer(size: int, fill, dtype) -> torch.Tensor:
+            return torch.full((size + 1,), fill, dtype=dtype, device=dev)
+
+        self._assigned = buffer(r * n, -1, torch.long)
+        self._last_task = buffer(r * m, -1, torch.long)
+        self._open = torch.cat([task_mask.flatten(), task_mask.new_zeros(1)])
+        self._pending = torch.cat([self.wait_mask.sum(-1).flatten(), self.num_tasks.new_zeros(1)])
+        # row (r, t): the tasks that wait on task t (uint8: a long copy would be 8 x [R, N, N])
+        waiting = self.wait_mask.transpose(1, 2).reshape(r * n, n)
+        self._waiting = torch.cat([waiting, waiting.new_zeros(1, n)]).to(torch.uint8)
+        self._picks: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
+        self._action: torch.Tensor | None = None
         if durations is not None:
-            self.start = torch.full((r, n), float("nan"), dtype=durations.dtype, device=dev)
-            self.finish = torch.full_like(self.start, float("nan"))
-            self.agent_free = durations.new_zeros(r, m)
+            dtype = durations.dtype
+            self._start = buffer(r * n, float("nan"), dtype)
+            self._finish = buffer(r * n, float("nan"), dtype)
+            self._agent_free = buffer(r * m, 0.0, dtype)
+            self._release = buffer(r * n, 0.0, dtype)
+            # the spare row of M cells serves the spare task
+            self._durations = torch.cat([durations.flatten(), durations.new_zeros(m)])
+            # row (r, t): w_it for the tasks i that wait on t, -inf for the others
+            after = torch.where(self.wait_mask, wait, -INF).transpose(1, 2).reshape(r * n, n)
+            self._wait_after = torch.cat([after, after.new_full((1, n), -INF)])
+
+    def _rows(self, flat: torch.Tensor, width: int) -> torch.Tensor:
+        return flat[:-1].view(-1, width)
+
+    @property
+    def assigned(self) -> torch.Tensor:
+        return self._rows(self._assigned, self.task_mask.shape[1])
+
+    @property
+    def last_task(self) -> torch.Tensor:
+        return self._rows(self._last_task, self.agent_mask.shape[1])
+
+    @property
+    def pending(self) -> torch.Tensor:
+        return self._rows(self._pending, self.task_mask.shape[1])
+
+    @property
+    def start(self) -> torch.Tensor:
+        return self._rows(self._start, self.task_mask.shape[1])
+
+    @property
+    def finish(self) -> torch.Tensor:
+        return self._rows(self._finish, self.task_mask.shape[1])
+
+    @property
+    def agent_free(self) -> torch.Tensor:
+        return self._rows(self._agent_free, self.agent_mask.shape[1])
+
+    @property
+    def action(self) -> torch.Tensor:
+        if self._action is None:
+            r, n = self.task_mask.shape
+            action = torch.full((r, n, 2), -1, dtype=torch.long, device=self.task_mask.device)
+            if self._picks:
+                task, agent, active = (torch.stack(p, 1) for p in zip(*self._picks, strict=True))
+                pairs = torch.stack([task, agent], -1)
+                action[:, : self.step] = torch.where(active.unsqueeze(-1), pairs, -1)
+            self._action = action
+        return self._action
 
     @property
     def scheduled(self) -> torch.Tensor:
@@ -70,29 +136,42 @@ class PartialSchedule:
         return self.assigned >= 0
 
     @property
+    def open(self) -> torch.Tensor:
+        """``[R, N]`` bool, real tasks not placed yet."""
+        return self._rows(self._open, self.task_mask.shape[1])
+
+    @property
     def active(self) -> torch.Tensor:
         """``[R]`` bool, rows that still have a task to place."""
         return self.step < self.num_tasks
+
+    def _open_and_ready(self) -> tuple[torch.Tensor, torch.Tensor]:
+        open_ = self.open
+        return open_, open_ & (self.pending == 0)
 
     def ready(self) -> torch.Tensor:
         """``[R, N]`` bool, unscheduled real tasks whose wait predecessors are all scheduled.
 
         In a row with unscheduled tasks of which none is ready (cyclic waits), all of them.
         """
-        open_ = self.task_mask & ~self.scheduled
-        ready = open_ & (self.pending == 0)
+        open_, ready = self._open_and_ready()
         return torch.where(ready.any(-1, keepdim=True), ready, open_)
+
+    def eligible(self, done: torch.Tensor) -> torch.Tensor:
+        """:meth:`ready`, but every real task in the rows that are ``done`` (``[R, 1]`` bool):
+        a list scheduler that keeps deciding for finished rows gets a valid, ignored choice."""
+        open_, ready = self._open_and_ready()
+        fallback = torch.where(done, self.task_mask, open_)
+        return torch.where(ready.any(-1, keepdim=True), ready, fallback)
 
     def release(self, task: torch.Tensor | None = None) -> torch.Tensor:
         """Earliest start allowed by the scheduled wait predecessors (0 if none).
 
-        Of every task (``[R, N]``), or of ``task[r]`` in each row (``[R]``).
+        Of every task (``[R, N]``, a view of the state), or of ``task[r]`` in each row (``[R]``).
         """
         if task is None:
-            done = self.scheduled.unsqueeze(1) & self.wait_mask
-            return torch.where(done, self.finish.unsqueeze(1) + self.wait, 0.0).amax(-1)
-        done = self.scheduled & self.wait_mask[self.rows, task]
-        return torch.where(done, self.finish + self.wait[self.rows, task], 0.0).amax(-1)
+            return self._rows(self._release, self.task_mask.shape[1])
+        return self._release.index_select(0, self._task_base + task)
 
     def earliest_start(self, task: torch.Tensor | None = None) -> torch.Tensor:
         """Start on each agent if placed next: ``[R, N, M]``, or ``[R, M]`` for ``task[r]``."""
@@ -110,23 +189,27 @@ class PartialSchedule:
         return torch.where(real, start + dur, INF)
 
     def place(self, task: torch.Tensor, agent: torch.Tensor, active: torch.Tensor) -> None:
-        """Append ``(task[r], agent[r])`` to every ``active`` row (others are left alone)."""
-        t, a = task.clamp(min=0), agent.clamp(min=0)
-        hit = torch.zeros_like(self.task_mask)
-        hit[self.rows, t] = active
-        agent_hit = torch.zeros_like(self.agent_mask)
-        agent_hit[self.rows, a] = active
+        """Append ``(task[r], agent[r])`` to every ``active`` row (others are left alone, and
+        their ids are not read). The three tensors are kept, not copied, for :attr:`action`."""
+        at = torch.where(active, self._task_base + task, self._spare_task)
+        ag = torch.where(active, self._agent_base + agent, self._spare_agent)
         if self.durations is not None:
-            start = torch.maximum(self.release(t), self.agent_free[self.rows, a])
-            end = start + self.durations[self.rows, t, a]
-            self.start = torch.where(hit, start.unsqueeze(-1), self.start)
-            self.finish = torch.where(hit, end.unsqueeze(-1), self.finish)
-            self.agent_free = torch.where(agent_hit, end.unsqueeze(-1), self.agent_free)
-        # the tasks waiting on t lose one unscheduled predecessor
-        waiting = self.wait_mask[self.rows, :, t] & active.unsqueeze(-1)
-        self.pending = self.pending - waiting.long()
-        self.assigned = torch.where(hit, a.unsqueeze(-1), self.assigned)
-        self.last_task = torch.where(agent_hit, t.unsqueeze(-1), self.last_task)
-        pair = torch.stack([t, a], -1)
-        self.action[:, self.step] = torch.where(active.unsqueeze(-1), pair, -1)
+            start = torch.maximum(
+                self._release.index_select(0, at), self._agent_free.index_select(0, ag)
+            )
+            cell = at * self.agent_mask.shape[1] + torch.where(active, agent, 0)
+            end = start + self._durations.index_select(0, cell)
+            self._start.index_copy_(0, at, start)
+            self._finish.index_copy_(0, at, end)
+            self._agent_free.index_copy_(0, ag, end)
+            # the tasks waiting on this one may start w after its end
+            release = self.release()
+            after = end.unsqueeze(-1) + self._wait_after.index_select(0, at)
+            torch.maximum(release, after, out=release)
+        self._assigned.index_copy_(0, at, agent)
+        self._last_task.index_copy_(0, ag, task)
+        self._open.index_fill_(0, at, False)
+        self.pending.sub_(self._waiting.index_select(0, at))  # one predecessor less
+        self._picks.append((task, agent, active))
+        self._action = None
         self.step += 1
