@@ -122,20 +122,24 @@ def test_variable_size_batch_matches_problems_alone(policy):
         torch.testing.assert_close(together["sample_log_prob"][b], alone["sample_log_prob"][0])
 
 
-def test_agent_lstm_state_carries_over(policy):
+def test_agent_lstm_state_carries_over(policy, monkeypatch):
     td = problem_batch(policy_specs([10], seed=6, agents=2))
     calls = []
-    cell = policy.agent_lstm
+    cell = torch.lstm_cell
 
-    def hook(module, args, output):
-        calls.append((args[1][0].clone(), args[1][1].clone(), output[0].clone(), output[1].clone()))
+    def recording(x, hx, w_ih, *weights):
+        out = cell(x, hx, w_ih, *weights)
+        if w_ih is policy.agent_lstm.weight_ih:  # the module's own cell, with its weights
+            assert all(
+                torch.equal(a, b) for a, b in zip(out, policy.agent_lstm(x, hx), strict=True)
+            )
+            calls.append((hx[0].clone(), hx[1].clone(), out[0].clone(), out[1].clone()))
+        return out
 
-    handle = cell.register_forward_hook(hook)
-    try:
-        out = policy(td.clone(), decode="greedy")
-    finally:
-        handle.remove()
+    monkeypatch.setattr(torch, "lstm_cell", recording)
+    out = policy(td.clone(), decode="greedy")
     agents = out["action"][0, :, 1].tolist()
+    assert len(calls) == len(agents)
     last = {}
     for step, a in enumerate(agents):
         h_in, c_in, h_out, c_out = (t[0] for t in calls[step])

@@ -214,6 +214,9 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             self.advance(carry, state, task, agent)
             state.place(task, agent, active)
         lp_a, lp_t, ent = log.result()
+        if mode == "sample" and not bool(torch.isfinite(lp_a + lp_t).all()):
+            # multinomial refused such probabilities; argmax(p / q) would pick silently
+            raise RuntimeError("sampling from probabilities that hold nan or inf")
         return Decoded(state.action, lp_a, lp_t, ent)
 
     @staticmethod
@@ -235,12 +238,18 @@ class SchedulingPolicy(nn.Module, abc.ABC):
 
         Rows are problem-major: row ``b * num_samples + k`` is sample ``k`` of problem ``b``.
         """
+        return self._rollout(td, mode, num_samples, generator)[1]
+
+    def _rollout(
+        self, td: TensorDict, mode: str, num_samples: int, generator: torch.Generator | None
+    ) -> tuple[dict[str, torch.Tensor], Decoded]:
+        """:meth:`rollout`, and the observations of its rows."""
         obs = self.observe(td)
         enc = self.encode(obs)
         if num_samples > 1:
             obs = {k: v.repeat_interleave(num_samples, 0) for k, v in obs.items()}
             enc = {k: v.repeat_interleave(num_samples, 0) for k, v in enc.items()}
-        return self.decode(obs, enc, mode, generator=generator)
+        return obs, self.decode(obs, enc, mode, generator=generator)
 
     def forward(
         self,
@@ -265,8 +274,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             raise ValueError(f"decode must be one of {DECODE_STRATEGIES}, got {decode!r}")
         if decode == "best_of_k":
             k = self.num_samples if num_samples is None else num_samples
-            out = self.rollout(td, "sample", k, generator)
-            obs = {key: v.repeat_interleave(k, 0) for key, v in self.observe(td).items()}
+            obs, out = self._rollout(td, "sample", k, generator)
             file_durations = td.get("file_durations", None)
             if file_durations is not None:
                 file_durations = file_durations.repeat_interleave(k, 0)

@@ -71,6 +71,12 @@ def score_with(layers: list[tuple[Tensor, Tensor]], pre: Tensor) -> Tensor:
     return pre.squeeze(-1)
 
 
+def _cell_weights(cell: nn.LSTMCell) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """What ``cell(x, (h, c))`` passes to ``torch.lstm_cell`` after ``(h, c)``: calling it
+    directly skips the module's checks and hooks, a sixth of a decode step."""
+    return cell.weight_ih, cell.weight_hh, cell.bias_ih, cell.bias_hh
+
+
 class HybridNetPolicy(SchedulingPolicy):
     """The HybridNet scheduling policy.
 
@@ -131,6 +137,8 @@ class HybridNetPolicy(SchedulingPolicy):
             state_weight=parameter_products(self, self._state_weight),
             agent_head=self.agent_selector.head_layers(),
             task_head=self.task_selector.head_layers(),
+            state_cell=_cell_weights(self.state_lstm),
+            agent_cell=_cell_weights(self.agent_lstm),
         )
 
     def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
@@ -154,8 +162,10 @@ class HybridNetPolicy(SchedulingPolicy):
         h_sel = carry["h_sel"]
         h_task = carry["h_t"].index_select(0, carry["task_base"] + task)
         x = torch.cat([h_task, h_sel], dim=-1)
-        carry["h_s"], carry["c_s"] = self.state_lstm(x, (carry["h_s"], carry["c_s"]))
-        new_ha, new_ca = self.agent_lstm(x, (h_sel, carry["c_sel"]))
+        carry["h_s"], carry["c_s"] = torch.lstm_cell(
+            x, (carry["h_s"], carry["c_s"]), *carry["state_cell"]
+        )
+        new_ha, new_ca = torch.lstm_cell(x, (h_sel, carry["c_sel"]), *carry["agent_cell"])
         agents = carry["agents"]
         new = torch.cat([new_ha, new_ca], -1)
         carry["agents"] = agents.flatten(0, 1).index_copy(0, carry["agent_at"], new).view_as(agents)

@@ -35,13 +35,15 @@ class PartialSchedule:
         wait_mask: ``[R, N, N]`` bool, the entries of ``wait`` that hold a constraint.
         durations: ``[R, N, M]`` planning durations; ``None`` = do not track times.
 
-    Attributes (views of the state, updated in place by :meth:`place`):
-        action: ``[R, N, 2]`` the pairs placed so far in list order, ``-1`` beyond them.
+    Attributes (``assigned`` to ``agent_free`` are views of the state that :meth:`place`
+    updates in place; ``action``, ``start`` and ``finish`` are built when read):
         assigned: ``[R, N]`` agent of each scheduled task, ``-1`` otherwise.
-        last_task: ``[R, M]`` each agent's latest task, ``-1`` if none.
+        open: ``[R, N]`` bool, real tasks not scheduled yet.
         pending: ``[R, N]`` unscheduled wait predecessors of each task.
-        start, finish: ``[R, N]`` planned times of the scheduled tasks (``nan`` otherwise).
+        last_task: ``[R, M]`` each agent's latest task, ``-1`` if none.
         agent_free: ``[R, M]`` when each agent finishes its latest task (0 if none).
+        action: ``[R, N, 2]`` the pairs placed so far in list order, ``-1`` beyond them.
+        start, finish: ``[R, N]`` planned times of the scheduled tasks (``nan`` otherwise).
         step: pairs placed so far (list position of the next one).
     """
 
@@ -67,6 +69,9 @@ class PartialSchedule:
         self._spare_task = torch.tensor(r * n, device=dev)
         self._spare_agent = torch.tensor(r * m, device=dev)
 
+        def rows_of(flat: torch.Tensor, width: int) -> torch.Tensor:
+            return flat[:-1].view(r, width)
+
         def buffer(size: int, fill, dtype) -> torch.Tensor:
             return torch.full((size + 1,), fill, dtype=dtype, device=dev)
 
@@ -74,6 +79,8 @@ class PartialSchedule:
         self._last_task = buffer(r * m, -1, torch.long)
         self._open = torch.cat([task_mask.flatten(), task_mask.new_zeros(1)])
         self._pending = torch.cat([self.wait_mask.sum(-1).flatten(), self.num_tasks.new_zeros(1)])
+        self.assigned, self.open = rows_of(self._assigned, n), rows_of(self._open, n)
+        self.pending, self.last_task = rows_of(self._pending, n), rows_of(self._last_task, m)
         # row (r, t): the tasks that wait on task t (uint8: a long copy would be 8 x [R, N, N])
         waiting = self.wait_mask.transpose(1, 2).reshape(r * n, n)
         self._waiting = torch.cat([waiting, waiting.new_zeros(1, n)]).to(torch.uint8)
@@ -81,42 +88,20 @@ class PartialSchedule:
         self._action: torch.Tensor | None = None
         if durations is not None:
             dtype = durations.dtype
-            self._start = buffer(r * n, float("nan"), dtype)
-            self._finish = buffer(r * n, float("nan"), dtype)
             self._agent_free = buffer(r * m, 0.0, dtype)
             self._release = buffer(r * n, 0.0, dtype)
+            self.agent_free, self._release_rows = (
+                rows_of(self._agent_free, m),
+                rows_of(self._release, n),
+            )
             # the spare row of M cells serves the spare task
             self._durations = torch.cat([durations.flatten(), durations.new_zeros(m)])
             # row (r, t): w_it for the tasks i that wait on t, -inf for the others
             after = torch.where(self.wait_mask, wait, -INF).transpose(1, 2).reshape(r * n, n)
             self._wait_after = torch.cat([after, after.new_full((1, n), -INF)])
-
-    def _rows(self, flat: torch.Tensor, width: int) -> torch.Tensor:
-        return flat[:-1].view(-1, width)
-
-    @property
-    def assigned(self) -> torch.Tensor:
-        return self._rows(self._assigned, self.task_mask.shape[1])
-
-    @property
-    def last_task(self) -> torch.Tensor:
-        return self._rows(self._last_task, self.agent_mask.shape[1])
-
-    @property
-    def pending(self) -> torch.Tensor:
-        return self._rows(self._pending, self.task_mask.shape[1])
-
-    @property
-    def start(self) -> torch.Tensor:
-        return self._rows(self._start, self.task_mask.shape[1])
-
-    @property
-    def finish(self) -> torch.Tensor:
-        return self._rows(self._finish, self.task_mask.shape[1])
-
-    @property
-    def agent_free(self) -> torch.Tensor:
-        return self._rows(self._agent_free, self.agent_mask.shape[1])
+            # (flat task, start, end) of each placement, for start and finish
+            self._times: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
+            self._planned: tuple[torch.Tensor, torch.Tensor] | None = None
 
     @property
     def action(self) -> torch.Tensor:
@@ -130,38 +115,48 @@ class PartialSchedule:
             self._action = action
         return self._action
 
+    def _start_finish(self) -> tuple[torch.Tensor, torch.Tensor]:
+        if self._planned is None:
+            r, n = self.task_mask.shape
+            start = self._release.new_full((r * n + 1,), float("nan"))
+            finish = start.clone()
+            for at, begin, end in self._times:  # in order: a task placed twice keeps its last
+                start.index_copy_(0, at, begin)
+                finish.index_copy_(0, at, end)
+            self._planned = start[:-1].view(r, n), finish[:-1].view(r, n)
+        return self._planned
+
+    @property
+    def start(self) -> torch.Tensor:
+        return self._start_finish()[0]
+
+    @property
+    def finish(self) -> torch.Tensor:
+        return self._start_finish()[1]
+
     @property
     def scheduled(self) -> torch.Tensor:
         """``[R, N]`` bool, tasks placed so far."""
         return self.assigned >= 0
 
     @property
-    def open(self) -> torch.Tensor:
-        """``[R, N]`` bool, real tasks not placed yet."""
-        return self._rows(self._open, self.task_mask.shape[1])
-
-    @property
     def active(self) -> torch.Tensor:
         """``[R]`` bool, rows that still have a task to place."""
         return self.step < self.num_tasks
-
-    def _open_and_ready(self) -> tuple[torch.Tensor, torch.Tensor]:
-        open_ = self.open
-        return open_, open_ & (self.pending == 0)
 
     def ready(self) -> torch.Tensor:
         """``[R, N]`` bool, unscheduled real tasks whose wait predecessors are all scheduled.
 
         In a row with unscheduled tasks of which none is ready (cyclic waits), all of them.
         """
-        open_, ready = self._open_and_ready()
-        return torch.where(ready.any(-1, keepdim=True), ready, open_)
+        ready = self.open & (self.pending == 0)
+        return torch.where(ready.any(-1, keepdim=True), ready, self.open)
 
     def eligible(self, done: torch.Tensor) -> torch.Tensor:
         """:meth:`ready`, but every real task in the rows that are ``done`` (``[R, 1]`` bool):
         a list scheduler that keeps deciding for finished rows gets a valid, ignored choice."""
-        open_, ready = self._open_and_ready()
-        fallback = torch.where(done, self.task_mask, open_)
+        ready = self.open & (self.pending == 0)
+        fallback = torch.where(done, self.task_mask, self.open)
         return torch.where(ready.any(-1, keepdim=True), ready, fallback)
 
     def release(self, task: torch.Tensor | None = None) -> torch.Tensor:
@@ -170,7 +165,7 @@ class PartialSchedule:
         Of every task (``[R, N]``, a view of the state), or of ``task[r]`` in each row (``[R]``).
         """
         if task is None:
-            return self._rows(self._release, self.task_mask.shape[1])
+            return self._release_rows
         return self._release.index_select(0, self._task_base + task)
 
     def earliest_start(self, task: torch.Tensor | None = None) -> torch.Tensor:
@@ -189,23 +184,22 @@ class PartialSchedule:
         return torch.where(real, start + dur, INF)
 
     def place(self, task: torch.Tensor, agent: torch.Tensor, active: torch.Tensor) -> None:
-        """Append ``(task[r], agent[r])`` to every ``active`` row (others are left alone, and
-        their ids are not read). The three tensors are kept, not copied, for :attr:`action`."""
+        """Append ``(task[r], agent[r])`` to every ``active`` row. Other rows are left alone;
+        their ids are not used, but must be ids or ``-1``. The tensors are kept, not copied."""
         at = torch.where(active, self._task_base + task, self._spare_task)
         ag = torch.where(active, self._agent_base + agent, self._spare_agent)
         if self.durations is not None:
             start = torch.maximum(
                 self._release.index_select(0, at), self._agent_free.index_select(0, ag)
             )
-            cell = at * self.agent_mask.shape[1] + torch.where(active, agent, 0)
-            end = start + self._durations.index_select(0, cell)
-            self._start.index_copy_(0, at, start)
-            self._finish.index_copy_(0, at, end)
+            # an inactive row reads a cell of the spare row, or the last real one for agent -1
+            end = start + self._durations.index_select(0, at * self.agent_mask.shape[1] + agent)
             self._agent_free.index_copy_(0, ag, end)
             # the tasks waiting on this one may start w after its end
-            release = self.release()
             after = end.unsqueeze(-1) + self._wait_after.index_select(0, at)
-            torch.maximum(release, after, out=release)
+            torch.maximum(self._release_rows, after, out=self._release_rows)
+            self._times.append((at, start, end))
+            self._planned = None
         self._assigned.index_copy_(0, at, agent)
         self._last_task.index_copy_(0, ag, task)
         self._open.index_fill_(0, at, False)
