@@ -4,18 +4,31 @@ Splits ``policy(td, decode="best_of_k", num_samples=K)`` into its three parts, e
 median of ``--repeats`` runs: the encoder (STN shortest paths + HetGAT, once per problem), the
 decoding of the ``K`` samples (``N`` steps of the shared decode loop) and the evaluator ranking
 them; "total" is the whole call, timed on its own. Problems are
-``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team; the policy is
-untrained with the paper's architecture (8 heads): the weights do not change the cost. Times are
-process CPU time, robust to other jobs on a shared machine. ``--profile`` adds the operators
-that dominate the decoding at the largest ``N``.
+``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team. Two policies, both
+untrained with the paper's architecture (8 heads; the weights do not change the cost): ``plain``
+(the default options) and ``generalist`` (the deadline-aware mask and the scale-invariant
+features, as the generalist recipe trains it). The exponent is the least-squares slope of
+log(time) against log(N) over the sizes. Times are process CPU time, robust to other jobs on a
+shared machine; the load average is printed with the table.
 
-    python benchmarks/decode_speed.py [--sizes 25,50,100,200] [--k 16] [--out FILE] [--profile]
+``--baseline DIR`` also times the package found in ``DIR`` (a checkout of another commit), in
+the same way and the same run: every (policy, N) is measured in a fresh process per tree, the
+trees taking turns, so that both see the same load. ``--profile`` adds the operators that
+dominate one decode at the largest ``N``.
+
+    python benchmarks/decode_speed.py [--sizes 25,50,100,200] [--k 16] [--repeats 7]
+        [--baseline DIR] [--profile] [--out FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import os
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -23,9 +36,11 @@ from pathlib import Path
 import torch
 from _tables import add_row, emit
 
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.policies import get_policy
-from hybridnet_rl.policies.decoding import best_of
+POLICIES: dict[str, dict] = {
+    "plain": {},
+    "generalist": {"deadline_mask": True, "scale_invariant": True},
+}
+PARTS = ("encode", "decode", "rank", "total")
 
 
 def median_ms(fn: Callable[[], object], repeats: int) -> float:
@@ -39,58 +54,128 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
     return 1000 * statistics.median(times)
 
 
+def setup(name: str, n: int, k: int, heads: int):
+    """The policy, the problem and its ``K`` decode rows."""
+    from hybridnet_rl.generator import get_generator
+    from hybridnet_rl.policies import get_policy
+
+    torch.manual_seed(0)
+    with torch.inference_mode(False):  # as a loaded checkpoint's, parameters made outside
+        policy = get_policy("hybridnet", num_heads=heads, **POLICIES[name]).eval()
+    td = get_generator("large", num_tasks=(n, n), seed=0)(1)
+    obs = policy.observe(td)
+    enc = policy.encode(obs)
+    rows = {key: v.repeat_interleave(k, 0) for key, v in obs.items()}
+    rows_enc = {key: v.repeat_interleave(k, 0) for key, v in enc.items()}
+    return policy, td, obs, rows, rows_enc
+
+
+def measure(name: str, n: int, k: int, heads: int, repeats: int) -> dict[str, float]:
+    """Median CPU ms of each part for one policy and task count, in this process."""
+    from hybridnet_rl.policies.decoding import best_of
+
+    torch.set_num_threads(1)
+    with torch.inference_mode():
+        policy, td, obs, rows, rows_enc = setup(name, n, k, heads)
+        gen = torch.Generator().manual_seed(0)
+        decoded = policy.decode(rows, rows_enc, "sample", generator=gen)
+        return {
+            "encode": median_ms(lambda: policy.encode(obs), repeats),
+            "decode": median_ms(
+                lambda: policy.decode(rows, rows_enc, "sample", generator=gen), repeats
+            ),
+            "rank": median_ms(lambda: best_of(rows, decoded, k), repeats),
+            "total": median_ms(
+                lambda: policy(td, decode="best_of_k", num_samples=k, generator=gen), repeats
+            ),
+        }
+
+
+def in_process(tree: Path, name: str, n: int, args: argparse.Namespace) -> dict[str, float]:
+    """:func:`measure` in a fresh Python whose ``hybridnet_rl`` is the one in ``tree``."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, __file__, "--worker", name, str(n), "--k", str(args.k)]
+    cmd += ["--heads", str(args.heads), "--repeats", str(args.repeats)]
+    run = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if run.returncode:
+        raise RuntimeError(f"measuring {name} at N = {n} in {tree} failed:\n{run.stderr}")
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def exponent(sizes: list[int], times: list[float]) -> float:
+    """Least-squares slope of log(time) against log(N)."""
+    xs, ys = [math.log(n) for n in sizes], [math.log(t) for t in times]
+    mx, my = statistics.fmean(xs), statistics.fmean(ys)
+    return sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sum(
+        (x - mx) ** 2 for x in xs
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="25,50,100,200")
     parser.add_argument("--k", type=int, default=16)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--heads", type=int, default=8)
+    parser.add_argument("--baseline", type=Path, default=None, help="checkout to compare with")
     parser.add_argument("--profile", action="store_true", help="operator table at the largest N")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--worker", nargs=2, metavar=("POLICY", "N"), help=argparse.SUPPRESS)
     args = parser.parse_args()
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    policy = get_policy("hybridnet", num_heads=args.heads).eval()
-    k = args.k
-    lines = [
-        f"Decode speed, HybridNet best-of-{k}, one problem, {torch.get_num_threads()} torch "
-        f"thread, {args.heads} heads, untrained weights; median CPU ms of {args.repeats} runs.",
-        "",
-        "| N | encode | decode K samples | rank K samples | total | decode / step |",
-        "|---|---|---|---|---|---|",
-    ]
+    if args.worker:
+        name, n = args.worker
+        print(json.dumps(measure(name, int(n), args.k, args.heads, args.repeats)))
+        return
+    here = Path(__file__).resolve().parents[1]
     sizes = [int(n) for n in args.sizes.split(",")]
-    with torch.inference_mode():
+    k = args.k
+    load = os.getloadavg()
+    lines = [
+        f"Decode speed, HybridNet best-of-{k}, one problem, 1 torch thread, {args.heads} heads, "
+        f"untrained weights; median CPU ms of {args.repeats} runs, each (policy, N) in a fresh "
+        f"process. Load average at the start: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
+        f"(1 / 5 / 15 min) on {os.cpu_count()} CPUs.",
+    ]
+    trees = {"after": here} if args.baseline is None else {"before": args.baseline, "after": here}
+    results: dict[tuple[str, str], dict[int, dict[str, float]]] = {}
+    for name in POLICIES:
+        head = "| N | " + " | ".join(PARTS) + " | decode / step |"
+        if args.baseline is not None:
+            head += " total before | after / before |"
+        lines += ["", f"Policy `{name}` {POLICIES[name] or '(defaults)'}:", "", head]
+        lines.append("|" + "---|" * (head.count("|") - 1))
         for n in sizes:
-            td = get_generator("large", num_tasks=(n, n), seed=0)(1)
-            obs = policy.observe(td)
-            enc = policy.encode(obs)
-            rows = {key: v.repeat_interleave(k, 0) for key, v in obs.items()}
-            rows_enc = {key: v.repeat_interleave(k, 0) for key, v in enc.items()}
-            gen = torch.Generator().manual_seed(0)
-            decoded = policy.decode(rows, rows_enc, "sample", generator=gen)
-            t_enc = median_ms(lambda obs=obs: policy.encode(obs), args.repeats)
-            t_dec = median_ms(
-                lambda r=rows, e=rows_enc, g=gen: policy.decode(r, e, "sample", generator=g),
-                args.repeats,
+            for tree_name, tree in trees.items():
+                results.setdefault((name, tree_name), {})[n] = in_process(tree, name, n, args)
+            t = results[name, "after"][n]
+            row = (
+                f"| {n} | "
+                + " | ".join(f"{t[p]:.1f}" for p in PARTS)
+                + f" | {t['decode'] / n:.2f} |"
             )
-            t_rank = median_ms(lambda r=rows, d=decoded: best_of(r, d, k), args.repeats)
-            t_all = median_ms(
-                lambda td=td, g=gen: policy(td, decode="best_of_k", num_samples=k, generator=g),
-                args.repeats,
+            if args.baseline is not None:
+                before = results[name, "before"][n]["total"]
+                row += f" {before:.1f} | {t['total'] / before:.2f} |"
+            add_row(lines, row)
+        for tree_name in trees:
+            per = results[name, tree_name]
+            fits = ", ".join(
+                f"{p} {exponent(sizes, [per[n][p] for n in sizes]):.2f}" for p in PARTS
             )
-            add_row(
-                lines,
-                f"| {n} | {t_enc:.1f} | {t_dec:.1f} | {t_rank:.1f} | {t_all:.1f} "
-                f"| {t_dec / n:.2f} |",
-            )
-        if args.profile:
-            from torch.profiler import ProfilerActivity, profile
+            lines += ["", f"Exponent in N ({tree_name}): {fits}."]
+    load = os.getloadavg()
+    lines += ["", f"Load average at the end: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}."]
+    if args.profile:
+        from torch.profiler import ProfilerActivity, profile
 
+        torch.set_num_threads(1)
+        with torch.inference_mode():
+            policy, _, _, rows, rows_enc = setup("plain", sizes[-1], k, args.heads)
+            gen = torch.Generator().manual_seed(0)
             with profile(activities=[ProfilerActivity.CPU]) as prof:
                 policy.decode(rows, rows_enc, "sample", generator=gen)
-            table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15)
-            lines += ["", f"Operators of one decode at N = {sizes[-1]}, K = {k}:", "", table]
+        table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15)
+        lines += ["", f"Operators of one `plain` decode at N = {sizes[-1]}, K = {k}:", "", table]
     emit(lines, args.out)
 
 

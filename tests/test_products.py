@@ -32,6 +32,12 @@ def test_cached_while_grad_is_off_and_recomputed_after_a_change():
         assert not parameter_products(lin, doubled).is_inference() and len(calls) == 5
     out = parameter_products(lin, doubled)  # grad on: fresh, and in the graph
     assert out.requires_grad and len(calls) == 6
+    with torch.inference_mode():  # made there: no version to follow, so never kept
+        lin = nn.Linear(3, 2)
+        first = parameter_products(lin, doubled)
+        lin.weight.add_(1.0)
+        torch.testing.assert_close(parameter_products(lin, doubled), lin.weight * 2)
+    assert len(calls) == 8
 
 
 def test_encoder_follows_its_weights_and_still_trains():

@@ -28,11 +28,13 @@ def parameter_products(module: nn.Module, compute: Callable[[], T]) -> T:
     The cache lives on ``module`` (one entry per module) and holds the parameters it was
     computed from, so a replaced parameter is told apart by identity even where its memory is
     reused, and each one's version; tensors made in inference mode are kept apart from others
-    (they cannot enter autograd later).
+    (they cannot enter autograd later). Parameters created in inference mode have no version
+    to tell a change by, so their products are always recomputed.
     """
-    if torch.is_grad_enabled():
-        return compute()
     params = tuple(module.parameters())
+    # parameters made in inference mode keep no version: they are never cached
+    if torch.is_grad_enabled() or any(p.is_inference() for p in params):
+        return compute()
     versions = (torch.is_inference_mode_enabled(), *(p._version for p in params))
     cached = module.__dict__.get(_CACHE)
     fresh = (
