@@ -182,11 +182,13 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         like = obs["estimated_durations"].new_zeros(rows)
         log = PickLog(like, state.agent_mask, block_steps(rows, n + m, n))
         steps = torch.arange(n, device=like.device).unsqueeze(-1)
-        done_at = (steps >= state.num_tasks).unsqueeze(-1).unbind(0)  # [R, 1] per step
+        active_at = steps < state.num_tasks  # state.active of every step
+        done_at = (~active_at).unsqueeze(-1).unbind(0)  # [R, 1] per step
+        active_at = active_at.unbind(0)
         agent_closed = ~state.agent_mask
         agent_base = state.rows * m
         for step in range(n):
-            active = state.active
+            active = active_at[step]
             noise_agent, noise_task = noise.next() if noise is not None else (None, None)
             f_agent = forced_agent[step] if forced is not None else None
             f_task = forced_task[step] if forced is not None else None

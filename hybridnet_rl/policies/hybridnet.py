@@ -119,17 +119,14 @@ class HybridNetPolicy(SchedulingPolicy):
         split = self.lstm_dim
         h_t = enc["task_embedding"][..., :split]
         rows, tasks = h_t.shape[:2]
-        # every agent's (h, c) side by side, so that one index picks both and one copy sets both
-        agents = enc["agent_embedding"].clone()
         h_s, c_s = enc["state_embedding"].split(split, -1)
         agent_first = self.agent_selector.parts[0]
-        return dict(
+        carry = dict(
             h_t=h_t.reshape(rows * tasks, split),
-            agents=agents,
             h_s=h_s,
             c_s=c_s,
             task_base=state.rows * tasks,
-            agent_base=state.rows * agents.shape[1],
+            agent_base=state.rows * enc["agent_embedding"].shape[1],
             pre=self.task_selector.project(0, h_t),  # fixed over the decoding
             # the parameters a step reads, looked up once
             agent_first=(agent_first.weight, agent_first.bias),
@@ -140,20 +137,24 @@ class HybridNetPolicy(SchedulingPolicy):
             state_cell=_cell_weights(self.state_lstm),
             agent_cell=_cell_weights(self.agent_lstm),
         )
+        # every agent's (h, c) side by side, so that one index picks both and one copy sets both
+        self._set_agents(carry, enc["agent_embedding"].clone())
+        return carry
+
+    def _set_agents(self, carry: dict, agents: Tensor) -> None:
+        carry["agents"], carry["h_a"] = agents, agents[..., : self.lstm_dim]
+        carry["agent_rows"] = agents.flatten(0, 1)
 
     def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
-        h_a = carry["agents"][..., : self.lstm_dim]
-        both = F.linear(carry["h_s"], carry["state_weight"])
-        width = both.shape[-1] // 2
-        carry["state_task"] = both[:, width:]
-        pre = F.linear(h_a, *carry["agent_first"]) + both[:, :width].unsqueeze(1)
+        for_agents, carry["state_task"] = F.linear(carry["h_s"], carry["state_weight"]).chunk(2, -1)
+        pre = F.linear(carry["h_a"], *carry["agent_first"]) + for_agents.unsqueeze(1)
         return score_with(carry["agent_head"], pre)
 
     def task_logits(self, carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
         at = carry["agent_at"] = carry["agent_base"] + agent
-        chosen = carry["agents"].flatten(0, 1).index_select(0, at)
-        h_sel = carry["h_sel"] = chosen[:, : self.lstm_dim]
-        carry["c_sel"] = chosen[:, self.lstm_dim :]
+        chosen = carry["agent_rows"].index_select(0, at)
+        h_sel, c_sel = chosen.chunk(2, -1)
+        carry["h_sel"], carry["c_sel"] = h_sel, c_sel
         pre = F.linear(h_sel, carry["task_agent"]) + carry["state_task"]
         return score_with(carry["task_head"], carry["pre"] + pre.unsqueeze(1))
 
@@ -165,7 +166,9 @@ class HybridNetPolicy(SchedulingPolicy):
         carry["h_s"], carry["c_s"] = torch.lstm_cell(
             x, (carry["h_s"], carry["c_s"]), *carry["state_cell"]
         )
-        new_ha, new_ca = torch.lstm_cell(x, (h_sel, carry["c_sel"]), *carry["agent_cell"])
-        agents = carry["agents"]
-        new = torch.cat([new_ha, new_ca], -1)
-        carry["agents"] = agents.flatten(0, 1).index_copy(0, carry["agent_at"], new).view_as(agents)
+        new = torch.cat(torch.lstm_cell(x, (h_sel, carry["c_sel"]), *carry["agent_cell"]), -1)
+        if torch.is_grad_enabled():  # the old states are in the graph: a new tensor
+            rows = carry["agent_rows"].index_copy(0, carry["agent_at"], new)
+            self._set_agents(carry, rows.view_as(carry["agents"]))
+        else:
+            carry["agent_rows"].index_copy_(0, carry["agent_at"], new)
