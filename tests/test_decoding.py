@@ -34,16 +34,17 @@ def test_block_noise_gives_multinomials_picks():
         for logit, q in zip(logits, noise.next(), strict=True):
             logp = torch.log_softmax(logit[step], -1)
             want = torch.multinomial(logp.exp(), 1, generator=reference).squeeze(-1)
-            assert torch.equal(choose(logp, "sample", q, None), want)
+            assert torch.equal(choose(logp, "sample", q, None)[0], want)
     assert torch.equal(noise.generator.get_state(), reference.get_state())
 
 
-def test_pick_log_sums_like_one_sum_per_step():
+@pytest.mark.parametrize("block", [1, 4])
+def test_pick_log_sums_like_one_sum_per_step(block):
     gen = torch.Generator().manual_seed(2)
     rows, steps = 6, 9
     agent_mask = torch.rand(rows, 3, generator=gen) < 0.8
     agent_mask[:, 0] = True
-    log = PickLog(torch.zeros(rows), agent_mask, block=4)
+    log = PickLog(torch.zeros(rows), agent_mask, block=block)
     lp_a = lp_t = ent = torch.zeros(rows)
     for step in range(steps):
         active = torch.arange(rows) + 3 > step
@@ -56,7 +57,7 @@ def test_pick_log_sums_like_one_sum_per_step():
         lt = torch.log_softmax(torch.randn(rows, 5, generator=gen).masked_fill(~task_ok, -1e30), -1)
         lt = lt.masked_fill(~task_ok, float("-inf"))
         a, t = la.argmax(-1), lt.argmax(-1)
-        log.add(active, (la, None, a), (lt, task_ok, t))
+        log.add(active, (la, None, None, a), (lt, lt.exp(), task_ok, t))
         ea = -(la.exp() * la.masked_fill(~agent_mask, 0.0)).sum(-1)
         et = -(lt.exp() * lt.masked_fill(~task_ok, 0.0)).sum(-1)
         lp_a = lp_a + torch.where(active, la.gather(1, a[:, None]).squeeze(-1), 0.0)

@@ -202,7 +202,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
                 closed = ~agent_ok
             logits = self.agent_logits(carry, state)
             lpa = torch.log_softmax(logits.masked_fill(closed, float("-inf")), -1)
-            agent = choose(lpa, mode, noise_agent, f_agent)
+            agent, pa = choose(lpa, mode, noise_agent, f_agent)
             logits = self.task_logits(carry, state, agent)
             if deadline is not None:
                 task_open = task_ok.flatten(0, 1).index_select(0, agent_base + agent)
@@ -211,8 +211,8 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             else:
                 task_open = eligible
             lpt = torch.log_softmax(torch.where(task_open, logits, float("-inf")), -1)
-            task = choose(lpt, mode, noise_task, f_task)
-            log.add(active, (lpa, agent_ok, agent), (lpt, task_open, task))
+            task, pt = choose(lpt, mode, noise_task, f_task)
+            log.add(active, (lpa, pa, agent_ok, agent), (lpt, pt, task_open, task))
             self.advance(carry, state, task, agent)
             state.place(task, agent, active)
         lp_a, lp_t, ent = log.result()

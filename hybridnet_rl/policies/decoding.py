@@ -77,10 +77,15 @@ class Decoded:
 #: Elements of one block of the per-step records and the sampling noise (8 MB in float32): the
 #: records of a whole decode at K = 16 and N = 200, a few steps of 4,096 rows.
 BLOCK_ELEMENTS = 1 << 21
+#: Elements per step from which the records are summed at every step: there the memory passes
+#: of stacking them cost more than the operations that blocks save.
+STEP_ELEMENTS = 1 << 15
 
 
 def block_steps(rows: int, width: int, steps: int) -> int:
     """Steps per block when each step records ``rows x width`` elements."""
+    if rows * width >= STEP_ELEMENTS:
+        return 1
     return max(1, min(steps, BLOCK_ELEMENTS // max(rows * width, 1)))
 
 
@@ -132,27 +137,33 @@ class StepNoise:
 
 def choose(
     logp: torch.Tensor, mode: str, noise: torch.Tensor | None, forced: torch.Tensor | None
-) -> torch.Tensor:
+) -> tuple[torch.Tensor, torch.Tensor | None]:
     """One categorical decision per row from masked log-probabilities ``logp`` ``[R, C]``: a
-    sample (``multinomial``'s, given its ``noise``), the mode, or the ``forced`` choice."""
+    sample (``multinomial``'s, given its ``noise``), the mode, or the ``forced`` choice; and
+    the probabilities where sampling computed them."""
     if mode == "sample":
-        return (logp.exp() / noise).argmax(-1)
+        probs = logp.exp()
+        return (probs / noise).argmax(-1), probs
     if mode == "greedy":
-        return logp.argmax(-1)
+        return logp.argmax(-1), None
     if mode == "teacher":
-        return forced
+        return forced, None
     raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+
+
+def _stack(tensors: tuple[torch.Tensor, ...]) -> torch.Tensor:
+    return tensors[0].unsqueeze(0) if len(tensors) == 1 else torch.stack(tensors)
 
 
 class PickLog:
     """The picks of a decode, summed into its log-probabilities and entropy.
 
-    A step adds each pick's masked log-probabilities ``[R, C]``, its mask (``None``: the fixed
-    ``agent_mask``) and the choice; the chosen log-probability and the entropy
-    ``-sum p log p`` of every pick are then computed for a block of steps at once (they are
-    per-row reductions, equal in a stacked tensor), and the rows' totals add them up step by
-    step, in the order one sum per step would (a masked choice has log-probability ``-inf``;
-    rows that are done add nothing).
+    A step adds each pick's masked log-probabilities ``[R, C]``, its probabilities if sampling
+    computed them, its mask (``None``: the fixed ``agent_mask``) and the choice; the chosen
+    log-probability and the entropy ``-sum p log p`` of every pick are then computed for a
+    block of steps at once (they are per-row reductions, equal in a stacked tensor), and the
+    rows' totals add them up step by step, in the order one sum per step would (a masked choice
+    has log-probability ``-inf``; rows that are done add nothing).
 
     Args:
         like: ``[R]`` tensor of the totals' dtype and device.
@@ -165,13 +176,8 @@ class PickLog:
         self.agent_mask, self.block = agent_mask, block
         self._steps: list[tuple] = []
 
-    def add(
-        self,
-        active: torch.Tensor,
-        agent: tuple[torch.Tensor, torch.Tensor | None, torch.Tensor],
-        task: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
-    ) -> None:
-        """Record one step: ``active`` ``[R]`` and per pick ``(logp, mask, choice)``."""
+    def add(self, active: torch.Tensor, agent: tuple, task: tuple) -> None:
+        """Record one step: ``active`` ``[R]`` and per pick ``(logp, probs, mask, choice)``."""
         self._steps.append((active, agent, task))
         if len(self._steps) == self.block:
             self._flush()
@@ -183,16 +189,16 @@ class PickLog:
         self._steps = []
         chosen, entropy = [], []
         for picks in (agents, tasks):
-            logp, masks, choice = zip(*picks, strict=True)
-            logp = torch.stack(logp)  # [G, R, C]
-            mask = self.agent_mask if masks[0] is None else torch.stack(masks)
-            choice = torch.stack(choice).unsqueeze(-1)
-            chosen.append(logp.gather(2, choice).squeeze(-1))
+            logp, probs, masks, choice = zip(*picks, strict=True)
+            logp = _stack(logp)  # [G, R, C]
+            probs = logp.exp() if probs[0] is None else _stack(probs)
+            mask = self.agent_mask if masks[0] is None else _stack(masks)
+            chosen.append(logp.gather(2, _stack(choice).unsqueeze(-1)).squeeze(-1))
             # masked entries have p = 0 and log p = -inf; zero the log first so no inf
             # reaches a gradient
-            entropy.append(-(logp.exp() * logp.masked_fill(~mask, 0.0)).sum(-1))
+            entropy.append(-(probs * logp.masked_fill(~mask, 0.0)).sum(-1))
         per_step = torch.stack([chosen[0], chosen[1], entropy[0] + entropy[1]], 1)
-        per_step = torch.where(torch.stack(actives).unsqueeze(1), per_step, 0.0)
+        per_step = torch.where(_stack(actives).unsqueeze(1), per_step, 0.0)
         for row in per_step.unbind(0):
             self.totals = self.totals + row
 
