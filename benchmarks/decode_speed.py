@@ -91,15 +91,33 @@ def measure(name: str, n: int, k: int, heads: int, repeats: int) -> dict[str, fl
         }
 
 
-def in_process(tree: Path, name: str, n: int, args: argparse.Namespace) -> dict[str, float]:
-    """:func:`measure` in a fresh Python whose ``hybridnet_rl`` is the one in ``tree``."""
+def profile_decode(name: str, n: int, k: int, heads: int) -> str:
+    """The operators that take most of one decode, as the profiler's table."""
+    from torch.profiler import ProfilerActivity, profile
+
+    torch.set_num_threads(1)
+    with torch.inference_mode():
+        policy, _, _, rows, rows_enc = setup(name, n, k, heads)
+        gen = torch.Generator().manual_seed(0)
+        policy.decode(rows, rows_enc, "sample", generator=gen)
+        with profile(activities=[ProfilerActivity.CPU]) as prof:
+            policy.decode(rows, rows_enc, "sample", generator=gen)
+    return prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15)
+
+
+def in_process(tree: Path, name: str, n: int, args: argparse.Namespace, profile: bool = False):
+    """:func:`measure` (or :func:`profile_decode`) in a fresh Python whose ``hybridnet_rl`` is
+    the one in ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1"}
     cmd = [sys.executable, __file__, "--worker", name, str(n), "--k", str(args.k)]
     cmd += ["--heads", str(args.heads), "--repeats", str(args.repeats)]
-    run = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    run = subprocess.run(
+        [*cmd, *(["--profile"] if profile else [])], env=env, capture_output=True, text=True
+    )
     if run.returncode:
         raise RuntimeError(f"measuring {name} at N = {n} in {tree} failed:\n{run.stderr}")
-    return json.loads(run.stdout.strip().splitlines()[-1])
+    out = run.stdout.strip()
+    return out if profile else json.loads(out.splitlines()[-1])
 
 
 def exponent(sizes: list[int], times: list[float]) -> float:
@@ -124,7 +142,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.worker:
         name, n = args.worker
-        print(json.dumps(measure(name, int(n), args.k, args.heads, args.repeats)))
+        if args.profile:
+            print(profile_decode(name, int(n), args.k, args.heads))
+        else:
+            print(json.dumps(measure(name, int(n), args.k, args.heads, args.repeats)))
         return
     here = Path(__file__).resolve().parents[1]
     sizes = [int(n) for n in args.sizes.split(",")]
@@ -157,7 +178,7 @@ def main() -> None:
                 before = results[name, "before"][n]["total"]
                 row += f" {before:.1f} | {t['total'] / before:.2f} |"
             add_row(lines, row)
-        for tree_name in trees:
+        for tree_name in trees if len(sizes) > 1 else ():
             per = results[name, tree_name]
             fits = ", ".join(
                 f"{p} {exponent(sizes, [per[n][p] for n in sizes]):.2f}" for p in PARTS
@@ -166,16 +187,8 @@ def main() -> None:
     load = os.getloadavg()
     lines += ["", f"Load average at the end: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}."]
     if args.profile:
-        from torch.profiler import ProfilerActivity, profile
-
-        torch.set_num_threads(1)
-        with torch.inference_mode():
-            policy, _, _, rows, rows_enc = setup("plain", sizes[-1], k, args.heads)
-            gen = torch.Generator().manual_seed(0)
-            with profile(activities=[ProfilerActivity.CPU]) as prof:
-                policy.decode(rows, rows_enc, "sample", generator=gen)
-        table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15)
-        lines += ["", f"Operators of one `plain` decode at N = {sizes[-1]}, K = {k}:", "", table]
+        lines += ["", f"Operators of one `plain` decode at N = {sizes[-1]}, K = {k}:", ""]
+        lines.append(in_process(here, "plain", sizes[-1], args, profile=True))
     emit(lines, args.out)
 
 
