@@ -20,23 +20,25 @@ def test_cached_while_grad_is_off_and_recomputed_after_a_change():
         return lin.weight * 2
 
     with torch.no_grad():
-        first = parameter_products(lin, doubled)
-        assert parameter_products(lin, doubled) is first and len(calls) == 1
+        first = parameter_products(lin, "doubled", doubled)
+        assert parameter_products(lin, "doubled", doubled) is first and len(calls) == 1
         lin.weight.add_(1.0)  # an optimizer step changes the version
-        torch.testing.assert_close(parameter_products(lin, doubled), lin.weight * 2)
+        torch.testing.assert_close(parameter_products(lin, "doubled", doubled), lin.weight * 2)
         lin.weight = nn.Parameter(torch.zeros(2, 3))  # a new parameter of the same version
-        assert parameter_products(lin, doubled).eq(0).all()
+        assert parameter_products(lin, "doubled", doubled).eq(0).all()
     with torch.inference_mode():  # kept apart: inference tensors cannot enter autograd
-        assert parameter_products(lin, doubled).is_inference() and len(calls) == 4
+        assert parameter_products(lin, "doubled", doubled).is_inference() and len(calls) == 4
     with torch.no_grad():
-        assert not parameter_products(lin, doubled).is_inference() and len(calls) == 5
-    out = parameter_products(lin, doubled)  # grad on: fresh, and in the graph
+        assert not parameter_products(lin, "doubled", doubled).is_inference() and len(calls) == 5
+        assert parameter_products(lin, "other", lambda: lin.bias).shape == (2,)  # its own entry
+        assert parameter_products(lin, "doubled", doubled).shape == (2, 3) and len(calls) == 5
+    out = parameter_products(lin, "doubled", doubled)  # grad on: fresh, and in the graph
     assert out.requires_grad and len(calls) == 6
     with torch.inference_mode():  # made there: no version to follow, so never kept
         lin = nn.Linear(3, 2)
-        first = parameter_products(lin, doubled)
+        first = parameter_products(lin, "doubled", doubled)
         lin.weight.add_(1.0)
-        torch.testing.assert_close(parameter_products(lin, doubled), lin.weight * 2)
+        torch.testing.assert_close(parameter_products(lin, "doubled", doubled), lin.weight * 2)
     assert len(calls) == 8
 
 

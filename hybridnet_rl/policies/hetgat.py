@@ -107,7 +107,7 @@ class HetGATLayer(nn.Module):
     def forward(self, x: dict[str, torch.Tensor], graph: HetGraph) -> dict[str, torch.Tensor]:
         """Map node features ``x`` (type -> ``[B, n, in]``) to type -> ``[B, n, output_dim]``."""
         h, o = self.num_heads, self.out_dim
-        derived = parameter_products(self, self._derived)
+        derived = parameter_products(self, "derived", self._derived)
         scores, proj = {}, {}
         for kind, feats in x.items():
             b, n, _ = feats.shape

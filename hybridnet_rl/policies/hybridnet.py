@@ -73,7 +73,7 @@ def score_with(layers: list[tuple[Tensor, Tensor]], pre: Tensor) -> Tensor:
 
 def _cell_weights(cell: nn.LSTMCell) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """What ``cell(x, (h, c))`` passes to ``torch.lstm_cell`` after ``(h, c)``: calling it
-    directly skips the module's checks and hooks, a sixth of a decode step."""
+    directly skips the module's checks and hooks (about 10 us a call)."""
     return cell.weight_ih, cell.weight_hh, cell.bias_ih, cell.bias_hh
 
 
@@ -131,7 +131,7 @@ class HybridNetPolicy(SchedulingPolicy):
             # the parameters a step reads, looked up once
             agent_first=(agent_first.weight, agent_first.bias),
             task_agent=self.task_selector.parts[1].weight,
-            state_weight=parameter_products(self, self._state_weight),
+            state_weight=parameter_products(self, "state_weight", self._state_weight),
             agent_head=self.agent_selector.head_layers(),
             task_head=self.task_selector.head_layers(),
             state_cell=_cell_weights(self.state_lstm),

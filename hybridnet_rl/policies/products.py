@@ -22,10 +22,10 @@ T = TypeVar("T")
 _CACHE = "_parameter_products"
 
 
-def parameter_products(module: nn.Module, compute: Callable[[], T]) -> T:
+def parameter_products(module: nn.Module, name: str, compute: Callable[[], T]) -> T:
     """``compute()``, a function of ``module``'s parameters only, cached while grad is off.
 
-    The cache lives on ``module`` (one entry per module) and holds the parameters it was
+    The cache lives on ``module``, one entry per ``name``, and holds the parameters it was
     computed from, so a replaced parameter is told apart by identity even where its memory is
     reused, and each one's version; tensors made in inference mode are kept apart from others
     (they cannot enter autograd later). Parameters created in inference mode have no version
@@ -36,7 +36,8 @@ def parameter_products(module: nn.Module, compute: Callable[[], T]) -> T:
     if torch.is_grad_enabled() or any(p.is_inference() for p in params):
         return compute()
     versions = (torch.is_inference_mode_enabled(), *(p._version for p in params))
-    cached = module.__dict__.get(_CACHE)
+    entries = module.__dict__.setdefault(_CACHE, {})
+    cached = entries.get(name)
     fresh = (
         cached is not None
         and cached[1] == versions
@@ -44,6 +45,5 @@ def parameter_products(module: nn.Module, compute: Callable[[], T]) -> T:
         and all(a is b for a, b in zip(cached[0], params, strict=True))
     )
     if not fresh:
-        cached = (params, versions, compute())
-        module.__dict__[_CACHE] = cached
+        cached = entries[name] = (params, versions, compute())
     return cached[2]
