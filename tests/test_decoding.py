@@ -20,15 +20,17 @@ from hybridnet_rl.problem import ProblemSpec, problem_batch
 from tests.conftest import policy_specs
 
 
-def test_block_noise_gives_multinomials_picks():
-    """Noise drawn for blocks of steps picks what one multinomial call per pick would."""
+@pytest.mark.parametrize("per_pick", [False, True])
+def test_block_noise_gives_multinomials_picks(per_pick):
+    """Noise drawn for blocks of steps (or per pick, as off the CPU) picks what one multinomial
+    call per pick would."""
     rows, widths, steps = 5, (3, 7), 11
     gen = torch.Generator().manual_seed(0)
     logits = [torch.randn(steps, rows, w, generator=gen) for w in widths]
     logits[1][:, :, 2] = float("-inf")  # masked choices are never drawn
     like = torch.zeros(1)
     noise = StepNoise(rows, widths, steps, like, torch.Generator().manual_seed(1))
-    noise.block = 4  # blocks of 4, 4 and 3 steps
+    noise.block, noise.per_pick = 4, per_pick  # blocks of 4, 4 and 3 steps
     reference = torch.Generator().manual_seed(1)
     for step in range(steps):
         for logit, q in zip(logits, noise.next(), strict=True):

@@ -1,4 +1,4 @@
-"""Decoding machinery shared by the policies: masks, one categorical pick, best-of-K selection.
+"""Decoding machinery shared by the policies: masks, the categorical picks, best-of-K selection.
 
 A schedule is decoded in ``N`` steps over a batch of ``R`` rows (problems, or problems times
 samples): pick an agent, then a task for it. A row with ``N_b < N`` real tasks is done after
@@ -93,9 +93,11 @@ class StepNoise:
     """The ``Exp(1)`` noise of the sampling picks, drawn for a block of steps at a time.
 
     ``torch.multinomial(p, 1)`` draws ``q ~ Exp(1)`` in ``p``'s shape and returns
-    ``argmax(p / q)``; the draws of a tensor are sequential in the generator, so drawing the
-    agent and then the task noise of every step of a block in one call (in that order) takes the
-    numbers one call per pick would have: the picks are those of ``multinomial``, bit for bit.
+    ``argmax(p / q)``. On the CPU the draws of a tensor are sequential in the generator, so
+    drawing the agent and then the task noise of every step of a block in one call (in that
+    order) takes the numbers one call per pick would have: the picks are those of
+    ``multinomial``, bit for bit. Other devices' generators advance by call, not by number, so
+    there each pick draws its own noise, as ``multinomial`` did.
 
     Args:
         rows: ``R``.
@@ -115,22 +117,27 @@ class StepNoise:
     ) -> None:
         self.rows, self.widths, self.left = rows, widths, steps
         self.like, self.generator = like, generator
+        self.per_pick = like.device.type != "cpu"
         self.block = block_steps(rows, sum(widths), steps)
         self._queue: list[tuple[torch.Tensor, ...]] = []
 
+    def _draw(self, *shape: int) -> torch.Tensor:
+        return self.like.new_empty(shape).exponential_(generator=self.generator)
+
     def next(self) -> tuple[torch.Tensor, ...]:
         """One ``[R, width]`` noise tensor per pick of the next step."""
+        if self.per_pick:
+            return tuple(self._draw(self.rows, w) for w in self.widths)
         if not self._queue:
             count = min(self.block, self.left)
             self.left -= count
             sizes = [self.rows * w for w in self.widths]
-            noise = self.like.new_empty(count, sum(sizes)).exponential_(generator=self.generator)
             self._queue = [
                 tuple(
                     part.view(self.rows, w)
                     for part, w in zip(row.split(sizes), self.widths, strict=True)
                 )
-                for row in noise.unbind(0)
+                for row in self._draw(count, sum(sizes)).unbind(0)
             ][::-1]
         return self._queue.pop()
 
