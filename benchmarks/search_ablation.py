@@ -13,8 +13,8 @@ Sets: the first problems of ``paper:small`` and ``paper:medium`` and of the gene
 (seed 0, as the paper tables draw it), reference semantics as in the paper tables: ``--rounds``
 rounds for the sampled rows (policy and search; rounds are identical problems under the
 reference rule, so they average the sampling), one for the deterministic rows; and the ``xl``
-preset, seed 0, exact semantics, one round. Policy checkpoints: ``hybridnet-small`` on small,
-``hybridnet-search``'s default elsewhere. Writes ``search_ablation.md``.
+preset, seed 0, exact semantics, one round. Policy checkpoint: ``hybridnet-search``'s default
+(the generalist ``hybridnet`` where it is shipped) on every scale. Writes ``search_ablation.md``.
 
 Times: *CPU s* is process CPU time per problem and round (one torch thread), *wall s* the
 method's own per-problem time. Budgets are wall-clock, so on a loaded machine the search does
@@ -58,7 +58,7 @@ def problem_sets(args) -> dict[str, tuple]:
     sets = {}
     if args.small:
         batch = problem_batch(load_data("paper:small", limit=args.small))
-        sets["small"] = (batch, ref, args.rounds, "hybridnet-small", f"paper:small[:{args.small}]")
+        sets["small"] = (batch, ref, args.rounds, None, f"paper:small[:{args.small}]")
     if args.medium:
         batch = problem_batch(load_data("paper:medium", limit=args.medium))
         sets["medium"] = (batch, ref, args.rounds, None, f"paper:medium[:{args.medium}]")

@@ -213,3 +213,18 @@ def test_kill_9_during_each_checkpoint_write_leaves_the_previous_file(tmp_path):
     assert load_training_state(tmp_path)["step"] == 2
     save_policy(tiny_policy(), tmp_path / "best.pt")
     assert not list(tmp_path.glob(".best.pt.*.tmp"))  # ...is removed by the next write
+
+
+def test_hybridnet_runs_the_shipped_generalist_by_default(recwarn):
+    from hybridnet_rl.checkpoints import POLICY_DEFAULT_CHECKPOINTS, default_policy_checkpoint
+    from hybridnet_rl.methods import build_method
+    from hybridnet_rl.solvers.search import default_checkpoint
+
+    assert default_policy_checkpoint("hybridnet") == POLICY_DEFAULT_CHECKPOINTS["hybridnet"]
+    assert default_policy_checkpoint("hetgat") is None  # no default: an untrained policy
+    assert default_checkpoint() == "hybridnet"  # hybridnet-search's too
+    method = build_method("hybridnet", samples=2)
+    assert not [w for w in recwarn if "untrained" in str(w.message)]
+    shipped = load_policy(resolve_checkpoint("hybridnet"))
+    mine = method.policy.state_dict()
+    assert all(torch.equal(mine[k], v) for k, v in shipped.state_dict().items())

@@ -37,6 +37,7 @@ DEFAULT_CHECKPOINTS: dict[str, str] = {
     "hetgat/small/batch_mean": "hetgat-small-batch-mean",
     "hybridnet/medium-stochastic": "hybridnet-medium-stochastic",
     "hybridnet/gradual": "hybridnet-medium-gradual",
+    "hybridnet/generalist": "hybridnet",
 }
 NOT_TRAINED = "not trained (no checkpoint)"
 #: Where quick (CI) runs write unless told otherwise: scratch, ignored by git, so that they
@@ -258,8 +259,25 @@ def table_i_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> lis
         scales = SCALES if scale == "small" else SCALES[1:]
         for baseline in BASELINE_NAMES:
             rows += [_policy_row("hybridnet", scale, baseline, k, s, mapping, scales) for k in s.ks]
+    rows += generalist_rows(s, mapping, s.ks, s.policy_rounds, per_scale(s.repeats))
     cpsat = cpsat_spec(s.cpsat_time_limit, s.cpsat_deterministic)
     rows.append(Row("CP-SAT (optimum)", cpsat, None))
+    return rows
+
+
+def generalist_rows(
+    s: PaperSettings, mapping, ks: tuple[int, ...], rounds: int, repeats: dict[str, int]
+) -> list[Row]:
+    """The generalist ``hybridnet`` checkpoint (issue 14; not in the paper) on every scale: one
+    set of weights for every task count and team, trained on generated problems only."""
+    path, how = find_checkpoint("hybridnet/generalist", mapping)
+    rows = []
+    for k in ks:
+        run = None
+        if path is not None:
+            run = RunSpec("hybridnet", rounds=rounds, samples=k, checkpoint=str(path))
+        label = f"HybridNet generalist (not in the paper), K={k}"
+        rows.append(Row(label, run, None, SCALES, note=how, scale_repeats=repeats))
     return rows
 
 
@@ -310,4 +328,5 @@ def table_ii_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> li
         run = RunSpec("hybridnet", rounds=r, samples=k, checkpoint=str(path))
     label = f"HybridNet Medium, stochastic training, K={k}"
     rows.append(Row(label, run, None, SCALES[1:], note=how, scale_repeats=n))
+    rows += generalist_rows(s, mapping, (k,), r, n)
     return rows

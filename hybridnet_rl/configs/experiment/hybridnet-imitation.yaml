@@ -5,7 +5,8 @@
 # evaluator, then finish, then task id; hybridnet_rl/labels.py). The label sets take turns by
 # step (trainer.labels is a list); the loss is per scheduled pair, so every size weighs alike.
 # The policy has the scale-invariant features, so one set of weights serves every task count.
-# Label first (each command resumable: rerun it after a kill), then train (resumable with
+# Label first (each command resumable: rerun it after a kill; 20.5 min for all six with 2
+# workers), then train (resumable with
 # `hybridnet-rl train --resume runs/hybridnet-imitation`):
 #   hybridnet-rl label --preset small --num 1024 --seed 1 --time-limit 1 --workers 2 --out labels/small
 #   hybridnet-rl label --preset medium --num 1024 --seed 1 --time-limit 2 --workers 2 --out labels/medium
@@ -13,7 +14,7 @@
 #   hybridnet-rl label --tasks 20:60 --robots 1 --humans 2 --num 256 --seed 1 --time-limit 2 --workers 2 --out labels/n20-60-r1-h2
 #   hybridnet-rl label --tasks 20:60 --robots 3 --humans 3 --num 256 --seed 1 --time-limit 2 --workers 2 --out labels/n20-60-r3-h3
 #   hybridnet-rl label --preset xl --num 256 --seed 1 --time-limit 4 --workers 2 --out labels/xl
-#   hybridnet-rl train experiment=hybridnet-imitation
+#   hybridnet-rl train experiment=hybridnet-imitation     (22.0 min on the shared 2-core CPU)
 # Validation: 48 generated problems of the same six components (seed 1234, not the labels'
 # stream), greedy and best of 16, exact semantics, one round; never the paper's test sets.
 defaults:

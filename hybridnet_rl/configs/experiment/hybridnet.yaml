@@ -2,7 +2,7 @@
 # Recipe of the shipped generalist `hybridnet` checkpoint (issue 14; its best.pt), the default
 # of `--checkpoint` for the hybridnet method. Phase 2 after experiment=hybridnet-imitation (its
 # recipe labels the problems and fits CP-SAT's schedules), run from the same folder:
-#   hybridnet-rl train experiment=hybridnet
+#   hybridnet-rl train experiment=hybridnet     (13.9 min on the shared 2-core CPU)
 # Self-imitation on the same six task ranges and teams (10-110 tasks, 1-4 robots, 2-4 humans):
 # every step samples K schedules of each of 16 fresh generated problems and fits the best one,
 # so the policy learns from its own best schedules where the labels stop (problems CP-SAT left
@@ -23,7 +23,8 @@ trainer:
   init_checkpoint: runs/hybridnet-imitation/best.pt
   num_problems: 16
   num_samples: 32
-  steps: 300
+  steps: 300       # the shipped best.pt is step 300's; 300 more steps (trainer.steps=600 on
+                   # --resume, 8.5 min more) validated worse (1704, 1777, 1783 vs 1601)
   lr: 5.0e-4
   lr_decay_every: 150
   val_every: 100
