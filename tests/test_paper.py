@@ -139,8 +139,10 @@ def test_find_checkpoint_mapping_and_generic_fallback(no_shipped, untrained_chec
 def test_rows_without_checkpoints_are_not_trained(no_shipped):
     rows = table_i_rows(TINY, mapping={})
     policy_rows = [r for r in rows if "HybridNet" in r.label or "HetGAT" in r.label]
-    assert len(policy_rows) == (1 + 4) * len(TINY.ks)
+    assert len(policy_rows) == (1 + 4 + 1) * len(TINY.ks)  # HetGAT, 4 paper rows, generalist
     assert all(r.run is None for r in policy_rows)
+    generalist = [r for r in policy_rows if "generalist" in r.label]
+    assert len(generalist) == len(TINY.ks) and all(r.scales == SCALES for r in generalist)
     medium = [r for r in policy_rows if "Medium" in r.label]
     assert all(r.scales == ("medium", "large") for r in medium)
     assert [r.label for r in rows][-1] == "CP-SAT (optimum)"
