@@ -101,9 +101,10 @@ def target_lines(results: dict, samples: int) -> list[str]:
         s = results[(scale, mine)]
         ga = results[(scale, "GA")]
         met = s["feasibility_pct"] >= feasible and s["adjusted_makespan"] <= makespan
-        beats_ga = (s["feasibility_pct"], -s["adjusted_makespan"]) > (
-            ga["feasibility_pct"],
-            -ga["adjusted_makespan"],
+        # beaten: at least as feasible and a lower adjusted makespan (which counts infeasibility)
+        beats_ga = (
+            s["feasibility_pct"] >= ga["feasibility_pct"]
+            and s["adjusted_makespan"] < ga["adjusted_makespan"]
         )
         out.append(
             f"- {scale}: {s['feasibility_pct']:.2f} % / {s['adjusted_makespan']:.2f} against "
