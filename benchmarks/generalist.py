@@ -21,19 +21,24 @@ The generalist was trained and selected on generated problems only (its recipes:
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 import warnings
 
 import torch
-from _tables import add_output_arguments, add_row, emit, output_dir
-from search_ablation import problem_sets
+from _tables import (
+    add_output_arguments,
+    add_row,
+    command_line,
+    quality_row,
+    run_rows,
+    wall_note,
+    write_results,
+)
+from search_ablation import add_set_arguments, problem_sets
 
 from hybridnet_rl.envs import RunSettings
-from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.generator import get_generator
-from hybridnet_rl.methods import build_method
 from hybridnet_rl.problem import problem_batch
 
 GENERALIST = "hybridnet"
@@ -135,13 +140,8 @@ def target_lines(results: dict, samples: int) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--small", type=int, default=200)
-    parser.add_argument("--medium", type=int, default=200)
-    parser.add_argument("--large", type=int, default=200)
-    parser.add_argument("--xl", type=int, default=20)
-    parser.add_argument("--xxl", type=int, default=5)
-    parser.add_argument("--rounds", type=int, default=4, help="rounds of the policies")
-    parser.add_argument("--samples", type=int, default=16)
+    add_set_arguments(parser, (200, 200, 200, 20))
+    parser.add_argument("--xxl", type=int, default=5, help="problems (0: none)")
     add_output_arguments(parser, "3 problems per scale, 1 round, into runs/")
     args = parser.parse_args(argv)
     if args.quick:
@@ -159,33 +159,21 @@ def main(argv: list[str] | None = None) -> int:
     results, sources = {}, []
     for scale, (batch, settings, rounds, desc) in sets.items():
         sources.append(f"{scale}: {desc}, {settings.semantics} semantics")
-        runs = {}
-        for label, name, options, sampled in rows(scale, args.samples):
-            run_settings = settings.replace(rounds=rounds if sampled else 1)
-            method = build_method(name, run_settings, warn_ignored=False, **options)
-            cpu = time.process_time()
-            result = run_method(method, batch, run_settings, name=label, progress=False)
-            runs[label] = (result, (time.process_time() - cpu) / result.makespan.numel())
+        runs = run_rows(batch, settings, rounds, rows(scale, args.samples))
         last = rows(scale, args.samples)[-1][0]
         optimum = runs[last][0].optimum() if last.startswith("CP-SAT") else None
-        for label, (result, cpu) in runs.items():
+        for label, (result, cpu, _) in runs.items():
             s = result.summary(optimum)
             results[(scale, label)] = s
-            add_row(
-                lines,
-                f"| {scale} | {label} | {s['feasibility_pct']:.2f} | "
-                f"{s['adjusted_makespan']:.2f} | {s['feasible_makespan']:.2f} | "
-                f"{s.get('gap_to_optimum_pct', float('nan')):.2f} | {cpu:.3f} | "
-                f"{s['runtime_per_problem_s']:.3f} |",
-            )
+            add_row(lines, quality_row(scale, label, s, cpu))
     lines += ["", *target_lines(results, args.samples)]
-    load = os.getloadavg()[0]
     intro = [
         "# The generalist checkpoint against its targets (policy alone)",
         "",
-        f"`python benchmarks/generalist.py {' '.join(sys.argv[1:] if argv is None else argv)}`"
-        f" ({(time.time() - tic) / 60:.1f} min wall, load average {load:.1f} at the end, one "
-        "torch thread). " + "; ".join(sources) + f". Policies run {args.rounds} rounds per "
+        command_line("generalist.py", argv)
+        + wall_note(tic)
+        + "; ".join(sources)
+        + f". Policies run {args.rounds} rounds per "
         "problem (best of K chosen on estimated durations each round; the result depends on "
         "the sampling seed 0), the others 1. Gap to opt.: against the CP-SAT row where it "
         "proved the optimum (small, medium). CPU s: process CPU seconds per problem and round; "
@@ -193,9 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         "20 s CP-SAT on the same 200 problems is its reference (68.50 % / 1127.80).",
         "",
     ]
-    out = output_dir(args)
-    out.mkdir(parents=True, exist_ok=True)
-    emit(intro + lines, out / "generalist.md")
+    write_results(args, intro + lines, "generalist.md")
     return 0
 
 

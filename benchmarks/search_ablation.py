@@ -24,19 +24,24 @@ less within them; the load average is printed with the table.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 import warnings
 
 import torch
-from _tables import add_output_arguments, add_row, emit, output_dir
+from _tables import (
+    add_output_arguments,
+    add_row,
+    command_line,
+    quality_row,
+    run_rows,
+    wall_note,
+    write_results,
+)
 
 from hybridnet_rl.envs import RunSettings
-from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.io import load_data
-from hybridnet_rl.methods import build_method
 from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings
 from hybridnet_rl.problem import problem_batch
 from hybridnet_rl.solvers.search import default_checkpoint
@@ -49,6 +54,15 @@ HEADER = (
     "| scale | row | feasible % | adjusted makespan | feasible makespan | gap to opt. % "
     "| CPU s | wall s | note |"
 )
+
+
+def add_set_arguments(parser: argparse.ArgumentParser, counts: tuple[int, ...]) -> None:
+    """``--small --medium --large --xl`` problem counts (0: skip the scale), ``--rounds`` of
+    the sampled rows and ``--samples`` K, as :func:`problem_sets` reads them."""
+    for scale, count in zip(("small", "medium", "large", "xl"), counts, strict=True):
+        parser.add_argument(f"--{scale}", type=int, default=count, help="problems (0: none)")
+    parser.add_argument("--rounds", type=int, default=4, help="rounds of the sampled rows")
+    parser.add_argument("--samples", type=int, default=16)
 
 
 def problem_sets(args) -> dict[str, tuple]:
@@ -161,14 +175,9 @@ def target_lines(results: dict, args) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--small", type=int, default=50)
-    parser.add_argument("--medium", type=int, default=50)
-    parser.add_argument("--large", type=int, default=20)
-    parser.add_argument("--xl", type=int, default=10)
-    parser.add_argument("--rounds", type=int, default=4, help="rounds of the sampled rows")
+    add_set_arguments(parser, (50, 50, 20, 10))
     parser.add_argument("--time-limit", type=float, default=1.0, help="search s per problem")
     parser.add_argument("--long-limit", type=float, default=10.0, help="the longer CP-SAT row")
-    parser.add_argument("--samples", type=int, default=16)
     add_output_arguments(parser, "3 problems per scale, 1 round, CP-SAT 2 s, into runs/")
     args = parser.parse_args(argv)
     if args.quick:
@@ -182,43 +191,26 @@ def main(argv: list[str] | None = None) -> int:
     sources = []
     for scale, (batch, settings, rounds, checkpoint, desc) in problem_sets(args).items():
         sources.append(f"{scale}: {desc}, {settings.semantics} semantics")
-        summaries = {}
-        runs = {}
-        for label, name, options, sampled in rows(args, checkpoint):
-            run_settings = settings.replace(rounds=rounds if sampled else 1)
-            method = build_method(name, run_settings, warn_ignored=False, **options)
-            cpu = time.process_time()
-            result = run_method(method, batch, run_settings, name=label, progress=False)
-            cpu = (time.process_time() - cpu) / result.makespan.numel()
-            runs[label] = result
-            summaries[label] = (result, cpu, _note(method))
-        optimum = runs[rows(args, checkpoint)[-1][0]].optimum()
-        for label, (result, cpu, note) in summaries.items():
+        runs = run_rows(batch, settings, rounds, rows(args, checkpoint))
+        optimum = runs[rows(args, checkpoint)[-1][0]][0].optimum()
+        for label, (result, cpu, method) in runs.items():
             s = result.summary(optimum)
             results[(scale, label)] = s
-            add_row(
-                lines,
-                f"| {scale} | {label} | {s['feasibility_pct']:.2f} | "
-                f"{s['adjusted_makespan']:.2f} | {s['feasible_makespan']:.2f} | "
-                f"{s.get('gap_to_optimum_pct', float('nan')):.2f} | {cpu:.3f} | "
-                f"{s['runtime_per_problem_s']:.3f} | {note} |",
-            )
+            add_row(lines, quality_row(scale, label, s, cpu) + f" {_note(method)} |")
     lines += ["", *target_lines(results, args)]
-    load = os.getloadavg()[0]
     intro = [
         "# Search ablation: what each technique adds to the policy",
         "",
-        f"`python benchmarks/search_ablation.py {' '.join(sys.argv[1:] if argv is None else argv)}`"
-        f" ({(time.time() - tic) / 60:.1f} min wall, load average {load:.1f} at the end, one "
-        "torch thread). " + "; ".join(sources) + ". Sampled rows (policy, search) run "
+        command_line("search_ablation.py", argv)
+        + wall_note(tic)
+        + "; ".join(sources)
+        + ". Sampled rows (policy, search) run "
         f"{args.rounds} rounds, the others 1 (identical rounds under the reference rule). "
         "Gap to opt.: against the optimum where the longest CP-SAT row proved it. CPU s: "
         "process CPU seconds per problem and round; wall s: the method's own time per problem.",
         "",
     ]
-    out = output_dir(args)
-    out.mkdir(parents=True, exist_ok=True)
-    emit(intro + lines, out / "search_ablation.md")
+    write_results(args, intro + lines, "search_ablation.md")
     return 0
 
 
