@@ -20,11 +20,9 @@ where CP-SAT proved optimality. Problems CP-SAT proves infeasible are left out o
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
@@ -153,22 +151,25 @@ def cached_cpsat(
     not change when other methods are added). Wall times are those of the stored run."""
     if cache_dir is None:
         return run_cpsat(problems, time_limit, settings, run)
-    from hybridnet_rl.paper.runs import problems_fingerprint  # the reproduction's cache key
+    # the reproduction's cache keys (imported here: only a cached run needs the paper wing)
+    from hybridnet_rl.paper.runs import cache_key, problems_fingerprint
 
     payload = {
         "problems": problems_fingerprint(problems),
         "time_limit": float(time_limit),
         "settings": {k: v for k, v in asdict(settings).items() if k != "seed"},
     }
-    key = hashlib.sha1(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:20]
-    path = Path(cache_dir) / f"anytime-cpsat-{key}.pt"
+    path = Path(cache_dir) / f"anytime-cpsat-{cache_key(payload)}.pt"
     if path.is_file():
         stored = torch.load(path, weights_only=True)
         return CPSATRun(RunResult(**stored["result"]), stored["bound"], stored["incumbents"])
     longest = run_cpsat(problems, time_limit, settings, run)
     path.parent.mkdir(parents=True, exist_ok=True)
-    result = {f.name: getattr(longest.result, f.name) for f in fields(longest.result)}
-    stored = {"result": result, "bound": longest.bound, "incumbents": longest.incumbents}
+    stored = {
+        "result": longest.result.state(),
+        "bound": longest.bound,
+        "incumbents": longest.incumbents,
+    }
     torch.save(stored, path)
     return longest
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Protocol, runtime_checkable
 
 import torch
@@ -48,6 +48,10 @@ class RunResult:
     @property
     def stalled(self) -> torch.Tensor:
         return self.solver_status == SolverStatus.STALLED
+
+    def state(self) -> dict:
+        """Every field by name, as ``RunResult(**state)`` rebuilds it (cache files)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def status(self) -> torch.Tensor:
         """Index into :data:`STATUS_NAMES` per (problem, round)."""

@@ -12,7 +12,7 @@ import hashlib
 import json
 import math
 import warnings
-from dataclasses import asdict, fields
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
@@ -61,6 +61,11 @@ def fingerprint(*tensors: torch.Tensor) -> str:
 def problems_fingerprint(problems: TensorDict) -> str:
     """Content hash of what a problem batch's results depend on (cache keys)."""
     return fingerprint(problems["durations"], problems["file_durations"], problems["deadline"])
+
+
+def cache_key(payload: dict) -> str:
+    """File name stem of a cached result: a hash of everything the result depends on."""
+    return hashlib.sha1(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:20]
 
 
 def _file_fingerprint(path: str | None) -> str | None:
@@ -124,7 +129,7 @@ class Runner:
             # Rounds and seeds come from the spec; every other setting can change a result.
             "settings": {k: v for k, v in asdict(settings).items() if k not in ("rounds", "seed")},
         }
-        return hashlib.sha1(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:20]
+        return cache_key(payload)
 
     def _load(self, key: str) -> list[RunResult] | None:
         if self.cache_dir is None or not (self.cache_dir / f"{key}.pt").is_file():
@@ -136,7 +141,7 @@ class Runner:
         if self.cache_dir is None:
             return
         self.cache_dir.mkdir(parents=True, exist_ok=True)
-        stored = [{f.name: getattr(r, f.name) for f in fields(r)} for r in results]
+        stored = [r.state() for r in results]
         torch.save(stored, self.cache_dir / f"{key}.pt")
 
 
