@@ -1,8 +1,7 @@
 """``hybridnet-rl demo``: generate problems, solve them with every method, table + Gantt chart.
 
-Runs HybridNet with the shipped generalist checkpoint ``hybridnet`` (any scale and team), else
-the shipped checkpoint of the chosen scale when the package has one, or the one ``--checkpoint``
-names. The Gantt chart shows the first problem the first method scheduled
+Runs HybridNet with the shipped generalist checkpoint ``hybridnet`` (any scale and team), or the
+one ``--checkpoint`` names. The Gantt chart shows the first problem the first method scheduled
 feasibly, or says in its title that none was.
 """
 
@@ -11,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.checkpoints import CHECKPOINT_DIR, default_policy_checkpoint
+from hybridnet_rl.checkpoints import default_policy_checkpoint
 from hybridnet_rl.commands.benchmark import build_methods, solve_all, summarize
 from hybridnet_rl.commands.common import (
     add_run_arguments,
@@ -42,14 +41,12 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--count must be at least 1")
     check_out_folder(args.out)
     settings = run_settings(args)
-    shipped = CHECKPOINT_DIR / f"hybridnet-{args.scale}.pt"
     checkpoint = args.checkpoint or default_policy_checkpoint("hybridnet")
-    checkpoint = checkpoint or (str(shipped) if shipped.is_file() else None)
     methods = list(BASELINES)
     if checkpoint is not None:
         methods.insert(0, "hybridnet")
     else:
-        print(f"note: no shipped checkpoint {shipped.name}; running the baselines only")
+        print("note: no shipped checkpoint hybridnet.pt; running the baselines only")
     problems, names, source = generated_problems(args, args.scale, args.count, args.seed)
     built = build_methods(methods, args, settings, checkpoint=checkpoint)
     results = solve_all(built, problems, args, settings)

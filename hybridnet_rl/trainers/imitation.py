@@ -61,10 +61,10 @@ class LabelSampler:
             raise LabelError("no label folder given")
         self.sets = [_label_set(item) for item in given]
         self.rows = []
-        for labels in self.sets:
-            rows = labels.found().nonzero().squeeze(1)
+        for label_set in self.sets:
+            rows = label_set.found().nonzero().squeeze(1)
             if not len(rows):
-                raise LabelError(f"{labels.folder}: CP-SAT found no schedule for any problem")
+                raise LabelError(f"{label_set.folder}: CP-SAT found no schedule for any problem")
             self.rows.append(rows)
         ranges = {tuple(s.config.generator["duration_range"]) for s in self.sets}
         if len(ranges) > 1:
