@@ -76,6 +76,18 @@ def quality_row(scale: str, label: str, s: dict, cpu: float) -> str:
     )
 
 
+def add_summaries(
+    lines: list[str], results: dict, scale: str, runs: dict, optimum, note=None
+) -> None:
+    """Summarize each of :func:`run_rows`' ``runs`` against ``optimum`` into
+    ``results[(scale, label)]`` and a table row; ``note(method)`` fills a last column."""
+    for label, (result, cpu, method) in runs.items():
+        s = result.summary(optimum)
+        results[(scale, label)] = s
+        row = quality_row(scale, label, s, cpu)
+        add_row(lines, row if note is None else f"{row} {note(method)} |")
+
+
 def command_line(script: str, argv: list[str] | None) -> str:
     """How the script was called, for a results file's first line."""
     return f"`python benchmarks/{script} {' '.join(sys.argv[1:] if argv is None else argv)}`"

@@ -28,9 +28,8 @@ import warnings
 import torch
 from _tables import (
     add_output_arguments,
-    add_row,
+    add_summaries,
     command_line,
-    quality_row,
     run_rows,
     wall_note,
     write_results,
@@ -162,10 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         runs = run_rows(batch, settings, rounds, rows(scale, args.samples))
         last = rows(scale, args.samples)[-1][0]
         optimum = runs[last][0].optimum() if last.startswith("CP-SAT") else None
-        for label, (result, cpu, _) in runs.items():
-            s = result.summary(optimum)
-            results[(scale, label)] = s
-            add_row(lines, quality_row(scale, label, s, cpu))
+        add_summaries(lines, results, scale, runs, optimum)
     lines += ["", *target_lines(results, args.samples)]
     intro = [
         "# The generalist checkpoint against its targets (policy alone)",

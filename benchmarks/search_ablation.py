@@ -31,9 +31,8 @@ import warnings
 import torch
 from _tables import (
     add_output_arguments,
-    add_row,
+    add_summaries,
     command_line,
-    quality_row,
     run_rows,
     wall_note,
     write_results,
@@ -193,10 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         sources.append(f"{scale}: {desc}, {settings.semantics} semantics")
         runs = run_rows(batch, settings, rounds, rows(args, checkpoint))
         optimum = runs[rows(args, checkpoint)[-1][0]][0].optimum()
-        for label, (result, cpu, method) in runs.items():
-            s = result.summary(optimum)
-            results[(scale, label)] = s
-            add_row(lines, quality_row(scale, label, s, cpu) + f" {_note(method)} |")
+        add_summaries(lines, results, scale, runs, optimum, note=_note)
     lines += ["", *target_lines(results, args)]
     intro = [
         "# Search ablation: what each technique adds to the policy",
