@@ -4,10 +4,12 @@ Splits ``policy(td, decode="best_of_k", num_samples=K)`` into its three parts, e
 median of ``--repeats`` runs: the encoder (STN shortest paths + HetGAT, once per problem), the
 decoding of the ``K`` samples (``N`` steps of the shared decode loop) and the evaluator ranking
 them; "total" is the whole call, timed on its own. Problems are
-``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team. Two policies, both
-untrained with the paper's architecture (8 heads; the weights do not change the cost): ``plain``
-(the default options) and ``generalist`` (the deadline-aware mask and the scale-invariant
-features, as the generalist recipe trains it). The exponent is the least-squares slope of
+``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team. Three policies, all
+untrained (the weights do not change the cost; :data:`POLICIES`): ``plain`` (the paper's
+network, 8 heads, and the default options), ``scale-invariant`` (the same with the
+deadline-aware mask and the scale-invariant features, as ``experiment=hybridnet-imitation``
+trains it) and ``generalist`` (the shipped generalist's network: 4 heads, the wider decoder and
+the deadline-aware mask). The exponent is the least-squares slope of
 log(time) against log(N) over the sizes. Times are process CPU time, robust to other jobs on a
 shared machine; the load average is printed with the table.
 
@@ -38,7 +40,9 @@ from _tables import add_row, emit
 
 POLICIES: dict[str, dict] = {
     "plain": {},
-    "generalist": {"deadline_mask": True, "scale_invariant": True},
+    "scale-invariant": {"deadline_mask": True, "scale_invariant": True},
+    # the shipped generalist's network (hybridnet-medium-greedy-rollout's): a wider decoder
+    "generalist": {"num_heads": 4, "lstm_dim": 64, "selector_hidden": 128, "deadline_mask": True},
 }
 PARTS = ("encode", "decode", "rank", "total")
 
@@ -61,7 +65,7 @@ def setup(name: str, n: int, k: int, heads: int):
 
     torch.manual_seed(0)
     with torch.inference_mode(False):  # as a loaded checkpoint's, parameters made outside
-        policy = get_policy("hybridnet", num_heads=heads, **POLICIES[name]).eval()
+        policy = get_policy("hybridnet", **{"num_heads": heads, **POLICIES[name]}).eval()
     td = get_generator("large", num_tasks=(n, n), seed=0)(1)
     obs = policy.observe(td)
     enc = policy.encode(obs)

@@ -149,6 +149,17 @@ def test_rows_without_checkpoints_are_not_trained(no_shipped):
     assert all(r.run is None for r in table_ii_rows(TINY, mapping={}) if "HybridNet" in r.label)
 
 
+def test_table_ii_has_both_generalists_on_every_scale(no_shipped, untrained_checkpoint):
+    mapping = {
+        "hybridnet/generalist": str(untrained_checkpoint),
+        "hybridnet/generalist-stochastic": str(untrained_checkpoint),
+    }
+    generalist = [r for r in table_ii_rows(TINY, mapping) if "generalist" in r.label]
+    assert ["deterministic" in r.label for r in generalist] == [True, False]
+    assert "stochastic training" in generalist[1].label
+    assert all(r.run is not None and r.scales == SCALES for r in generalist)
+
+
 def test_table_i_bounded_by_the_optimum(no_shipped, tiny_sets, untrained_checkpoint):
     mapping = {"hybridnet/small/batch_mean": str(untrained_checkpoint)}
     rows = table_i_rows(TINY, mapping)

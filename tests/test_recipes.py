@@ -21,7 +21,7 @@ SHIPPED = shipped_checkpoints()
 RUN_ONLY = ("out_dir", "name")
 TRAINER_RUN_ONLY = ("progress", "device")
 #: Trainer keys added after some files were shipped; null is what those runs trained with.
-TRAINER_ADDED_NULL = ("labels",)
+TRAINER_ADDED_NULL = ("labels", "search")
 
 
 def _current_policy_config(policy: dict, semantics: str) -> dict:

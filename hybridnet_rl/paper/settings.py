@@ -266,18 +266,25 @@ def table_i_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> lis
 
 
 def generalist_rows(
-    s: PaperSettings, mapping, ks: tuple[int, ...], rounds: int, repeats: dict[str, int]
+    s: PaperSettings,
+    mapping,
+    ks: tuple[int, ...],
+    rounds: int,
+    repeats: dict[str, int],
+    key: str = "hybridnet/generalist",
+    training: str = "",
 ) -> list[Row]:
-    """The generalist ``hybridnet`` checkpoint (issue 14; not in the paper) on every scale: one
-    set of weights for every task count and team, trained on generated problems only."""
-    path, how = find_checkpoint("hybridnet/generalist", mapping)
+    """A generalist checkpoint (issue 14; not in the paper; default ``hybridnet``) on every
+    scale: one set of weights for every task count and team, trained on generated problems
+    only. ``training`` names how it was trained in the label (e.g. ``stochastic training``)."""
+    path, how = find_checkpoint(key, mapping)
     rows = []
     for k in ks:
         run = None
         if path is not None:
             run = RunSpec("hybridnet", rounds=rounds, samples=k, checkpoint=str(path))
-        label = f"HybridNet generalist (not in the paper), K={k}"
-        rows.append(Row(label, run, None, SCALES, note=how, scale_repeats=repeats))
+        label = f"HybridNet generalist{', ' + training if training else ''} (not in the paper)"
+        rows.append(Row(f"{label}, K={k}", run, None, SCALES, note=how, scale_repeats=repeats))
     return rows
 
 
@@ -328,5 +335,8 @@ def table_ii_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> li
         run = RunSpec("hybridnet", rounds=r, samples=k, checkpoint=str(path))
     label = f"HybridNet Medium, stochastic training, K={k}"
     rows.append(Row(label, run, None, SCALES[1:], note=how, scale_repeats=n))
-    rows += generalist_rows(s, mapping, (k,), r, n)
+    rows += generalist_rows(s, mapping, (k,), r, n, training="deterministic training")
+    rows += generalist_rows(
+        s, mapping, (k,), r, n, "hybridnet/generalist-stochastic", "stochastic training"
+    )
     return rows

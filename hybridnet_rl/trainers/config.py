@@ -65,6 +65,7 @@ class HybridNetTrainerConfig(TrainerConfig):
     num_samples: Any = MISSING
     objective: Any = MISSING
     labels: Any = None
+    search: Any = None
     steps: Any = MISSING
     baseline: Any = MISSING
     baselines: Any = MISSING

@@ -10,7 +10,9 @@ optimization stepper) and detached metrics.
   log-probabilities carry the graph of the sampling rollout.
 * :class:`SelfImitationLoss` (``self_imitation``): the log-likelihood of the best of each
   problem's ``K`` schedules (feasible first, then the highest reward), per round, scored by
-  teacher forcing; the episodes are sampled without gradients.
+  teacher forcing; the episodes are sampled without gradients. With ``improve`` (the
+  trainer's ``search``, :mod:`hybridnet_rl.trainers.search_target`) the best schedule is first
+  improved by local search, and the policy fits the improved one.
 * :class:`ImitationLoss` (``imitation``): the log-likelihood of labelled schedules (CP-SAT's,
   written by ``hybridnet-rl label``, in their canonical order), scored by teacher forcing.
 
@@ -19,6 +21,7 @@ Both imitation objectives score a given schedule with :func:`teacher_forced`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -111,10 +114,13 @@ class SelfImitationLoss(_PolicyLoss):
         actor: the policy to train (a :class:`~hybridnet_rl.policies.SchedulingPolicy`).
         num_samples: ``K``, episodes per problem (rows ``b * K + k``).
         entropy_coef: weight of the entropy bonus.
+        improve: ``fn(rows, action) -> (action, changed)`` that improves the best schedules
+            before they are fitted (e.g. :class:`~hybridnet_rl.trainers.search_target.
+            SearchTarget`); ``None`` fits them as sampled.
 
     Reads ``action``, ``("next", "reward")`` and ``("next", "feasible")`` plus the policy's
     observation keys; writes ``loss_imitation`` and the metrics ``best_reward`` and
-    ``entropy``.
+    ``entropy`` (and with ``improve``, ``improved_pct``: the share of targets it changed).
     """
 
     needs_rollout_grad = False
@@ -137,9 +143,16 @@ class SelfImitationLoss(_PolicyLoss):
     tensor_keys: _AcceptedKeys
     out_keys = ["loss_imitation", "best_reward", "entropy"]
 
-    def __init__(self, actor: torch.nn.Module, num_samples: int, entropy_coef: float = 0.0):
+    def __init__(
+        self,
+        actor: torch.nn.Module,
+        num_samples: int,
+        entropy_coef: float = 0.0,
+        improve: Callable[[TensorDictBase, torch.Tensor], tuple] | None = None,
+    ):
         super().__init__(actor, entropy_coef)
         self.num_samples = int(num_samples)
+        self.improve = improve
 
     @property
     def in_keys(self) -> list[NestedKey]:
@@ -155,20 +168,25 @@ class SelfImitationLoss(_PolicyLoss):
         score = torch.where(feasible, rewards, rewards - INFEASIBLE_RANK_OFFSET)
         best_rows = torch.arange(b, device=score.device).unsqueeze(-1) * k + score.argmax(1)
         log_prob = entropy = 0.0
+        changed = []
         for t in range(r):
             best = tensordict[:, t][best_rows[:, t]]
-            out = teacher_forced(policy, best, best.get(keys.action))
+            action = best.get(keys.action)
+            if self.improve is not None:
+                action, changed_t = self.improve(best, action)
+                changed.append(changed_t)
+            out = teacher_forced(policy, best, action)
             log_prob = log_prob + out.log_prob
             entropy = entropy + out.entropy
         loss = -(log_prob + self.entropy_coef * entropy).mean()
-        return TensorDict(
-            {
-                "loss_imitation": loss,
-                "best_reward": score.amax(1).mean().detach(),
-                "entropy": (entropy / r).mean().detach(),
-            },
-            batch_size=[],
-        )
+        metrics = {
+            "loss_imitation": loss,
+            "best_reward": score.amax(1).mean().detach(),
+            "entropy": (entropy / r).mean().detach(),
+        }
+        if changed:
+            metrics["improved_pct"] = 100.0 * torch.stack(changed).float().mean()
+        return TensorDict(metrics, batch_size=[])
 
 
 class ImitationLoss(_PolicyLoss):

@@ -31,6 +31,7 @@ from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.imitation import LabelSampler
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
 from hybridnet_rl.trainers.objectives import LABELLED_OBJECTIVES, OBJECTIVES
+from hybridnet_rl.trainers.search_target import search_options_error
 from hybridnet_rl.trainers.trainer import HybridNetTrainer
 from hybridnet_rl.trainers.validation import Validator
 
@@ -131,6 +132,7 @@ RULES: dict[str, Callable] = {
     "trainer.baseline": _one_of(BASELINES),
     "trainer.objective": _one_of(OBJECTIVES),
     "trainer.labels": lambda v: _label_folders_error(v),
+    "trainer.search": lambda v: search_options_error(v),
     "policy.hidden_dim": _at_least(1),
     "policy.num_heads": _at_least(1),
     "policy.num_layers": _at_least(1),
@@ -289,6 +291,13 @@ def check_config(config: Mapping, files: bool = True) -> None:
         _check_keys(options or {}, f"trainer.baselines.{name}.", _parameters(BASELINES[name]))
     _check_keys(logger, "logger.", dict.fromkeys(LOGGER_KEYS))
     _check_labels(trainer, files)
+    if trainer.get("search") is not None and trainer.get("objective") != "self_imitation":
+        raise _fail(
+            "trainer.search",
+            trainer["search"],
+            f"improves self_imitation targets only, not trainer.objective="
+            f"{trainer.get('objective')}",
+        )
     if files:
         _check_init_checkpoint(trainer.get("init_checkpoint"))
 

@@ -75,6 +75,7 @@ from hybridnet_rl.trainers.objectives import (
     SelfImitationLoss,
 )
 from hybridnet_rl.trainers.rollout import training_env
+from hybridnet_rl.trainers.search_target import SearchTarget
 from hybridnet_rl.trainers.validation import Validator
 
 #: Policy config keys that change decoding only; weights trained with any value fit any other.
@@ -118,6 +119,10 @@ class HybridNetTrainer(Trainer):
             ``env.rounds`` and ``num_samples`` say; no baseline).
         labels: the label folder of ``imitation`` (written by ``hybridnet-rl label``), or a
             list of folders that take turns by step (:class:`LabelSampler`).
+        search: ``{"iterations": I, "neighbours": M}`` for ``self_imitation``: improve each
+            best schedule with ``I`` local-search iterations of ``M`` moves before fitting it
+            (:class:`~hybridnet_rl.trainers.search_target.SearchTarget`); ``None``: fit it as
+            sampled.
         steps: optimizer steps in total.
         baseline: baseline name (:data:`~hybridnet_rl.trainers.baselines.BASELINES`) or instance.
         baseline_options: keyword arguments of a named baseline.
@@ -163,6 +168,7 @@ class HybridNetTrainer(Trainer):
         num_samples: int = 8,
         objective: str = "reinforce",
         labels: str | Path | list[str | Path] | None = None,
+        search: dict[str, int] | None = None,
         steps: int = 1000,
         baseline: str | Baseline = "batch_mean",
         baseline_options: dict | None = None,
@@ -241,7 +247,16 @@ class HybridNetTrainer(Trainer):
         elif objective == "imitation":
             loss = ImitationLoss(policy, entropy_coef)
         else:
-            loss = SelfImitationLoss(policy, num_samples, entropy_coef)
+            improve = None
+            if search is not None:
+                improve = SearchTarget(
+                    env.settings,
+                    **search,
+                    seed_of_step=lambda: collector.seed_of_step,  # the step being fitted
+                )
+            loss = SelfImitationLoss(policy, num_samples, entropy_coef, improve)
+        if search is not None and objective != "self_imitation":
+            raise ValueError(f"search improves self_imitation targets only, not {objective!r}")
         collector = EpisodeCollector(
             train_env,
             rollout_policy,

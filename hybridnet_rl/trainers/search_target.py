@@ -1,0 +1,76 @@
+"""Search-improved targets of ``trainer.objective=self_imitation`` (``trainer.search``).
+
+Self-imitation fits the best of a problem's ``K`` sampled schedules. With ``trainer.search``
+that schedule first goes through a few iterations of the batched local search
+(:class:`~hybridnet_rl.solvers.local_search.LocalSearch`), so the policy imitates a schedule
+better than any it sampled: expert iteration, with the search as the expert. The search scores
+under the run's semantics on the estimated durations (what the policy observes) and never
+returns a worse schedule. It runs a fixed number of iterations, not a time budget, and its
+moves are seeded from the step's seed, so a resumed run repeats an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+
+import torch
+from tensordict import TensorDictBase
+
+from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.solvers.local_search import LocalSearch
+
+#: The keys of ``trainer.search`` (both required).
+SEARCH_KEYS: tuple[str, ...] = ("iterations", "neighbours")
+
+
+def search_options_error(value) -> str | None:
+    """Why ``trainer.search`` is neither ``None`` nor ``{iterations: int >= 1, neighbours: int
+    >= 1}``."""
+    if value is None:
+        return None
+    if not isinstance(value, Mapping) or set(value) != set(SEARCH_KEYS):
+        return f"must be null or a mapping with exactly the keys {list(SEARCH_KEYS)}"
+    for key in SEARCH_KEYS:
+        v = value[key]
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            return f"{key} must be an integer >= 1, got {v!r}"
+    return None
+
+
+class SearchTarget:
+    """Improves self-imitation targets with ``iterations`` of local search.
+
+    Args:
+        settings: the run's settings (its semantics and list-order start rule score moves).
+        iterations: local-search iterations per step (all problems of the step at once).
+        neighbours: moves drawn per problem and iteration.
+        seed_of_step: the current step's seed (the collector's), which seeds the moves.
+    """
+
+    def __init__(
+        self,
+        settings: RunSettings,
+        iterations: int,
+        neighbours: int,
+        seed_of_step: Callable[[], int],
+    ) -> None:
+        error = search_options_error({"iterations": iterations, "neighbours": neighbours})
+        if error is not None:
+            raise ValueError(f"search: {error}")
+        self.search = LocalSearch(
+            semantics=settings.semantics,
+            neighbours=neighbours,
+            max_iterations=iterations,
+            patience=iterations,
+            restrict_same_time=settings.restrict_same_time,
+        )
+        self.seed_of_step = seed_of_step
+
+    def __call__(
+        self, td: TensorDictBase, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(improved [B, N, 2], changed [B])`` for schedules ``action`` of ``td``'s problems."""
+        generator = torch.Generator(device=action.device).manual_seed(self.seed_of_step())
+        result = self.search(td, action, generator=generator)
+        changed = (result.action != action.long()).flatten(1).any(-1)
+        return result.action, changed

@@ -1,0 +1,84 @@
+"""Search-improved self-imitation targets (``trainer.search``): never worse, seeded by the
+step, trained with, and refused where nothing reads them."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.envs.actions import random_schedule
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.solvers.local_search import LocalSearch
+from hybridnet_rl.trainers.build import compose_config
+from hybridnet_rl.trainers.schema import ConfigError, check_config
+from hybridnet_rl.trainers.search_target import SearchTarget
+from tests.test_trainer import tiny_trainer
+
+
+def _problems(seed: int = 0):
+    td = get_generator("medium", seed=seed)(8)
+    td["estimated_durations"] = td["durations"].clone()
+    torch.manual_seed(seed)
+    return td, random_schedule(td)
+
+
+@pytest.mark.parametrize("semantics", ["exact", "reference"])
+def test_targets_are_never_worse_and_some_improve(semantics):
+    td, action = _problems()
+    target = SearchTarget(RunSettings(semantics=semantics), 10, 8, seed_of_step=lambda: 3)
+    improved, changed = target(td, action)
+    score = LocalSearch(semantics=semantics)
+    before = score.score(score.plan(td), action)
+    after = score.score(score.plan(td), improved)
+    worse = (after[0] > before[0]) | ((after[0] == before[0]) & (after[1] > before[1]))
+    assert not worse.any()
+    better = (after[0] < before[0]) | ((after[0] == before[0]) & (after[1] < before[1]))
+    assert better.any() and torch.equal(changed, (improved != action).flatten(1).any(-1))
+
+
+def test_targets_follow_the_step_seed():
+    td, action = _problems(1)
+    seed = {"value": 5}
+    target = SearchTarget(RunSettings(), 4, 8, seed_of_step=lambda: seed["value"])
+    first, _ = target(td, action)
+    assert torch.equal(first, target(td, action)[0])
+    seed["value"] = 6
+    assert not torch.equal(first, target(td, action)[0])
+
+
+def test_self_imitation_with_search_trains_and_reports_the_changed_share(tmp_path):
+    search = {"iterations": 3, "neighbours": 4}
+    runs = [
+        tiny_trainer(tmp_path / name, steps=2, objective="self_imitation", search=search).fit()
+        for name in ("a", "b")
+    ]
+    for row in runs[0].history:
+        assert 0.0 <= row["train/improved_pct"] <= 100.0
+    assert any(row["train/improved_pct"] > 0 for row in runs[0].history)
+    timeless = [
+        [{k: v for k, v in row.items() if "per_s" not in k} for row in r.history] for r in runs
+    ]
+    assert timeless[0] == timeless[1]  # the search is seeded by the step, not the clock
+
+
+def test_search_is_refused_outside_self_imitation(tmp_path):
+    with pytest.raises(ValueError, match="self_imitation targets only"):
+        tiny_trainer(tmp_path, objective="reinforce", search={"iterations": 1, "neighbours": 1})
+
+
+@pytest.mark.parametrize(
+    "trainer, message",
+    [
+        ({"search": {"iterations": 2}}, r"trainer.search=.*exactly the keys"),
+        ({"search": {"iterations": 0, "neighbours": 2}}, r"iterations must be an integer >= 1"),
+        ({"search": {"iterations": 2, "neighbours": 2}}, r"self_imitation targets only, not"),
+    ],
+)
+def test_schema_refuses_bad_search_settings(trainer, message):
+    cfg = OmegaConf.to_container(compose_config(["experiment=ci"]), resolve=True)
+    cfg["trainer"].update(trainer)
+    with pytest.raises(ConfigError, match=message) as err:
+        check_config(cfg, files=False)
+    assert "\n" not in str(err.value)
