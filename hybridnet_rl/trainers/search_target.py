@@ -3,10 +3,14 @@
 Self-imitation fits the best of a problem's ``K`` sampled schedules. With ``trainer.search``
 that schedule first goes through a few iterations of the batched local search
 (:class:`~hybridnet_rl.solvers.local_search.LocalSearch`), so the policy imitates a schedule
-better than any it sampled: expert iteration, with the search as the expert. The search scores
-under the run's semantics on the estimated durations (what the policy observes) and never
-returns a worse schedule. It runs a fixed number of iterations, not a time budget, and its
-moves are seeded from the step's seed, so a resumed run repeats an uninterrupted one.
+better than any it sampled: expert iteration, with the search as the expert. It scores on the
+estimated durations (what the policy observes). It searches under the exact semantics, whose
+evaluator is 10-60x faster than the reference rule's at 40-100 tasks
+(``benchmarks/results/evaluator_speed.md``), and under another run semantics keeps a found
+schedule only where that semantics scores it better than the sample; so a target is never worse
+than the sample under the run's own rule. It runs a fixed number of iterations, not a time
+budget, and its moves are seeded from the step's seed, so a resumed run repeats an
+uninterrupted one.
 """
 
 from __future__ import annotations
@@ -58,12 +62,17 @@ class SearchTarget:
         if error is not None:
             raise ValueError(f"search: {error}")
         self.search = LocalSearch(
-            semantics=settings.semantics,
+            semantics="exact",
             neighbours=neighbours,
             max_iterations=iterations,
             patience=iterations,
             restrict_same_time=settings.restrict_same_time,
         )
+        self.judge = None
+        if settings.semantics != "exact":
+            self.judge = LocalSearch(
+                semantics=settings.semantics, restrict_same_time=settings.restrict_same_time
+            )
         self.seed_of_step = seed_of_step
 
     def __call__(
@@ -71,6 +80,14 @@ class SearchTarget:
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """``(improved [B, N, 2], changed [B])`` for schedules ``action`` of ``td``'s problems."""
         generator = torch.Generator(device=action.device).manual_seed(self.seed_of_step())
-        result = self.search(td, action, generator=generator)
-        changed = (result.action != action.long()).flatten(1).any(-1)
-        return result.action, changed
+        action = action.long()
+        found = self.search(td, action, generator=generator).action
+        if self.judge is not None:
+            plan = self.judge.plan(td)
+            (old, old_second), (new, new_second) = (
+                self.judge.score(plan, a) for a in (action, found)
+            )
+            better = (new < old) | ((new == old) & (new_second < old_second))
+            found = torch.where(better.view(-1, 1, 1), found, action)
+        changed = (found != action).flatten(1).any(-1)
+        return found, changed
