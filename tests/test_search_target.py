@@ -12,6 +12,7 @@ from hybridnet_rl.envs.actions import random_schedule
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.solvers.local_search import LocalSearch
 from hybridnet_rl.trainers.build import compose_config
+from hybridnet_rl.trainers.objectives import teacher_forced
 from hybridnet_rl.trainers.schema import ConfigError, check_config
 from hybridnet_rl.trainers.search_target import SearchTarget
 from tests.test_trainer import tiny_trainer
@@ -82,3 +83,24 @@ def test_schema_refuses_bad_search_settings(trainer, message):
     with pytest.raises(ConfigError, match=message) as err:
         check_config(cfg, files=False)
     assert "\n" not in str(err.value)
+
+
+def test_targets_the_policy_cannot_decode_are_replaced_by_the_sample(tmp_path):
+    trainer = tiny_trainer(tmp_path, steps=1, objective="self_imitation")
+    batch = next(iter(trainer.collector))
+    policy, loss = trainer.policy, trainer.loss_module
+
+    def reversed_lists(rows, action):  # the listed pairs backwards, padding kept last
+        n = (action[..., 0] >= 0).sum(-1, keepdim=True)
+        p = torch.arange(action.shape[1]).expand(len(action), -1)
+        index = torch.where(p < n, n - 1 - p, p)
+        flipped = action.gather(1, index.unsqueeze(-1).expand_as(action))
+        return flipped, torch.ones(len(action), dtype=torch.bool)
+
+    best = batch[:, 0][:: loss.num_samples]
+    flipped = teacher_forced(policy, best, reversed_lists(best, best["action"])[0]).log_prob
+    assert not torch.isfinite(flipped).all()  # some reversed lists break the masks
+    loss.improve = reversed_lists
+    out = loss(batch)
+    assert torch.isfinite(out["loss_imitation"])
+    assert 0 < out["improved_pct"] < 100

@@ -116,11 +116,13 @@ class SelfImitationLoss(_PolicyLoss):
         entropy_coef: weight of the entropy bonus.
         improve: ``fn(rows, action) -> (action, changed)`` that improves the best schedules
             before they are fitted (e.g. :class:`~hybridnet_rl.trainers.search_target.
-            SearchTarget`); ``None`` fits them as sampled.
+            SearchTarget`); an improved schedule the policy cannot decode (zero probability
+            under its masks) is replaced by the sample. ``None`` fits them as sampled.
 
     Reads ``action``, ``("next", "reward")`` and ``("next", "feasible")`` plus the policy's
     observation keys; writes ``loss_imitation`` and the metrics ``best_reward`` and
-    ``entropy`` (and with ``improve``, ``improved_pct``: the share of targets it changed).
+    ``entropy`` (and with ``improve``, ``improved_pct``: the share of targets it changed and
+    the policy can decode).
     """
 
     needs_rollout_grad = False
@@ -173,8 +175,14 @@ class SelfImitationLoss(_PolicyLoss):
             best = tensordict[:, t][best_rows[:, t]]
             action = best.get(keys.action)
             if self.improve is not None:
-                action, changed_t = self.improve(best, action)
-                changed.append(changed_t)
+                improved, changed_t = self.improve(best, action)
+                # the search may list a task before one it waits on, or give it to an agent
+                # the deadline mask closes: the decoder cannot pick such a list, so fit the
+                # sample there instead
+                with torch.no_grad():
+                    ok = torch.isfinite(teacher_forced(policy, best, improved).log_prob)
+                action = torch.where(ok.view(-1, 1, 1), improved, action)
+                changed.append(changed_t & ok)
             out = teacher_forced(policy, best, action)
             log_prob = log_prob + out.log_prob
             entropy = entropy + out.entropy
