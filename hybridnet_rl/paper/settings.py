@@ -38,6 +38,7 @@ DEFAULT_CHECKPOINTS: dict[str, str] = {
     "hybridnet/medium-stochastic": "hybridnet-medium-stochastic",
     "hybridnet/gradual": "hybridnet-medium-gradual",
     "hybridnet/generalist": "hybridnet",
+    "hybridnet/generalist-stochastic": "hybridnet-stochastic",
 }
 NOT_TRAINED = "not trained (no checkpoint)"
 #: Where quick (CI) runs write unless told otherwise: scratch, ignored by git, so that they

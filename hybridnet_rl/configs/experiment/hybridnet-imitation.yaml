@@ -1,5 +1,6 @@
 # @package _global_
-# Phase 1 of the generalist `hybridnet` checkpoint (issue 14): a supervised warm start on CP-SAT's
+# Phase 1 of the first generalist (issue 14; experiment=hybridnet-from-imitation; neither is
+# shipped any more: experiment=hybridnet replaced them): a supervised warm start on CP-SAT's
 # schedules of generated problems of six task ranges and teams (10-110 tasks, 1-4 robots, 2-4
 # humans), teacher-forced in the labels' canonical order (earliest start under the exact
 # evaluator, then finish, then task id; hybridnet_rl/labels.py). The label sets take turns by

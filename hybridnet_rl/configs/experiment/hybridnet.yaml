@@ -1,31 +1,46 @@
 # @package _global_
 # Recipe of the shipped generalist `hybridnet` checkpoint (issue 14; its best.pt), the default
-# of `--checkpoint` for the hybridnet method. Phase 2 after experiment=hybridnet-imitation (its
-# recipe labels the problems and fits CP-SAT's schedules), run from the same folder:
-#   hybridnet-rl train experiment=hybridnet     (13.9 min on the shared 2-core CPU)
-# Self-imitation on the same six task ranges and teams (10-110 tasks, 1-4 robots, 2-4 humans):
-# every step samples K schedules of each of 16 fresh generated problems and fits the best one,
-# so the policy learns from its own best schedules where the labels stop (problems CP-SAT left
-# without a schedule, and the scored objective with its infeasibility penalty).
+# of `--checkpoint` for the hybridnet method, hybridnet-search and demo:
+#   hybridnet-rl train experiment=hybridnet     (43 min on the shared 2-core CPU, beside another
+#                                                training run; it ran as runs/hybridnet-mix)
+# Self-imitation on six task ranges and teams (10-110 tasks, 1-4 robots, 2-4 humans), starting
+# from the shipped RL checkpoint hybridnet-medium-greedy-rollout (its network: 4 heads, LSTM
+# 64, selectors 128, deadline mask, no scale-invariant features): every step draws one
+# component, samples K = 32 schedules of each of 16 fresh problems and fits the best one.
 # Under the reference semantics (the paper's prefix rule; its feasible schedules are feasible
-# under the exact rule too, and EDF loses little to it: on 20 generated problems each, the same
-# feasibility on medium and large, 30 against 35 % on xl), one round as every shipped recipe.
-# Validated on the phase-1 recipe's 48 generated problems; never on the paper's test sets.
+# under the exact rule too), one round as every shipped recipe. The best.pt is step 900's.
+# Validated on 48 generated problems of the six components (seed 1234; greedy and best of 16);
+# never on the paper's test sets. The first generalist (CP-SAT imitation, then self-imitation:
+# experiment=hybridnet-from-imitation) validated worse: 64.58 % / 1601 against 70.83 / 1259.
 defaults:
-  - hybridnet-imitation
+  - hybridnet-medium-greedy-rollout
+  - override /env: mix
 
 name: hybridnet
 env:
   semantics: reference
+  rounds: 1
+  generator:
+    components:
+      - small
+      - medium
+      - large
+      - {num_tasks: [20, 60], num_robots: 1, num_humans: 2}
+      - {num_tasks: [20, 60], num_robots: 3, num_humans: 3}
+      - xl
 trainer:
   objective: self_imitation
-  labels: null
-  init_checkpoint: runs/hybridnet-imitation/best.pt
+  baseline: batch_mean
+  init_checkpoint: hybridnet-medium-greedy-rollout
+  entropy_coef: 0.0
   num_problems: 16
   num_samples: 32
-  steps: 300       # the shipped best.pt is step 300's; 300 more steps (trainer.steps=600 on
-                   # --resume, 8.5 min more) validated worse (1704, 1777, 1783 vs 1601)
-  lr: 5.0e-4
-  lr_decay_every: 150
+  steps: 900
+  lr: 3.0e-4
+  lr_decay_every: 300
   val_every: 100
   checkpoint_every: 25
+  validation:
+    num_problems: 48
+    optimum: false
+    gantt: false
