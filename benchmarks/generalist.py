@@ -41,8 +41,8 @@ from hybridnet_rl.generator import get_generator
 from hybridnet_rl.problem import problem_batch
 
 GENERALIST = "hybridnet"
-#: The generalist after its first phase (fitting CP-SAT's schedules), for the ablation.
-IMITATION = "hybridnet-imitation"
+#: The checkpoint the generalist's self-imitation phase started from, for the ablation.
+START = "hybridnet-medium-greedy-rollout"
 #: The best shipped paper-row checkpoint per scale before the generalist (issue 14's table).
 BEFORE = {
     "small": "hybridnet-small",
@@ -74,12 +74,17 @@ def rows(scale: str, samples: int) -> list[tuple[str, str, dict, bool]]:
             {"samples": samples, "checkpoint": GENERALIST},
             True,
         ),
-        (
-            f"phase 1 only (imitation), K={samples} ({IMITATION})",
-            "hybridnet",
-            {"samples": samples, "checkpoint": IMITATION},
-            True,
-        ),
+    ]
+    if BEFORE[scale] != START:
+        out.append(
+            (
+                f"self-imitation start, K={samples} ({START})",
+                "hybridnet",
+                {"samples": samples, "checkpoint": START},
+                True,
+            )
+        )
+    out += [
         (
             f"HybridNet before, K={samples} ({BEFORE[scale]})",
             "hybridnet",
