@@ -1,7 +1,7 @@
 # @package _global_
 # Recipe of the shipped stochastic-trained generalist `hybridnet-stochastic` (issue 14, Table
 # II; its best.pt, step 400 of 600):
-#   hybridnet-rl train experiment=hybridnet-stochastic   (36 min on the shared 2-core CPU,
+#   hybridnet-rl train experiment=hybridnet-stochastic   (30.4 min on the shared 2-core CPU,
 #                                                          beside another training run)
 # experiment=hybridnet's self-imitation on the same six task ranges and teams, with stochastic
 # human proficiency (durations drawn every round), from hybridnet-medium-stochastic (trained

@@ -1,7 +1,7 @@
 # @package _global_
 # Recipe of the shipped generalist `hybridnet` checkpoint (issue 14; its best.pt), the default
 # of `--checkpoint` for the hybridnet method, hybridnet-search and demo:
-#   hybridnet-rl train experiment=hybridnet     (43 min on the shared 2-core CPU, beside another
+#   hybridnet-rl train experiment=hybridnet     (42.3 min on the shared 2-core CPU, beside another
 #                                                training run; it ran as runs/hybridnet-mix)
 # Self-imitation on six task ranges and teams (10-110 tasks, 1-4 robots, 2-4 humans), starting
 # from the shipped RL checkpoint hybridnet-medium-greedy-rollout (its network: 4 heads, LSTM
