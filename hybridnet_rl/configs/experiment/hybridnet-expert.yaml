@@ -10,7 +10,7 @@
 # problems (best of 16) fell from 70.83 % / 1258.94 at step 0 to 64.58 / 1554.10 at step 100
 # and 41.67 / 2196.04 at step 200. Fitting better schedules than the policy's own made it worse.
 # The likely cause, measured on 16 medium and 16 large problems: the search's schedules are 5-16 %
-# shorter, but the policy gives their list order a teacher-forced NLL of 10-51 per pair (6 of 9
+# shorter, but the policy gives their list order a teacher-forced NLL of 5.6-51 per pair (6 of 9
 # changed large ones not decodable at all), against 1.1-2.2 for its own best samples, so a few
 # near-impossible picks dominate the gradient. Re-listing the found schedule in an order the
 # decoder would produce, or a bound on the NLL of an accepted target, is the next thing to try.
