@@ -333,9 +333,12 @@ def load_training_state(path: str | Path) -> dict:
 
 
 def provenance(state: Mapping, source: str | Path) -> dict:
-    """How a checkpoint was trained: where it was read, its checksum, its training config and
+    """How a checkpoint was trained: where it was read (a shipped checkpoint by its name, so
+    that no machine's install path is recorded), its checksum, its training config and
     (recursively) the provenance of the checkpoint its training started from."""
-    out = {"checkpoint": str(source), "checksum": state["checksum"]}
+    path = Path(source).resolve()
+    shipped = path.parent == CHECKPOINT_DIR and path.suffix == ".pt"
+    out = {"checkpoint": path.stem if shipped else str(source), "checksum": state["checksum"]}
     out["train_config"] = state.get("train_config")
     if state.get("init") is not None:
         out["init"] = state["init"]

@@ -228,3 +228,13 @@ def test_hybridnet_runs_the_shipped_generalist_by_default(recwarn):
     shipped = load_policy(resolve_checkpoint("hybridnet"))
     mine = method.policy.state_dict()
     assert all(torch.equal(mine[k], v) for k, v in shipped.state_dict().items())
+
+
+def test_provenance_names_a_shipped_checkpoint_without_its_install_path(tmp_path):
+    from hybridnet_rl.checkpoints import CHECKPOINT_DIR, provenance
+
+    shipped = resolve_checkpoint("hybridnet-small")
+    assert provenance(read_checkpoint(shipped), shipped)["checkpoint"] == "hybridnet-small"
+    assert str(CHECKPOINT_DIR) not in str(provenance(read_checkpoint(shipped), shipped))
+    own = save_policy(HybridNetPolicy(hidden_dim=16, num_heads=2), tmp_path / "own.pt")
+    assert provenance(read_checkpoint(own), own)["checkpoint"] == str(own)
