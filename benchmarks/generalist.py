@@ -163,8 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     results, sources = {}, []
     for scale, (batch, settings, rounds, desc) in sets.items():
         sources.append(f"{scale}: {desc}, {settings.semantics} semantics")
-        runs = run_rows(batch, settings, rounds, rows(scale, args.samples))
-        last = rows(scale, args.samples)[-1][0]
+        scale_rows = rows(scale, args.samples)
+        runs = run_rows(batch, settings, rounds, scale_rows)
+        last = scale_rows[-1][0]
         optimum = runs[last][0].optimum() if last.startswith("CP-SAT") else None
         add_summaries(lines, results, scale, runs, optimum)
     lines += ["", *target_lines(results, args.samples)]

@@ -190,8 +190,9 @@ def main(argv: list[str] | None = None) -> int:
     sources = []
     for scale, (batch, settings, rounds, checkpoint, desc) in problem_sets(args).items():
         sources.append(f"{scale}: {desc}, {settings.semantics} semantics")
-        runs = run_rows(batch, settings, rounds, rows(args, checkpoint))
-        optimum = runs[rows(args, checkpoint)[-1][0]][0].optimum()
+        scale_rows = rows(args, checkpoint)
+        runs = run_rows(batch, settings, rounds, scale_rows)
+        optimum = runs[scale_rows[-1][0]][0].optimum()
         add_summaries(lines, results, scale, runs, optimum, note=_note)
     lines += ["", *target_lines(results, args)]
     intro = [

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.checkpoints import default_policy_checkpoint
+from hybridnet_rl.checkpoints import POLICY_DEFAULT_CHECKPOINTS, default_policy_checkpoint
 from hybridnet_rl.commands.benchmark import build_methods, solve_all, summarize
 from hybridnet_rl.commands.common import (
     add_run_arguments,
@@ -46,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     if checkpoint is not None:
         methods.insert(0, "hybridnet")
     else:
-        print("note: no shipped checkpoint hybridnet.pt; running the baselines only")
+        name = POLICY_DEFAULT_CHECKPOINTS["hybridnet"]
+        print(f"note: no shipped checkpoint {name}.pt; running the baselines only")
     problems, names, source = generated_problems(args, args.scale, args.count, args.seed)
     built = build_methods(methods, args, settings, checkpoint=checkpoint)
     results = solve_all(built, problems, args, settings)

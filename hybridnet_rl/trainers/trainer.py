@@ -233,6 +233,8 @@ class HybridNetTrainer(Trainer):
                 f"labels are read by the objectives {LABELLED_OBJECTIVES} only, and they need "
                 f"them (objective {objective!r}, labels {labels!r})"
             )
+        if search is not None and objective != "self_imitation":
+            raise ValueError(f"search improves self_imitation targets only, not {objective!r}")
         rollout_policy, rollout_samples = policy, num_samples
         if labels is not None:
             source = LabelSampler(labels)
@@ -255,8 +257,6 @@ class HybridNetTrainer(Trainer):
                     seed_of_step=lambda: collector.seed_of_step,  # the step being fitted
                 )
             loss = SelfImitationLoss(policy, num_samples, entropy_coef, improve)
-        if search is not None and objective != "self_imitation":
-            raise ValueError(f"search improves self_imitation targets only, not {objective!r}")
         collector = EpisodeCollector(
             train_env,
             rollout_policy,
