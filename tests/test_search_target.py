@@ -72,7 +72,12 @@ def test_search_is_refused_outside_self_imitation(tmp_path):
 @pytest.mark.parametrize(
     "trainer, message",
     [
-        ({"search": {"iterations": 2}}, r"trainer.search=.*exactly the keys"),
+        ({"search": {"iterations": 2}}, r"trainer.search=.*the keys \['iterations'"),
+        ({"search": {"iterations": 2, "neighbours": 2, "gap": 1}}, r"optionally 'max_nll_gap'"),
+        (
+            {"search": {"iterations": 2, "neighbours": 2, "max_nll_gap": -1}},
+            r"max_nll_gap must be a number >= 0",
+        ),
         ({"search": {"iterations": 0, "neighbours": 2}}, r"iterations must be an integer >= 1"),
         ({"search": {"iterations": 2, "neighbours": 2}}, r"self_imitation targets only, not"),
     ],
@@ -85,18 +90,19 @@ def test_schema_refuses_bad_search_settings(trainer, message):
     assert "\n" not in str(err.value)
 
 
+def reversed_lists(rows, action):
+    """A stand-in search: the listed pairs backwards, padding kept last."""
+    n = (action[..., 0] >= 0).sum(-1, keepdim=True)
+    p = torch.arange(action.shape[1]).expand(len(action), -1)
+    index = torch.where(p < n, n - 1 - p, p)
+    flipped = action.gather(1, index.unsqueeze(-1).expand_as(action))
+    return flipped, torch.ones(len(action), dtype=torch.bool)
+
+
 def test_targets_the_policy_cannot_decode_are_replaced_by_the_sample(tmp_path):
     trainer = tiny_trainer(tmp_path, steps=1, objective="self_imitation")
     batch = next(iter(trainer.collector))
     policy, loss = trainer.policy, trainer.loss_module
-
-    def reversed_lists(rows, action):  # the listed pairs backwards, padding kept last
-        n = (action[..., 0] >= 0).sum(-1, keepdim=True)
-        p = torch.arange(action.shape[1]).expand(len(action), -1)
-        index = torch.where(p < n, n - 1 - p, p)
-        flipped = action.gather(1, index.unsqueeze(-1).expand_as(action))
-        return flipped, torch.ones(len(action), dtype=torch.bool)
-
     best = batch[:, 0][:: loss.num_samples]
     flipped = teacher_forced(policy, best, reversed_lists(best, best["action"])[0]).log_prob
     assert not torch.isfinite(flipped).all()  # some reversed lists break the masks
@@ -104,3 +110,21 @@ def test_targets_the_policy_cannot_decode_are_replaced_by_the_sample(tmp_path):
     out = loss(batch)
     assert torch.isfinite(out["loss_imitation"])
     assert 0 < out["improved_pct"] < 100
+
+
+@pytest.mark.parametrize("gap, accepted", [(None, "all"), (1e9, "all"), (0.0, "fewer")])
+def test_the_nll_gap_keeps_only_targets_nearly_as_likely_as_the_sample(tmp_path, gap, accepted):
+    trainer = tiny_trainer(tmp_path, steps=1, objective="self_imitation")
+    batch = next(iter(trainer.collector))
+    loss = trainer.loss_module
+    loss.improve = reversed_lists
+    unbounded = float(loss(batch)["improved_pct"])
+    loss.max_nll_gap = gap
+    share = float(loss(batch)["improved_pct"])
+    assert share == unbounded if accepted == "all" else share < unbounded
+
+
+def test_the_trainer_passes_the_nll_gap_to_the_loss(tmp_path):
+    search = {"iterations": 1, "neighbours": 2, "max_nll_gap": 2.5}
+    trainer = tiny_trainer(tmp_path, steps=1, objective="self_imitation", search=search)
+    assert trainer.loss_module.max_nll_gap == 2.5

@@ -118,6 +118,10 @@ class SelfImitationLoss(_PolicyLoss):
             before they are fitted (e.g. :class:`~hybridnet_rl.trainers.search_target.
             SearchTarget`); an improved schedule the policy cannot decode (zero probability
             under its masks) is replaced by the sample. ``None`` fits them as sampled.
+        max_nll_gap: with ``improve``, also replace an improved schedule by the sample where
+            its teacher-forced log-likelihood is more than this many nats below the sample's
+            (``None``: no bound). Targets the policy finds near-impossible dominate the
+            gradient (``experiment=hybridnet-expert``).
 
     Reads ``action``, ``("next", "reward")`` and ``("next", "feasible")`` plus the policy's
     observation keys; writes ``loss_imitation`` and the metrics ``best_reward`` and
@@ -151,10 +155,14 @@ class SelfImitationLoss(_PolicyLoss):
         num_samples: int,
         entropy_coef: float = 0.0,
         improve: Callable[[TensorDictBase, torch.Tensor], tuple] | None = None,
+        max_nll_gap: float | None = None,
     ):
         super().__init__(actor, entropy_coef)
+        if max_nll_gap is not None and (improve is None or max_nll_gap < 0):
+            raise ValueError(f"max_nll_gap needs improve and must be >= 0, got {max_nll_gap}")
         self.num_samples = int(num_samples)
         self.improve = improve
+        self.max_nll_gap = max_nll_gap
 
     @property
     def in_keys(self) -> list[NestedKey]:
@@ -180,7 +188,11 @@ class SelfImitationLoss(_PolicyLoss):
                 # the deadline mask closes: the decoder cannot pick such a list, so fit the
                 # sample there instead
                 with torch.no_grad():
-                    ok = torch.isfinite(teacher_forced(policy, best, improved).log_prob)
+                    target_lp = teacher_forced(policy, best, improved).log_prob
+                    ok = torch.isfinite(target_lp)
+                    if self.max_nll_gap is not None:
+                        sample_lp = teacher_forced(policy, best, action).log_prob
+                        ok &= sample_lp - target_lp <= self.max_nll_gap
                 action = torch.where(ok.view(-1, 1, 1), improved, action)
                 changed.append(changed_t & ok)
             out = teacher_forced(policy, best, action)

@@ -23,21 +23,32 @@ from tensordict import TensorDictBase
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.solvers.local_search import LocalSearch
 
-#: The keys of ``trainer.search`` (both required).
+#: The required keys of ``trainer.search``.
 SEARCH_KEYS: tuple[str, ...] = ("iterations", "neighbours")
+#: Its optional key: the most nats by which a target may be less likely than the sample
+#: under the policy (``None``: no bound), read by the self-imitation loss.
+NLL_GAP_KEY = "max_nll_gap"
 
 
 def search_options_error(value) -> str | None:
     """Why ``trainer.search`` is neither ``None`` nor ``{iterations: int >= 1, neighbours: int
-    >= 1}``."""
+    >= 1}`` with an optional ``max_nll_gap: number >= 0 | null``."""
     if value is None:
         return None
-    if not isinstance(value, Mapping) or set(value) != set(SEARCH_KEYS):
-        return f"must be null or a mapping with exactly the keys {list(SEARCH_KEYS)}"
+    if not isinstance(value, Mapping) or not (
+        set(SEARCH_KEYS) <= set(value) <= {*SEARCH_KEYS, NLL_GAP_KEY}
+    ):
+        return (
+            f"must be null or a mapping with the keys {list(SEARCH_KEYS)} "
+            f"and optionally {NLL_GAP_KEY!r}"
+        )
     for key in SEARCH_KEYS:
         v = value[key]
         if not isinstance(v, int) or isinstance(v, bool) or v < 1:
             return f"{key} must be an integer >= 1, got {v!r}"
+    gap = value.get(NLL_GAP_KEY)
+    if gap is not None and (isinstance(gap, bool) or not isinstance(gap, int | float) or gap < 0):
+        return f"{NLL_GAP_KEY} must be a number >= 0 or null, got {gap!r}"
     return None
 
 

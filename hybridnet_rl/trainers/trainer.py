@@ -75,7 +75,7 @@ from hybridnet_rl.trainers.objectives import (
     SelfImitationLoss,
 )
 from hybridnet_rl.trainers.rollout import training_env
-from hybridnet_rl.trainers.search_target import SearchTarget
+from hybridnet_rl.trainers.search_target import NLL_GAP_KEY, SearchTarget
 from hybridnet_rl.trainers.validation import Validator
 
 #: Policy config keys that change decoding only; weights trained with any value fit any other.
@@ -122,7 +122,8 @@ class HybridNetTrainer(Trainer):
         search: ``{"iterations": I, "neighbours": M}`` for ``self_imitation``: improve each
             best schedule with ``I`` local-search iterations of ``M`` moves before fitting it
             (:class:`~hybridnet_rl.trainers.search_target.SearchTarget`); ``None``: fit it as
-            sampled.
+            sampled. An optional ``"max_nll_gap": G`` keeps a found schedule only where the
+            policy's log-likelihood of it is at most ``G`` nats below the sample's.
         steps: optimizer steps in total.
         baseline: baseline name (:data:`~hybridnet_rl.trainers.baselines.BASELINES`) or instance.
         baseline_options: keyword arguments of a named baseline.
@@ -249,14 +250,16 @@ class HybridNetTrainer(Trainer):
         elif objective == "imitation":
             loss = ImitationLoss(policy, entropy_coef)
         else:
-            improve = None
+            improve, gap = None, None
             if search is not None:
+                options = dict(search)
+                gap = options.pop(NLL_GAP_KEY, None)
                 improve = SearchTarget(
                     env.settings,
-                    **search,
+                    **options,
                     seed_of_step=lambda: collector.seed_of_step,  # the step being fitted
                 )
-            loss = SelfImitationLoss(policy, num_samples, entropy_coef, improve)
+            loss = SelfImitationLoss(policy, num_samples, entropy_coef, improve, gap)
         collector = EpisodeCollector(
             train_env,
             rollout_policy,

@@ -9,7 +9,8 @@ objective: reinforce      # reinforce (paper) | self_imitation (fit the best of 
                           # | imitation (fit the CP-SAT schedules of trainer.labels)
 labels: null              # imitation: a folder written by hybridnet-rl label
 search: null              # self_imitation: {iterations: I, neighbours: M} of local search that
-                          # improve each best sample before it is fitted (null: fit it as sampled)
+                          # improve each best sample before it is fitted (null: fit it as sampled);
+                          # optional max_nll_gap: G drops found lists G nats less likely than it
 steps: 2000
 baseline: batch_mean      # batch_mean (paper step-based) | best_of_k | greedy_rollout | none
 baselines:                # options of each baseline
