@@ -31,6 +31,7 @@ from typing import BinaryIO
 import torch
 
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy, current_config, get_policy
+from hybridnet_rl.policies.hybridnet import DYNAMIC_MODULE
 
 #: Checkpoints shipped with the package, loadable by name (``--checkpoint hybridnet-medium``).
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "data" / "checkpoints"
@@ -264,13 +265,24 @@ def load_policy(path: str | Path, policy: str | None = None) -> SchedulingPolicy
     return model
 
 
+#: Policy options a run may switch on over a checkpoint trained without them, with the module
+#: that holds their parameters: those start at zero, so the policy starts as the checkpoint's.
+EXTENSIONS: dict[str, str] = {"dynamic_features": DYNAMIC_MODULE}
+
+
 def load_weights_into(
-    state: dict, policy: SchedulingPolicy, source: str, ignore: tuple[str, ...] = ()
+    state: dict,
+    policy: SchedulingPolicy,
+    source: str,
+    ignore: tuple[str, ...] = (),
+    extend: bool = False,
 ) -> None:
     """Load a checkpoint's weights into ``policy`` after checking that they belong to it.
 
     The saved policy name and constructor config must equal the policy's, except the config
-    keys in ``ignore`` (e.g. decoding options when only the weights are reused).
+    keys in ``ignore`` (e.g. decoding options when only the weights are reused) and, with
+    ``extend``, the :data:`EXTENSIONS` the policy has and the checkpoint lacks: their
+    parameters are then the only ones the checkpoint may miss, and they keep their values.
 
     Raises:
         CheckpointError: on any mismatch.
@@ -278,18 +290,32 @@ def load_weights_into(
     if state["policy"] != policy.name:
         raise CheckpointError(f"{source}: holds a {state['policy']!r} policy, not {policy.name!r}")
     saved, current = current_config(state["config"]), dict(policy.config)
+    added = [
+        module
+        for key, module in EXTENSIONS.items()
+        if extend and current.get(key) is True and saved.get(key) is False
+    ]
     diff = {
         key: (saved.get(key), current.get(key))
         for key in sorted(set(saved) | set(current))
-        if key not in ignore and saved.get(key) != current.get(key)
+        if key not in ignore
+        and saved.get(key) != current.get(key)
+        and EXTENSIONS.get(key) not in added
     }
     if diff:
         lines = ", ".join(f"{k}: checkpoint {a!r} vs run {b!r}" for k, (a, b) in diff.items())
         raise CheckpointError(f"{source}: policy config does not match the run ({lines})")
     try:
-        policy.load_state_dict(state["state_dict"])
+        result = policy.load_state_dict(state["state_dict"], strict=not added)
     except RuntimeError as err:
         raise CheckpointError(f"{source}: weights do not fit the policy: {err}") from err
+    if added:
+        stray = [k for k in result.missing_keys if k.split(".")[0] not in added]
+        if stray or result.unexpected_keys:
+            raise CheckpointError(
+                f"{source}: weights do not fit the policy (missing {stray}, unexpected "
+                f"{result.unexpected_keys})"
+            )
 
 
 # -- training state -----------------------------------------------------------------------------

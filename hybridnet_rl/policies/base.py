@@ -82,6 +82,9 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         scale_invariant: graph features that do not grow with the task count and do not change
             when every time is scaled (:func:`~hybridnet_rl.policies.graph.build_graph`); a
             checkpoint recorded without the key was trained without them.
+        dynamic_features: also score each pick on the partial schedule's times under the
+            estimated durations, relative to the horizon (see the subclass); a checkpoint
+            recorded without the key was trained without them.
 
     Subclasses set ``name`` and ``enc_keys`` (the names of :meth:`encode`'s outputs).
     ``self.config`` holds the constructor's keyword arguments, defaults included, for
@@ -107,6 +110,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         deadline_mask: bool = False,
         num_samples: int = DEFAULT_NUM_SAMPLES,
         scale_invariant: bool = False,
+        dynamic_features: bool = False,
     ) -> None:
         super().__init__()
         if num_samples < 1:
@@ -115,6 +119,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         self.deadline_mask = deadline_mask
         self.num_samples = num_samples
         self.scale_invariant = bool(scale_invariant)
+        self.dynamic_features = bool(dynamic_features)
 
     def make_encoder(self, out_dim: int) -> HetGATEncoder:
         """The HetGAT encoder with this policy's sizes and ``out_dim`` outputs per node."""
@@ -166,7 +171,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
                 enc_part = {k: v[part] for k, v in enc.items()}
                 parts.append(self.decode(obs_part, enc_part, mode, chunk, generator))
             return Decoded.cat(parts)
-        state = decode_state(obs, timed=self.deadline_mask)
+        state = decode_state(obs, timed=self.deadline_mask or self.dynamic_features)
         n, m = state.task_mask.shape[1], state.agent_mask.shape[1]
         forced = check_forced(action, state) if mode == "teacher" else None
         if forced is not None:  # rows that are done are forced to (0, 0), which nothing reads

@@ -7,6 +7,15 @@ task selector ``f_t([h_t || h_a* || h_s])`` over the eligible tasks of the chose
 agent's ``(h, c)``. Each agent's ``(h, c)`` carries over between its picks (the reference restarts
 the cell from the encoder every time, a bug); task embeddings stay fixed, as in the reference.
 
+With ``dynamic_features`` the selectors also see the partial schedule, which the fixed embeddings
+cannot: each agent's free time beyond the earliest-free real agent, and for each task on the
+chosen agent its idle gap before it could start, its duration and its slack to its deadline
+(capped at the horizon). They are times under the estimated durations in units of the row's mean
+estimated duration (so they do not change with the time scale or the task count, and are of
+order one), clipped to ``[-FEATURE_CLIP, FEATURE_CLIP]``: a slack of more than a few tasks'
+durations is not urgent. Their projections start at zero, so a trained checkpoint extended with
+them decodes exactly as before until they are trained (``trainer.init_checkpoint``).
+
 The selectors are one-hidden-layer MLPs by default. A single linear layer (``selector_hidden=0``,
 the reference) adds the same ``h_a* / h_s`` term to every task's logit, which cancels in the
 softmax: the task choice could then not depend on the agent, against the paper's
@@ -20,6 +29,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from hybridnet_rl.policies.base import SchedulingPolicy
+from hybridnet_rl.policies.decoding import deadline_limit
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances
 from hybridnet_rl.policies.products import parameter_products
 from hybridnet_rl.solvers.partial import PartialSchedule
@@ -71,6 +81,27 @@ def score_with(layers: list[tuple[Tensor, Tensor]], pre: Tensor) -> Tensor:
     return pre.squeeze(-1)
 
 
+#: Features of each task on the chosen agent (``dynamic_features``): idle gap, duration, slack.
+TASK_FEATURES = 3
+#: Bound of the dynamic features, in mean durations.
+FEATURE_CLIP = 4.0
+#: Parameters of the dynamic features live under this module name (zero at initialization).
+DYNAMIC_MODULE = "dynamic"
+
+
+def _zero_linear(inputs: int, outputs: int) -> nn.Linear:
+    layer = nn.Linear(inputs, outputs, bias=False)
+    nn.init.zeros_(layer.weight)
+    return layer
+
+
+def _mean_duration(obs: dict[str, Tensor]) -> Tensor:
+    """``[R]`` mean estimated duration over the real (task, agent) pairs of each row."""
+    real = obs["task_mask"].unsqueeze(-1) & obs["agent_mask"].unsqueeze(1)
+    est = obs["estimated_durations"]
+    return torch.where(real, est, 0.0).sum((1, 2)) / real.sum((1, 2)).clamp(min=1)
+
+
 def _cell_weights(cell: nn.LSTMCell) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """What ``cell(x, (h, c))`` passes to ``torch.lstm_cell`` after ``(h, c)``: calling it
     directly skips the module's checks and hooks (about 10 us a call)."""
@@ -98,6 +129,11 @@ class HybridNetPolicy(SchedulingPolicy):
         self.task_selector = Selector((lstm_dim, lstm_dim, lstm_dim), selector_hidden)
         self.state_lstm = nn.LSTMCell(2 * lstm_dim, lstm_dim)
         self.agent_lstm = nn.LSTMCell(2 * lstm_dim, lstm_dim)
+        if self.dynamic_features:
+            width = selector_hidden or 1
+            self.dynamic = nn.ModuleDict(
+                {"agent": _zero_linear(1, width), "task": _zero_linear(TASK_FEATURES, width)}
+            )
 
     def encode(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         h = self.encoder(
@@ -137,6 +173,11 @@ class HybridNetPolicy(SchedulingPolicy):
             state_cell=_cell_weights(self.state_lstm),
             agent_cell=_cell_weights(self.agent_lstm),
         )
+        if self.dynamic_features:
+            carry["per_duration"] = 1.0 / _mean_duration(obs).unsqueeze(-1)  # [R, 1]
+            carry["limit"] = deadline_limit(obs)
+            carry["dynamic_agent"] = self.dynamic["agent"].weight
+            carry["dynamic_task"] = self.dynamic["task"].weight
         # every agent's (h, c) side by side, so that one index picks both and one copy sets both
         self._set_agents(carry, enc["agent_embedding"].clone())
         return carry
@@ -148,7 +189,26 @@ class HybridNetPolicy(SchedulingPolicy):
     def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
         for_agents, carry["state_task"] = F.linear(carry["h_s"], carry["state_weight"]).chunk(2, -1)
         pre = F.linear(carry["h_a"], *carry["agent_first"]) + for_agents.unsqueeze(1)
+        if self.dynamic_features:
+            pre = pre + F.linear(self._agent_features(carry, state), carry["dynamic_agent"])
         return score_with(carry["agent_head"], pre)
+
+    @staticmethod
+    def _agent_features(carry: dict, state: PartialSchedule) -> Tensor:
+        """``[R, M, 1]``: each agent's free time beyond the earliest-free real agent's."""
+        free = state.agent_free
+        first = torch.where(state.agent_mask, free, float("inf")).amin(-1, keepdim=True)
+        return ((free - first) * carry["per_duration"]).clamp(max=FEATURE_CLIP).unsqueeze(-1)
+
+    @staticmethod
+    def _task_features(carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
+        """``[R, N, 3]`` of each task on ``agent``: idle gap, duration, slack (see the module)."""
+        free = state.agent_free.gather(1, agent.unsqueeze(-1))  # [R, 1]
+        start = torch.maximum(state.release(), free)
+        index = agent.view(-1, 1, 1).expand(-1, start.shape[1], 1)
+        duration = state.durations.gather(2, index).squeeze(-1)
+        features = torch.stack([start - free, duration, carry["limit"] - start - duration], -1)
+        return (features * carry["per_duration"].unsqueeze(-1)).clamp(-FEATURE_CLIP, FEATURE_CLIP)
 
     def task_logits(self, carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
         at = carry["agent_at"] = carry["agent_base"] + agent
@@ -156,7 +216,11 @@ class HybridNetPolicy(SchedulingPolicy):
         h_sel, c_sel = chosen.chunk(2, -1)
         carry["h_sel"], carry["c_sel"] = h_sel, c_sel
         pre = F.linear(h_sel, carry["task_agent"]) + carry["state_task"]
-        return score_with(carry["task_head"], carry["pre"] + pre.unsqueeze(1))
+        pre = carry["pre"] + pre.unsqueeze(1)
+        if self.dynamic_features:
+            features = self._task_features(carry, state, agent)
+            pre = pre + F.linear(features, carry["dynamic_task"])
+        return score_with(carry["task_head"], pre)
 
     def advance(self, carry: dict, state: PartialSchedule, task: Tensor, agent: Tensor) -> None:
         # rows that are done update their states too: nothing reads them any more

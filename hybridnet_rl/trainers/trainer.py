@@ -226,7 +226,7 @@ class HybridNetTrainer(Trainer):
         if init_checkpoint is not None:
             path = resolve_checkpoint(init_checkpoint)
             state = read_policy_state(path)
-            load_weights_into(state, policy, str(path), ignore=DECODING_KEYS)
+            load_weights_into(state, policy, str(path), ignore=DECODING_KEYS, extend=True)
             self.init = provenance(state, path)
         distributed.broadcast_parameters(policy)
         if (objective in LABELLED_OBJECTIVES) != (labels is not None):
