@@ -4,12 +4,13 @@ Splits ``policy(td, decode="best_of_k", num_samples=K)`` into its three parts, e
 median of ``--repeats`` runs: the encoder (STN shortest paths + HetGAT, once per problem), the
 decoding of the ``K`` samples (``N`` steps of the shared decode loop) and the evaluator ranking
 them; "total" is the whole call, timed on its own. Problems are
-``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team. Three policies, all
+``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team. Four policies, all
 untrained (the weights do not change the cost; :data:`POLICIES`): ``plain`` (the paper's
 network, 8 heads, and the default options), ``scale-invariant`` (the same with the
 deadline-aware mask and the scale-invariant features, as ``experiment=hybridnet-imitation``
-trains it) and ``generalist`` (the shipped generalist's network: 4 heads, the wider decoder and
-the deadline-aware mask). The exponent is the least-squares slope of
+trains it), ``generalist-mix`` (``hybridnet-mix``'s network: 4 heads, the wider decoder and
+the deadline-aware mask) and ``generalist`` (the shipped generalist's: the same with the
+dynamic features). The exponent is the least-squares slope of
 log(time) against log(N) over the sizes. Times are process CPU time, robust to other jobs on a
 shared machine; the load average is printed with the table.
 
@@ -41,8 +42,21 @@ from _tables import add_row, emit
 POLICIES: dict[str, dict] = {
     "plain": {},
     "scale-invariant": {"deadline_mask": True, "scale_invariant": True},
-    # the shipped generalist's network (hybridnet-medium-greedy-rollout's): a wider decoder
-    "generalist": {"num_heads": 4, "lstm_dim": 64, "selector_hidden": 128, "deadline_mask": True},
+    # the shipped generalist's network: hybridnet-medium-greedy-rollout's wider decoder, and
+    # the same with the dynamic features (hybridnet-mix has none, hybridnet has them)
+    "generalist-mix": {
+        "num_heads": 4,
+        "lstm_dim": 64,
+        "selector_hidden": 128,
+        "deadline_mask": True,
+    },
+    "generalist": {
+        "num_heads": 4,
+        "lstm_dim": 64,
+        "selector_hidden": 128,
+        "deadline_mask": True,
+        "dynamic_features": True,
+    },
 }
 PARTS = ("encode", "decode", "rank", "total")
 

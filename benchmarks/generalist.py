@@ -5,7 +5,8 @@
         [--out benchmarks/results]
 
 Per scale, through :func:`hybridnet_rl.evaluation.run_method`: the generalist at best of K,
-the same after its first training phase only (what self-imitation added), the shipped
+its phase before the dynamic features (:data:`PHASE_2`), its start before the self-imitation
+phase (:data:`START`, what self-imitation added), the shipped
 paper-row checkpoint that did best there before it (:data:`BEFORE`), EDF, the GA
 and CP-SAT (:data:`CPSAT_LIMITS`; none on large, where 200 problems at 20 s take the paper
 tables' hour: their CP-SAT row is the reference there). Sets as in
@@ -41,6 +42,8 @@ from hybridnet_rl.generator import get_generator
 from hybridnet_rl.problem import problem_batch
 
 GENERALIST = "hybridnet"
+#: The generalist's second phase, from which the dynamic-features phase started (ablation).
+PHASE_2 = "hybridnet-mix"
 #: The checkpoint the generalist's self-imitation phase started from, for the ablation.
 START = "hybridnet-medium-greedy-rollout"
 #: The best shipped paper-row checkpoint per scale before the generalist (issue 14's table).
@@ -72,6 +75,12 @@ def rows(scale: str, samples: int) -> list[tuple[str, str, dict, bool]]:
             f"HybridNet generalist K={samples} ({GENERALIST})",
             "hybridnet",
             {"samples": samples, "checkpoint": GENERALIST},
+            True,
+        ),
+        (
+            f"without dynamic features, K={samples} ({PHASE_2})",
+            "hybridnet",
+            {"samples": samples, "checkpoint": PHASE_2},
             True,
         ),
     ]

@@ -1,7 +1,7 @@
 # @package _global_
-# A tried and rejected phase 2 of the generalist (issue 14; not shipped): expert iteration from
-# the shipped `hybridnet`. The same self-imitation on the same six task ranges and teams, but
-# each problem's best sample is first improved by 50 iterations of 32 local-search moves
+# A tried and rejected phase of the generalist (issue 14; not shipped): expert iteration from
+# the shipped `hybridnet-mix` (then shipped as `hybridnet`). The same self-imitation on the same
+# six task ranges and teams, but each problem's best sample is first improved by 50 iterations of 32 local-search moves
 # (trainer.search; hybridnet_rl/trainers/search_target.py), so the policy fits schedules better
 # than its own.
 #   hybridnet-rl train experiment=hybridnet-expert
@@ -15,11 +15,11 @@
 # near-impossible picks dominate the gradient. Re-listing the found schedule in an order the
 # decoder would produce, or a bound on the NLL of an accepted target, is the next thing to try.
 defaults:
-  - hybridnet
+  - hybridnet-mix
 
 name: hybridnet-expert
 trainer:
-  init_checkpoint: hybridnet
+  init_checkpoint: hybridnet-mix
   search:
     iterations: 50
     neighbours: 32

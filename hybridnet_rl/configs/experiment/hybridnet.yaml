@@ -1,46 +1,23 @@
 # @package _global_
 # Recipe of the shipped generalist `hybridnet` checkpoint (issue 14; its best.pt), the default
 # of `--checkpoint` for the hybridnet method, hybridnet-search and demo:
-#   hybridnet-rl train experiment=hybridnet     (42.3 min on the shared 2-core CPU, beside another
-#                                                training run; it ran as runs/hybridnet-mix)
-# Self-imitation on six task ranges and teams (10-110 tasks, 1-4 robots, 2-4 humans), starting
-# from the shipped RL checkpoint hybridnet-medium-greedy-rollout (its network: 4 heads, LSTM
-# 64, selectors 128, deadline mask, no scale-invariant features): every step draws one
-# component, samples K = 32 schedules of each of 16 fresh problems and fits the best one.
-# Under the reference semantics (the paper's prefix rule; its feasible schedules are feasible
-# under the exact rule too), one round as every shipped recipe. The best.pt is step 900's.
-# Validated on 48 generated problems of the six components (seed 1234; greedy and best of 16);
-# never on the paper's test sets. The first generalist (CP-SAT imitation, then self-imitation:
-# experiment=hybridnet-from-imitation) validated worse: 64.58 % / 1601 against 70.83 / 1259.
+#   hybridnet-rl train experiment=hybridnet   (43.0 min on the shared 2-core CPU, beside the
+#                                          other of the two; best.pt = step 600 of 600)
+# The third phase of the generalist: experiment=hybridnet-mix's self-imitation on the same six
+# task ranges and teams, from the shipped hybridnet-mix, with policy.dynamic_features switched
+# on (the selectors also see the partial schedule's times; their projections start at zero, so
+# step 0 decodes exactly as hybridnet-mix) and a higher learning rate (1e-3, halved every 200
+# steps: at 3e-4 the zero-initialised projections grow too slowly; a 100-step trial validated
+# 1218.85 at 1e-3 against 1246.23 at 3e-4, from 1258.94). Validated on the same 48 generated
+# problems; never on the paper's test sets.
 defaults:
-  - hybridnet-medium-greedy-rollout
-  - override /env: mix
+  - hybridnet-mix
 
 name: hybridnet
-env:
-  semantics: reference
-  rounds: 1
-  generator:
-    components:
-      - small
-      - medium
-      - large
-      - {num_tasks: [20, 60], num_robots: 1, num_humans: 2}
-      - {num_tasks: [20, 60], num_robots: 3, num_humans: 3}
-      - xl
+policy:
+  dynamic_features: true
 trainer:
-  objective: self_imitation
-  baseline: batch_mean
-  init_checkpoint: hybridnet-medium-greedy-rollout
-  entropy_coef: 0.0
-  num_problems: 16
-  num_samples: 32
-  steps: 900
-  lr: 3.0e-4
-  lr_decay_every: 300
-  val_every: 100
-  checkpoint_every: 25
-  validation:
-    num_problems: 48
-    optimum: false
-    gantt: false
+  init_checkpoint: hybridnet-mix
+  steps: 600
+  lr: 1.0e-3
+  lr_decay_every: 200
