@@ -1,8 +1,8 @@
 # @package _global_
 # Recipe of the shipped generalist `hybridnet` checkpoint (issue 14; its best.pt), the default
 # of `--checkpoint` for the hybridnet method, hybridnet-search and demo:
-#   hybridnet-rl train experiment=hybridnet   (43.0 min on the shared 2-core CPU, beside the
-#                                          other of the two; best.pt = step 600 of 600)
+#   hybridnet-rl train experiment=hybridnet
+#   (43.0 min on the shared 2-core CPU, beside experiment=hybridnet-stochastic; best.pt = step 600 of 600)
 # The third phase of the generalist: experiment=hybridnet-mix's self-imitation on the same six
 # task ranges and teams, from the shipped hybridnet-mix, with policy.dynamic_features switched
 # on (the selectors also see the partial schedule's times; their projections start at zero, so
