@@ -290,21 +290,18 @@ def load_weights_into(
     if state["policy"] != policy.name:
         raise CheckpointError(f"{source}: holds a {state['policy']!r} policy, not {policy.name!r}")
     saved, current = current_config(state["config"]), dict(policy.config)
-    added = [
-        module
-        for key, module in EXTENSIONS.items()
-        if extend and current.get(key) is True and saved.get(key) is False
+    extended = [
+        key for key in EXTENSIONS if extend and current.get(key) is True and saved.get(key) is False
     ]
     diff = {
         key: (saved.get(key), current.get(key))
         for key in sorted(set(saved) | set(current))
-        if key not in ignore
-        and saved.get(key) != current.get(key)
-        and EXTENSIONS.get(key) not in added
+        if key not in (*ignore, *extended) and saved.get(key) != current.get(key)
     }
     if diff:
         lines = ", ".join(f"{k}: checkpoint {a!r} vs run {b!r}" for k, (a, b) in diff.items())
         raise CheckpointError(f"{source}: policy config does not match the run ({lines})")
+    added = {EXTENSIONS[key] for key in extended}  # the modules the checkpoint lacks
     try:
         result = policy.load_state_dict(state["state_dict"], strict=not added)
     except RuntimeError as err:

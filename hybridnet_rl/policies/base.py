@@ -83,8 +83,8 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             when every time is scaled (:func:`~hybridnet_rl.policies.graph.build_graph`); a
             checkpoint recorded without the key was trained without them.
         dynamic_features: also score each pick on the partial schedule's times under the
-            estimated durations, relative to the horizon (see the subclass); a checkpoint
-            recorded without the key was trained without them.
+            estimated durations, in mean durations (see the subclass); a checkpoint recorded
+            without the key was trained without them.
 
     Subclasses set ``name`` and ``enc_keys`` (the names of :meth:`encode`'s outputs).
     ``self.config`` holds the constructor's keyword arguments, defaults included, for

@@ -30,7 +30,7 @@ from torch import Tensor, nn
 
 from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.decoding import deadline_limit
-from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances
+from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances, time_scale
 from hybridnet_rl.policies.products import parameter_products
 from hybridnet_rl.solvers.partial import PartialSchedule
 
@@ -93,13 +93,6 @@ def _zero_linear(inputs: int, outputs: int) -> nn.Linear:
     layer = nn.Linear(inputs, outputs, bias=False)
     nn.init.zeros_(layer.weight)
     return layer
-
-
-def _mean_duration(obs: dict[str, Tensor]) -> Tensor:
-    """``[R]`` mean estimated duration over the real (task, agent) pairs of each row."""
-    real = obs["task_mask"].unsqueeze(-1) & obs["agent_mask"].unsqueeze(1)
-    est = obs["estimated_durations"]
-    return torch.where(real, est, 0.0).sum((1, 2)) / real.sum((1, 2)).clamp(min=1)
 
 
 def _cell_weights(cell: nn.LSTMCell) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -174,7 +167,7 @@ class HybridNetPolicy(SchedulingPolicy):
             agent_cell=_cell_weights(self.agent_lstm),
         )
         if self.dynamic_features:
-            carry["per_duration"] = 1.0 / _mean_duration(obs).unsqueeze(-1)  # [R, 1]
+            carry["per_duration"] = 1.0 / time_scale(obs).unsqueeze(-1)  # [R, 1]
             carry["limit"] = deadline_limit(obs)
             carry["dynamic_agent"] = self.dynamic["agent"].weight
             carry["dynamic_task"] = self.dynamic["task"].weight

@@ -1,9 +1,9 @@
 # @package _global_
 # A tried and rejected phase of the generalist (issue 14; not shipped): expert iteration from
 # the shipped `hybridnet-mix` (then shipped as `hybridnet`). The same self-imitation on the same
-# six task ranges and teams, but each problem's best sample is first improved by 50 iterations of 32 local-search moves
-# (trainer.search; hybridnet_rl/trainers/search_target.py), so the policy fits schedules better
-# than its own.
+# six task ranges and teams, but each problem's best sample is first improved by 50 iterations
+# of 32 local-search moves (trainer.search; hybridnet_rl/trainers/search_target.py), so the
+# policy fits schedules better than its own.
 #   hybridnet-rl train experiment=hybridnet-expert
 # Measured 2026-12-17 (at nice 19 beside benchmarks, stopped at step 237 of 600; resumable):
 # the search replaced 31 % of the targets, and the validation of experiment=hybridnet's 48

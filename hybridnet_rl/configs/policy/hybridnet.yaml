@@ -8,4 +8,4 @@ selector_hidden: 64
 deadline_mask: false            # mask pairs that would certainly miss a deadline (ablation)
 num_samples: 16
 scale_invariant: false          # distances / horizon, estimator std / its start (graph.py)
-dynamic_features: false         # the partial schedule's times on each pick, / horizon (hybridnet.py)
+dynamic_features: false         # the partial schedule's times on each pick, / mean duration (hybridnet.py)
