@@ -31,7 +31,7 @@ from typing import BinaryIO
 import torch
 
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy, current_config, get_policy
-from hybridnet_rl.policies.hybridnet import DYNAMIC_MODULE
+from hybridnet_rl.policies.hybridnet import ASSIGNMENT_MODULE, DYNAMIC_MODULE
 
 #: Checkpoints shipped with the package, loadable by name (``--checkpoint hybridnet-medium``).
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "data" / "checkpoints"
@@ -267,7 +267,10 @@ def load_policy(path: str | Path, policy: str | None = None) -> SchedulingPolicy
 
 #: Policy options a run may switch on over a checkpoint trained without them, with the module
 #: that holds their parameters: those start at zero, so the policy starts as the checkpoint's.
-EXTENSIONS: dict[str, str] = {"dynamic_features": DYNAMIC_MODULE}
+EXTENSIONS: dict[str, str] = {
+    "dynamic_features": DYNAMIC_MODULE,
+    "assignment_features": ASSIGNMENT_MODULE,
+}
 
 
 def load_weights_into(

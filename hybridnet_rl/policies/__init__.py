@@ -22,7 +22,11 @@ POLICIES: dict[str, type[SchedulingPolicy]] = {
 RETIRED_CONFIG_KEYS: tuple[str, ...] = ("semantics",)
 #: Config keys added after checkpoints were shipped, with the value every checkpoint recorded
 #: without them was trained and decodes with.
-ADDED_CONFIG_KEYS: dict[str, Any] = {"scale_invariant": False, "dynamic_features": False}
+ADDED_CONFIG_KEYS: dict[str, Any] = {
+    "scale_invariant": False,
+    "dynamic_features": False,
+    "assignment_features": False,
+}
 
 
 def get_policy(name: str, **config) -> SchedulingPolicy:

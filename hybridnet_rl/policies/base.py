@@ -85,6 +85,10 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         dynamic_features: also score each pick on the partial schedule's times under the
             estimated durations, in mean durations (see the subclass); a checkpoint recorded
             without the key was trained without them.
+        assignment_features: also score each task on the chosen agent by what the assignment
+            costs the schedule: its finish beyond the earliest finish any agent could give it,
+            and beyond the current makespan (see the subclass); a checkpoint recorded without
+            the key was trained without them.
 
     Subclasses set ``name`` and ``enc_keys`` (the names of :meth:`encode`'s outputs).
     ``self.config`` holds the constructor's keyword arguments, defaults included, for
@@ -111,6 +115,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         num_samples: int = DEFAULT_NUM_SAMPLES,
         scale_invariant: bool = False,
         dynamic_features: bool = False,
+        assignment_features: bool = False,
     ) -> None:
         super().__init__()
         if num_samples < 1:
@@ -120,6 +125,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         self.num_samples = num_samples
         self.scale_invariant = bool(scale_invariant)
         self.dynamic_features = bool(dynamic_features)
+        self.assignment_features = bool(assignment_features)
 
     def make_encoder(self, out_dim: int) -> HetGATEncoder:
         """The HetGAT encoder with this policy's sizes and ``out_dim`` outputs per node."""
@@ -171,7 +177,8 @@ class SchedulingPolicy(nn.Module, abc.ABC):
                 enc_part = {k: v[part] for k, v in enc.items()}
                 parts.append(self.decode(obs_part, enc_part, mode, chunk, generator))
             return Decoded.cat(parts)
-        state = decode_state(obs, timed=self.deadline_mask or self.dynamic_features)
+        timed = self.deadline_mask or self.dynamic_features or self.assignment_features
+        state = decode_state(obs, timed=timed)
         n, m = state.task_mask.shape[1], state.agent_mask.shape[1]
         forced = check_forced(action, state) if mode == "teacher" else None
         if forced is not None:  # rows that are done are forced to (0, 0), which nothing reads

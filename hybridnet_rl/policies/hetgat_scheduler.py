@@ -34,11 +34,12 @@ class HetGATScheduler(SchedulingPolicy):
 
     def __init__(self, embed_dim: int = 32, selector_hidden: int = 32, **common) -> None:
         super().__init__(**common)
-        if self.dynamic_features:
-            raise ValueError(
-                "dynamic_features is a HybridNet option: the HetGAT scheduler re-encodes the "
-                "partial schedule at every step already"
-            )
+        for option in ("dynamic_features", "assignment_features"):
+            if getattr(self, option):
+                raise ValueError(
+                    f"{option} is a HybridNet option: the HetGAT scheduler re-encodes the "
+                    "partial schedule at every step already"
+                )
         self.encoder = self.make_encoder(embed_dim)
         self.agent_selector = Selector((embed_dim, embed_dim), selector_hidden, depth=2)
         self.task_selector = Selector((embed_dim,) * 3, selector_hidden, depth=2)

@@ -16,6 +16,13 @@ order one), clipped to ``[-FEATURE_CLIP, FEATURE_CLIP]``: a slack of more than a
 durations is not urgent. Their projections start at zero, so a trained checkpoint extended with
 them decodes exactly as before until they are trained (``trainer.init_checkpoint``).
 
+With ``assignment_features`` the task selector also sees what giving each task to the chosen
+agent costs the schedule, in the same units and clip: how much later it would finish there than
+on the agent that could finish it first (a slow or busy agent for that task), and how far that
+finish lies beyond the current makespan (the latest free time of a real agent). The fixed
+embeddings and the features above see only the chosen agent; these compare it with the team.
+Their projection starts at zero too (module :data:`ASSIGNMENT_MODULE`).
+
 The selectors are one-hidden-layer MLPs by default. A single linear layer (``selector_hidden=0``,
 the reference) adds the same ``h_a* / h_s`` term to every task's logit, which cancels in the
 softmax: the task choice could then not depend on the agent, against the paper's
@@ -75,9 +82,10 @@ class Selector(nn.Module):
 
 
 def score_with(layers: list[tuple[Tensor, Tensor]], pre: Tensor) -> Tensor:
-    """:meth:`Selector.score` from its :meth:`~Selector.head_layers`."""
+    """:meth:`Selector.score` from its :meth:`~Selector.head_layers`. Overwrites ``pre`` (a
+    step's own sum: the ReLU in place saves a pass over its ``[R, N, hidden]`` elements)."""
     for weight, bias in layers:
-        pre = F.linear(torch.relu(pre), weight, bias)
+        pre = F.linear(torch.relu_(pre), weight, bias)
     return pre.squeeze(-1)
 
 
@@ -87,6 +95,10 @@ TASK_FEATURES = 3
 FEATURE_CLIP = 4.0
 #: Parameters of the dynamic features live under this module name (zero at initialization).
 DYNAMIC_MODULE = "dynamic"
+#: Features of each task on the chosen agent (``assignment_features``): regret, makespan growth.
+ASSIGNMENT_FEATURES = 2
+#: Parameters of the assignment features live under this module name (zero at initialization).
+ASSIGNMENT_MODULE = "assignment"
 
 
 def _zero_linear(inputs: int, outputs: int) -> nn.Linear:
@@ -127,6 +139,8 @@ class HybridNetPolicy(SchedulingPolicy):
             self.dynamic = nn.ModuleDict(
                 {"agent": _zero_linear(1, width), "task": _zero_linear(TASK_FEATURES, width)}
             )
+        if self.assignment_features:
+            self.assignment = _zero_linear(ASSIGNMENT_FEATURES, selector_hidden or 1)
 
     def encode(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         h = self.encoder(
@@ -166,11 +180,17 @@ class HybridNetPolicy(SchedulingPolicy):
             state_cell=_cell_weights(self.state_lstm),
             agent_cell=_cell_weights(self.agent_lstm),
         )
-        if self.dynamic_features:
+        if self.dynamic_features or self.assignment_features:
             carry["per_duration"] = 1.0 / time_scale(obs).unsqueeze(-1)  # [R, 1]
+        if self.dynamic_features:
             carry["limit"] = deadline_limit(obs)
             carry["dynamic_agent"] = self.dynamic["agent"].weight
-            carry["dynamic_task"] = self.dynamic["task"].weight
+            # [3, width]: addmm_ with the features' rows is one pass, F.linear's a copy and two
+            carry["dynamic_task"] = self.dynamic["task"].weight.t().contiguous()
+        if self.assignment_features:
+            est = state.durations.transpose(1, 2)  # [R, M, N]
+            carry["by_agent"] = torch.where(state.agent_mask.unsqueeze(-1), est, float("inf"))
+            carry["assignment"] = self.assignment.weight.t().contiguous()
         # every agent's (h, c) side by side, so that one index picks both and one copy sets both
         self._set_agents(carry, enc["agent_embedding"].clone())
         return carry
@@ -203,6 +223,18 @@ class HybridNetPolicy(SchedulingPolicy):
         features = torch.stack([start - free, duration, carry["limit"] - start - duration], -1)
         return (features * carry["per_duration"].unsqueeze(-1)).clamp(-FEATURE_CLIP, FEATURE_CLIP)
 
+    @staticmethod
+    def _assignment_features(carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
+        """``[R, N, 2]`` of each task on ``agent``: finish beyond the earliest finish on any
+        agent, and beyond the current makespan (see the module)."""
+        free = state.agent_free
+        finish = torch.maximum(state.release().unsqueeze(1), free.unsqueeze(-1))
+        finish = finish + carry["by_agent"]  # [R, M, N], inf on padded agents
+        own = finish.gather(1, agent.view(-1, 1, 1).expand(-1, 1, finish.shape[2])).squeeze(1)
+        makespan = torch.where(state.agent_mask, free, 0.0).amax(-1, keepdim=True)
+        features = torch.stack([own - finish.amin(1), own - makespan], -1)
+        return (features * carry["per_duration"].unsqueeze(-1)).clamp(-FEATURE_CLIP, FEATURE_CLIP)
+
     def task_logits(self, carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
         at = carry["agent_at"] = carry["agent_base"] + agent
         chosen = carry["agent_rows"].index_select(0, at)
@@ -212,7 +244,14 @@ class HybridNetPolicy(SchedulingPolicy):
         pre = carry["pre"] + pre.unsqueeze(1)
         if self.dynamic_features:
             features = self._task_features(carry, state, agent)
-            pre = pre + F.linear(features, carry["dynamic_task"])
+            pre.view(-1, pre.shape[-1]).addmm_(
+                features.view(-1, TASK_FEATURES), carry["dynamic_task"]
+            )
+        if self.assignment_features:
+            features = self._assignment_features(carry, state, agent)
+            pre.view(-1, pre.shape[-1]).addmm_(
+                features.view(-1, ASSIGNMENT_FEATURES), carry["assignment"]
+            )
         return score_with(carry["task_head"], pre)
 
     def advance(self, carry: dict, state: PartialSchedule, task: Tensor, agent: Tensor) -> None:

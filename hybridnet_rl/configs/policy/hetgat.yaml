@@ -9,3 +9,4 @@ deadline_mask: false
 num_samples: 16
 scale_invariant: false          # distances / horizon, estimator std / its start (graph.py)
 dynamic_features: false         # HybridNet only (this scheduler re-encodes at every pick)
+assignment_features: false      # HybridNet only

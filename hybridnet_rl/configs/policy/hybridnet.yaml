@@ -9,3 +9,4 @@ deadline_mask: false            # mask pairs that would certainly miss a deadlin
 num_samples: 16
 scale_invariant: false          # distances / horizon, estimator std / its start (graph.py)
 dynamic_features: false         # the partial schedule's times on each pick, / mean duration (hybridnet.py)
+assignment_features: false      # finish beyond the best agent and the makespan (hybridnet.py)

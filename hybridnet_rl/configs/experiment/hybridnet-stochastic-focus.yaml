@@ -1,0 +1,14 @@
+# @package _global_
+# Trial (issue 14, Table II): hybridnet-focus under stochastic humans, from the shipped
+# hybridnet-stochastic, validated on twice as many problems (its validation is noisier).
+defaults:
+  - hybridnet-focus
+
+name: hybridnet-stochastic-focus
+env:
+  stochastic: true
+  estimator_noise: false
+trainer:
+  init_checkpoint: hybridnet-stochastic
+  validation:
+    num_problems: 96
