@@ -7,6 +7,9 @@ DEFAULT_ROUNDS: int = 4
 #: Learning Curve Estimator: std = ESTIMATOR_STD0 * exp(-ESTIMATOR_DECAY * repetitions).
 ESTIMATOR_STD0: float = 15.0
 ESTIMATOR_DECAY: float = 0.5
+#: Scenario ranking of best-of-K (``scenarios > 0``): its draws' std as a multiple of the
+#: estimator's (tuned on generated problems under stochastic humans: benchmarks/robust_ranking.py).
+SCENARIO_SCALE: float = 2.0
 #: Reference duration range (``problem_NNNN.txt`` header: min_dur max_dur).
 MIN_DURATION: int = 15
 MAX_DURATION: int = 100

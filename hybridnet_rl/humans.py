@@ -144,6 +144,7 @@ def estimate_durations(
     repetitions: torch.Tensor | None = None,
     noise: bool = True,
     generator: torch.Generator | None = None,
+    std_scale: float = 1.0,
 ) -> torch.Tensor:
     """The Learning Curve Estimator: what a scheduler observes of the durations.
 
@@ -158,10 +159,13 @@ def estimate_durations(
         repetitions: ``[B, N, M]`` (default ``td["repetitions"]``).
         noise: switch the estimator noise on or off.
         generator: source of randomness (default: torch's global generator).
+        std_scale: multiple of :func:`estimator_std` (1: the estimator's; best-of-K's scenario
+            ranking draws around the estimates with more).
     """
     dur = td["durations"] if durations is None else durations
     if not noise:
         return dur.clone()
     reps = td["repetitions"] if repetitions is None else repetitions
-    est = torch.trunc(_normal(dur, estimator_std(reps).to(dur.dtype), generator).clamp_min(1.0))
+    std = (std_scale * estimator_std(reps)).to(dur.dtype)
+    est = torch.trunc(_normal(dur, std, generator).clamp_min(1.0))
     return torch.where(human_cells(td), est, dur)

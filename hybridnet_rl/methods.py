@@ -15,6 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.checkpoints import default_policy_checkpoint, load_policy, resolve_checkpoint
+from hybridnet_rl.constants import SCENARIO_SCALE
 from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy
 from hybridnet_rl.solvers.base import SOLVERS, Solver, get_solver
@@ -29,6 +30,9 @@ class PolicyMethod:
             and their seed (0 when ``None``) seeds the sampling.
         decode: ``best_of_k`` (default), ``sample`` or ``greedy``.
         samples: ``K`` of ``best_of_k``.
+        scenarios, scenario_scale: ``best_of_k`` ranks its samples by feasibility over this
+            many draws of the estimator's noise (0: under the estimates alone; see
+            :func:`~hybridnet_rl.policies.decoding.best_of`).
     """
 
     #: A policy's schedules need no special execution rule (see ``Solver.restrict_same_time``).
@@ -40,12 +44,21 @@ class PolicyMethod:
         settings: RunSettings | None = None,
         decode: str = "best_of_k",
         samples: int = 16,
+        scenarios: int = 0,
+        scenario_scale: float = SCENARIO_SCALE,
     ) -> None:
+        if scenarios < 0 or not scenario_scale > 0:
+            raise ValueError(
+                f"scenarios must be >= 0 and scenario_scale > 0, got {scenarios}, {scenario_scale}"
+            )
+        if scenarios and decode != "best_of_k":
+            raise ValueError(f"scenarios rank best_of_k's samples; decode is {decode!r}")
         self.policy = policy.eval()
         self.name = policy.name
         self.settings = RunSettings() if settings is None else settings
         self.decode = decode
         self.samples = samples
+        self.scenarios, self.scenario_scale = int(scenarios), float(scenario_scale)
         # sampling draws where the policy runs
         device = next(policy.parameters()).device
         self.generator = torch.Generator(device=device).manual_seed(self.settings.seed or 0)
@@ -64,7 +77,13 @@ class PolicyMethod:
             num_samples=self.samples,
             generator=self.generator,
             semantics=self.settings.semantics,
+            scenarios=self.scenarios,
+            scenario_scale=self.scenario_scale,
         )
+
+
+#: The options :func:`build_method` passes to a policy, with their types.
+POLICY_OPTIONS: dict[str, type] = {"scenarios": int, "scenario_scale": float}
 
 
 def method_names() -> list[str]:
@@ -94,17 +113,23 @@ def build_method(
 
     Solvers get the settings' semantics and seed (0 when ``None``); a policy reads the semantics
     from them at every call. ``solver_options`` go to solvers that accept them; options a solver
-    does not take are dropped, with a warning if ``warn_ignored``.
+    does not take are dropped, with a warning if ``warn_ignored``; a policy takes
+    :data:`POLICY_OPTIONS` (the scenario ranking) alone.
     """
     settings = RunSettings() if settings is None else settings
     if name in POLICIES:
+        given = {k: v for k, v in solver_options.items() if v is not None}
+        ignored = sorted(set(given) - set(POLICY_OPTIONS))
+        if ignored and warn_ignored:
+            warnings.warn(f"{name}: ignoring options it does not take: {ignored}", stacklevel=2)
         checkpoint = checkpoint if checkpoint is not None else default_policy_checkpoint(name)
         if checkpoint is None:
             warnings.warn(f"{name}: no --checkpoint given, using an untrained policy", stacklevel=2)
             policy = POLICIES[name]()
         else:
             policy = load_policy(resolve_checkpoint(checkpoint), policy=name)
-        return PolicyMethod(policy, settings, decode=decode, samples=samples)
+        options = {k: kind(given[k]) for k, kind in POLICY_OPTIONS.items() if k in given}
+        return PolicyMethod(policy, settings, decode=decode, samples=samples, **options)
     check_method_name(name)
     accepted = _accepted(SOLVERS[name])
     if checkpoint is not None and "checkpoint" not in accepted:

@@ -155,9 +155,12 @@ def test_table_ii_has_both_generalists_on_every_scale(no_shipped, untrained_chec
         "hybridnet/generalist-stochastic": str(untrained_checkpoint),
     }
     generalist = [r for r in table_ii_rows(TINY, mapping) if "generalist" in r.label]
-    assert ["deterministic" in r.label for r in generalist] == [True, False]
-    assert "stochastic training" in generalist[1].label
+    assert ["deterministic" in r.label for r in generalist] == [True, False, False]
+    assert all("stochastic training" in r.label for r in generalist[1:])
     assert all(r.run is not None and r.scales == SCALES for r in generalist)
+    # the last one ranks the samples over scenarios, and its label says so
+    assert [dict(r.run.options).get("scenarios", 0) for r in generalist] == [0, 0, 32]
+    assert "32 scenarios" in generalist[2].label
 
 
 def test_table_i_bounded_by_the_optimum(no_shipped, tiny_sets, untrained_checkpoint):

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 from tensordict import TensorDict
 
-from hybridnet_rl.constants import DEFAULT_ROUNDS, EXACT, REFERENCE, SEMANTICS
+from hybridnet_rl.constants import DEFAULT_ROUNDS, EXACT, REFERENCE, SCENARIO_SCALE, SEMANTICS
 from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
@@ -109,6 +109,19 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         "--samples", type=int, default=16, help="K of best-of-K for policies and hybridnet-search"
     )
     parser.add_argument(
+        "--scenarios",
+        type=int,
+        default=None,
+        help="policies: rank the K samples by feasibility over this many draws of the "
+        "estimator's noise around the estimates (default 0: under the estimates alone)",
+    )
+    parser.add_argument(
+        "--scenario-scale",
+        type=float,
+        default=None,
+        help=f"std of those draws as a multiple of the estimator's (default {SCENARIO_SCALE:g})",
+    )
+    parser.add_argument(
         "--time-limit",
         type=float,
         default=None,
@@ -176,6 +189,10 @@ def check_run_arguments(args: argparse.Namespace) -> None:
     """Check the arguments of :func:`add_run_arguments` that :class:`RunSettings` does not."""
     if args.samples < 1:
         raise UserError(f"--samples must be at least 1, got {args.samples}")
+    if args.scenarios is not None and args.scenarios < 0:
+        raise UserError(f"--scenarios must be at least 0, got {args.scenarios}")
+    if args.scenario_scale is not None and not args.scenario_scale > 0:
+        raise UserError(f"--scenario-scale must be positive, got {args.scenario_scale}")
     check_seed(args.seed)
     if args.time_limit is not None:
         check_time_limit(args.time_limit)
@@ -304,6 +321,8 @@ def make_method(
                 warn_ignored=warn_ignored,
                 time_limit=args.time_limit,
                 num_workers=args.workers,
+                scenarios=args.scenarios,
+                scenario_scale=args.scenario_scale,
             )
     except (KeyError, ValueError) as err:
         raise UserError(err.args[0] if err.args else str(err)) from None

@@ -18,7 +18,7 @@ from hybridnet_rl.checkpoints import (
     resolve_checkpoint,
     training_baseline,
 )
-from hybridnet_rl.constants import DEFAULT_ROUNDS, REFERENCE, SCALES
+from hybridnet_rl.constants import DEFAULT_ROUNDS, REFERENCE, SCALES, SCENARIO_SCALE
 from hybridnet_rl.envs import RunSettings
 
 #: The run setting of Tables I-III: the reference's prefix rule, as the paper's numbers were
@@ -274,20 +274,29 @@ def generalist_rows(
     repeats: dict[str, int],
     key: str = "hybridnet/generalist",
     training: str = "",
+    options: tuple[tuple[str, float], ...] = (),
+    ranking: str = "",
 ) -> list[Row]:
     """A generalist checkpoint (issue 14; not in the paper; default ``hybridnet``) on every
     scale: one set of weights for every task count and team, trained on generated problems
-    only. ``training`` names how it was trained in the label (e.g. ``stochastic training``)."""
+    only. ``training`` names how it was trained in the label (e.g. ``stochastic training``);
+    ``options`` go to the method, and ``ranking`` says in the label what they change."""
     path, how = find_checkpoint(key, mapping)
     rows = []
     for k in ks:
         run = None
         if path is not None:
-            run = RunSpec("hybridnet", rounds=rounds, samples=k, checkpoint=str(path))
-        label = f"HybridNet generalist{', ' + training if training else ''} (not in the paper)"
+            run = RunSpec(
+                "hybridnet", rounds=rounds, samples=k, checkpoint=str(path), options=options
+            )
+        words = ", ".join(w for w in (training, ranking) if w)
+        label = f"HybridNet generalist{', ' + words if words else ''} (not in the paper)"
         rows.append(Row(f"{label}, K={k}", run, None, SCALES, note=how, scale_repeats=repeats))
     return rows
 
+
+#: Draws of the scenario-ranked generalist row of Table II (benchmarks/robust_ranking.py).
+TABLE_II_SCENARIOS = 32
 
 #: Wall-clock safety stop (s) of a CP-SAT run limited by deterministic time.
 DETERMINISTIC_WALL_STOP = 3600.0
@@ -339,5 +348,16 @@ def table_ii_rows(s: PaperSettings, mapping: dict[str, str] | None = None) -> li
     rows += generalist_rows(s, mapping, (k,), r, n, training="deterministic training")
     rows += generalist_rows(
         s, mapping, (k,), r, n, "hybridnet/generalist-stochastic", "stochastic training"
+    )
+    rows += generalist_rows(
+        s,
+        mapping,
+        (k,),
+        r,
+        n,
+        "hybridnet/generalist-stochastic",
+        "stochastic training",
+        (("scenarios", TABLE_II_SCENARIOS), ("scenario_scale", SCENARIO_SCALE)),
+        f"ranked over {TABLE_II_SCENARIOS} scenarios of the estimator noise x {SCENARIO_SCALE:g}",
     )
     return rows

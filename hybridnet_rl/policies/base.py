@@ -20,6 +20,7 @@ from tensordict import TensorDict
 from torch import Tensor, nn
 from torchrl.modules import ProbabilisticActor
 
+from hybridnet_rl.constants import SCENARIO_SCALE
 from hybridnet_rl.policies.actor import make_actor
 from hybridnet_rl.policies.decoding import (
     DeadlineMask,
@@ -272,6 +273,8 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         num_samples: int | None = None,
         generator: torch.Generator | None = None,
         semantics: str = "exact",
+        scenarios: int = 0,
+        scenario_scale: float = SCENARIO_SCALE,
     ) -> TensorDict:
         """Schedule every problem of ``td`` and write the policy keys into it.
 
@@ -283,16 +286,24 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             generator: random generator of the sampling.
             semantics: the run's semantics (``RunSettings.semantics``), under which
                 ``best_of_k`` ranks its samples; the policy keeps no copy of its own.
+            scenarios, scenario_scale: ``best_of_k`` ranks by feasibility over this many draws
+                of the estimator's noise (see :func:`~hybridnet_rl.policies.decoding.best_of`;
+                0: under the estimates alone), drawn from ``generator``.
         """
         if decode not in DECODE_STRATEGIES:
             raise ValueError(f"decode must be one of {DECODE_STRATEGIES}, got {decode!r}")
+        if scenarios and decode != "best_of_k":
+            raise ValueError(f"scenarios rank best_of_k's samples; decode is {decode!r}")
         if decode == "best_of_k":
             k = self.num_samples if num_samples is None else num_samples
             obs, out = self._rollout(td, "sample", k, generator)
             file_durations = td.get("file_durations", None)
             if file_durations is not None:
                 file_durations = file_durations.repeat_interleave(k, 0)
-            out = out.index(best_of(obs, out, k, semantics, file_durations))
+            pick = best_of(
+                obs, out, k, semantics, file_durations, scenarios, scenario_scale, generator
+            )
+            out = out.index(pick)
         else:
             out = self.rollout(td, decode, 1, generator)
         return out.write(td)

@@ -24,6 +24,9 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.constants import SCENARIO_SCALE
+from hybridnet_rl.humans import estimate_durations
+from hybridnet_rl.metrics import execution_value
 from hybridnet_rl.schedule import evaluate_schedule
 from hybridnet_rl.solvers.partial import PartialSchedule
 
@@ -301,11 +304,21 @@ def best_of(
     k: int,
     semantics: str = "exact",
     file_durations: torch.Tensor | None = None,
+    scenarios: int = 0,
+    scenario_scale: float = SCENARIO_SCALE,
+    generator: torch.Generator | None = None,
 ) -> torch.Tensor:
     """Row index ``[B]`` of the best of each problem's ``k`` consecutive samples.
 
     Scored with :func:`~hybridnet_rl.schedule.evaluate_schedule` under the *estimated* durations,
     so true durations never leak: feasible first, then more executed pairs, then smaller makespan.
+
+    With ``scenarios = S > 0`` the samples are ranked by how they hold up when the estimates are
+    off: each is evaluated under ``S`` draws of the Learning Curve Estimator's noise around the
+    estimates (human cells, std ``scenario_scale`` times the estimator's; robots exact; drawn
+    from ``generator``), and the best is feasible in the most draws, then has the smallest mean
+    execution value (makespan if feasible, else the horizon). Still only the estimates and the
+    estimator's own noise model are used.
     """
     keys = ("task_mask", "agent_mask", "deadline", "wait", "wait_mask", "horizon")
     rows = obs["task_mask"].shape[0]
@@ -314,6 +327,8 @@ def best_of(
         if file_durations is None:
             raise KeyError("best_of_k under the reference semantics needs file_durations")
         td["file_durations"] = file_durations
+    if scenarios:
+        return _most_robust(obs, td, decoded, k, semantics, scenarios, scenario_scale, generator)
     res = evaluate_schedule(
         td, decoded.action, semantics=semantics, durations=obs["estimated_durations"]
     )
@@ -325,3 +340,31 @@ def best_of(
     best &= executed == executed.amax(-1, keepdim=True)
     choice = torch.where(best, makespan, float("inf")).argmin(-1)
     return torch.arange(feasible.shape[0], device=choice.device) * k + choice
+
+
+def _most_robust(obs, td, decoded, k, semantics, scenarios, scale, generator) -> torch.Tensor:
+    """:func:`best_of`'s scenario ranking: all ``S x R`` evaluations in one batch."""
+    if scenarios < 0 or not scale > 0:
+        raise ValueError(f"scenarios must be >= 0 and scenario_scale > 0, got {scenarios}, {scale}")
+    rows = td.batch_size[0]
+    many = td.expand(scenarios, rows).reshape(scenarios * rows)
+    cells = {key: obs[key].repeat(scenarios, *(1,) * (obs[key].dim() - 1)) for key in _CELL_KEYS}
+    draws = estimate_durations(
+        cells,
+        cells["estimated_durations"],
+        cells["repetitions"],
+        generator=generator,
+        std_scale=scale,
+    )
+    action = decoded.action.repeat(scenarios, 1, 1)
+    res = evaluate_schedule(many, action, semantics=semantics, durations=draws)
+    feasible = res["feasible"].view(scenarios, -1, k).sum(0)
+    value = execution_value(res["makespan"], res["feasible"], many["horizon"])
+    value = value.view(scenarios, -1, k).mean(0)
+    best = feasible == feasible.amax(-1, keepdim=True)
+    choice = torch.where(best, value, float("inf")).argmin(-1)
+    return torch.arange(feasible.shape[0], device=choice.device) * k + choice
+
+
+#: What a scenario draw reads (:func:`~hybridnet_rl.humans.estimate_durations`).
+_CELL_KEYS = ("task_mask", "agent_mask", "is_human", "estimated_durations", "repetitions")
