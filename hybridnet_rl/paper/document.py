@@ -11,7 +11,7 @@ import platform
 from dataclasses import dataclass
 from pathlib import Path
 
-from hybridnet_rl.constants import SCALES
+from hybridnet_rl.constants import SCALES, SCENARIO_SCALE
 from hybridnet_rl.paper.experiments import TableResult
 from hybridnet_rl.paper.published import (
     EDF_STALLS_COUNTED_FROM_LOGS,
@@ -271,7 +271,10 @@ def markdown(r: PaperResults) -> str:
         "",
         "Human durations drawn from their learning-curve normals on every execution (clipped to "
         "15..100), Learning Curve Estimator on (noisy); every method plans with the estimates "
-        f"only. {_slash(s.stochastic_repeats)} repeats on small/medium/large (seeds of the "
+        "only (the scenario-ranked row also knows the estimator's noise model: it ranks its K "
+        "samples by feasibility over draws of that noise around the estimates, with "
+        f"{SCENARIO_SCALE:g} times its std, tuned on generated problems in `robust_ranking.md`). "
+        f"{_slash(s.stochastic_repeats)} repeats on small/medium/large (seeds of the "
         "draws, the estimator and the "
         f"sampling), {s.stochastic_rounds} round(s) per problem for every method, K = "
         f"{s.stochastic_k}. The optimum columns are *clairvoyant*: CP-SAT "
