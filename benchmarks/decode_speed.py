@@ -4,13 +4,14 @@ Splits ``policy(td, decode="best_of_k", num_samples=K)`` into its three parts, e
 median of ``--repeats`` runs: the encoder (STN shortest paths + HetGAT, once per problem), the
 decoding of the ``K`` samples (``N`` steps of the shared decode loop) and the evaluator ranking
 them; "total" is the whole call, timed on its own. Problems are
-``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team. Four policies, all
+``get_generator("large", num_tasks=(N, N), seed=0)`` with its default team. Five policies, all
 untrained (the weights do not change the cost; :data:`POLICIES`): ``plain`` (the paper's
 network, 8 heads, and the default options), ``scale-invariant`` (the same with the
 deadline-aware mask and the scale-invariant features, as ``experiment=hybridnet-imitation``
 trains it), ``generalist-mix`` (``hybridnet-mix``'s network: 4 heads, the wider decoder and
-the deadline-aware mask) and ``generalist`` (the shipped generalist's: the same with the
-dynamic features). The exponent is the least-squares slope of
+the deadline-aware mask), ``generalist-dynamic`` (``hybridnet-dynamic``'s: the same with the
+dynamic features) and ``generalist`` (the shipped generalist's: with the assignment features
+too). The exponent is the least-squares slope of
 log(time) against log(N) over the sizes. Times are process CPU time, robust to other jobs on a
 shared machine; the load average is printed with the table.
 
@@ -39,24 +40,21 @@ from pathlib import Path
 import torch
 from _tables import add_row, emit
 
+GENERALIST_NET: dict = {
+    "num_heads": 4,
+    "lstm_dim": 64,
+    "selector_hidden": 128,
+    "deadline_mask": True,
+}
 POLICIES: dict[str, dict] = {
     "plain": {},
     "scale-invariant": {"deadline_mask": True, "scale_invariant": True},
-    # the shipped generalist's network: hybridnet-medium-greedy-rollout's wider decoder, and
-    # the same with the dynamic features (hybridnet-mix has none, hybridnet has them)
-    "generalist-mix": {
-        "num_heads": 4,
-        "lstm_dim": 64,
-        "selector_hidden": 128,
-        "deadline_mask": True,
-    },
-    "generalist": {
-        "num_heads": 4,
-        "lstm_dim": 64,
-        "selector_hidden": 128,
-        "deadline_mask": True,
-        "dynamic_features": True,
-    },
+    # the shipped generalist's network: hybridnet-medium-greedy-rollout's wider decoder, then
+    # with the dynamic features (hybridnet-mix has none, hybridnet-dynamic has them), then with
+    # the assignment features too (hybridnet)
+    "generalist-mix": GENERALIST_NET,
+    "generalist-dynamic": {**GENERALIST_NET, "dynamic_features": True},
+    "generalist": {**GENERALIST_NET, "dynamic_features": True, "assignment_features": True},
 }
 PARTS = ("encode", "decode", "rank", "total")
 

@@ -5,7 +5,8 @@
         [--out benchmarks/results]
 
 Per scale, through :func:`hybridnet_rl.evaluation.run_method`: the generalist at best of K,
-its phase before the dynamic features (:data:`PHASE_2`), its start before the self-imitation
+its phases before the assignment features (:data:`PHASE_3`) and before the dynamic
+features (:data:`PHASE_2`), its start before the self-imitation
 phase (:data:`START`, what self-imitation added), the shipped
 paper-row checkpoint that did best there before it (:data:`BEFORE`), EDF, the GA
 and CP-SAT (:data:`CPSAT_LIMITS`; none on large, where 200 problems at 20 s take the paper
@@ -42,6 +43,8 @@ from hybridnet_rl.generator import get_generator
 from hybridnet_rl.problem import problem_batch
 
 GENERALIST = "hybridnet"
+#: The generalist's third phase, from which the assignment-features phase started (ablation).
+PHASE_3 = "hybridnet-dynamic"
 #: The generalist's second phase, from which the dynamic-features phase started (ablation).
 PHASE_2 = "hybridnet-mix"
 #: The checkpoint the generalist's self-imitation phase started from, for the ablation.
@@ -75,6 +78,12 @@ def rows(scale: str, samples: int) -> list[tuple[str, str, dict, bool]]:
             f"HybridNet generalist K={samples} ({GENERALIST})",
             "hybridnet",
             {"samples": samples, "checkpoint": GENERALIST},
+            True,
+        ),
+        (
+            f"without assignment features, K={samples} ({PHASE_3})",
+            "hybridnet",
+            {"samples": samples, "checkpoint": PHASE_3},
             True,
         ),
         (

@@ -1,8 +1,9 @@
 # @package _global_
 # Trial (issue 14): a fourth phase of the generalist that weights the mix towards its largest
-# training sizes (large and xl twice each), from the shipped hybridnet, at half its lr.
+# training sizes (large and xl twice each), from the shipped hybridnet-dynamic (then shipped as hybridnet), at half its lr. Stopped:
+# validation 1223.17 -> 1223.38 at step 100.
 defaults:
-  - hybridnet
+  - hybridnet-dynamic
 
 name: hybridnet-focus
 env:
@@ -17,7 +18,7 @@ env:
       - xl
       - xl
 trainer:
-  init_checkpoint: hybridnet
+  init_checkpoint: hybridnet-dynamic
   steps: 500
   lr: 5.0e-4
   lr_decay_every: 200
