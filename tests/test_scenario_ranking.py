@@ -9,10 +9,9 @@ from tensordict import TensorDict
 
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.generator import get_generator
-from hybridnet_rl.humans import estimate_durations
 from hybridnet_rl.methods import PolicyMethod, build_method
 from hybridnet_rl.policies import HybridNetPolicy
-from hybridnet_rl.policies.decoding import best_of
+from hybridnet_rl.policies.decoding import best_of, scenario_durations
 from hybridnet_rl.schedule import evaluate_schedule
 
 TINY_NET = dict(hidden_dim=16, num_heads=2, lstm_dim=8, selector_hidden=16)
@@ -33,18 +32,26 @@ def setup():
 def feasible_draws(obs, rows, scenarios: int, scale: float, seed: int) -> torch.Tensor:
     """``[R]`` how many of the draws each row's schedule is feasible in, draw by draw."""
     generator = torch.Generator().manual_seed(seed)
-    cells = {k: v.repeat(scenarios, *(1,) * (v.dim() - 1)) for k, v in obs.items()}
-    draws = estimate_durations(
-        cells,
-        cells["estimated_durations"],
-        cells["repetitions"],
-        generator=generator,
-        std_scale=scale,
+    draws = scenario_durations(obs, scenarios, scale, generator).view(
+        scenarios, *rows.action.shape[:1], *obs["estimated_durations"].shape[1:]
     )
-    many = {k: cells[k] for k in ("task_mask", "agent_mask", "deadline", "wait", "wait_mask")}
-    td = TensorDict({**many, "horizon": cells["horizon"]}, batch_size=[len(draws)])
-    res = evaluate_schedule(td, rows.action.repeat(scenarios, 1, 1), durations=draws)
-    return res["feasible"].view(scenarios, -1).sum(0)
+    keys = ("task_mask", "agent_mask", "deadline", "wait", "wait_mask", "horizon")
+    td = TensorDict({k: obs[k] for k in keys}, batch_size=[len(rows.action)])
+    counts = torch.zeros(len(rows.action), dtype=torch.long)
+    for draw in draws:
+        counts += evaluate_schedule(td, rows.action, durations=draw)["feasible"].long()
+    return counts
+
+
+def test_the_draws_move_only_human_cells_around_the_estimates(setup):
+    _, _, obs, _ = setup
+    draws = scenario_durations(obs, 4, 2.0, torch.Generator().manual_seed(0)).view(
+        4, *obs["estimated_durations"].shape
+    )
+    human = obs["is_human"].unsqueeze(1) & obs["task_mask"].unsqueeze(-1)
+    same = draws == obs["estimated_durations"]
+    assert same[:, ~human & obs["agent_mask"].unsqueeze(1)].all()
+    assert not same[:, human].all() and (draws >= 1).all()
 
 
 @pytest.mark.parametrize("scale", [1.0, 3.0])

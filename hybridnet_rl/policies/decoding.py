@@ -342,20 +342,31 @@ def best_of(
     return torch.arange(feasible.shape[0], device=choice.device) * k + choice
 
 
-def _most_robust(obs, td, decoded, k, semantics, scenarios, scale, generator) -> torch.Tensor:
-    """:func:`best_of`'s scenario ranking: all ``S x R`` evaluations in one batch."""
-    if scenarios < 0 or not scale > 0:
-        raise ValueError(f"scenarios must be >= 0 and scenario_scale > 0, got {scenarios}, {scale}")
-    rows = td.batch_size[0]
-    many = td.expand(scenarios, rows).reshape(scenarios * rows)
+def scenario_durations(
+    obs: dict[str, torch.Tensor],
+    scenarios: int,
+    scale: float = SCENARIO_SCALE,
+    generator: torch.Generator | None = None,
+) -> torch.Tensor:
+    """``[S x R, N, M]``: ``S`` draws of the estimator's noise (std times ``scale``) around the
+    estimates of the ``R`` rows of ``obs``, draw-major (row ``s * R + r``)."""
     cells = {key: obs[key].repeat(scenarios, *(1,) * (obs[key].dim() - 1)) for key in _CELL_KEYS}
-    draws = estimate_durations(
+    return estimate_durations(
         cells,
         cells["estimated_durations"],
         cells["repetitions"],
         generator=generator,
         std_scale=scale,
     )
+
+
+def _most_robust(obs, td, decoded, k, semantics, scenarios, scale, generator) -> torch.Tensor:
+    """:func:`best_of`'s scenario ranking: all ``S x R`` evaluations in one batch."""
+    if scenarios < 0 or not scale > 0:
+        raise ValueError(f"scenarios must be >= 0 and scenario_scale > 0, got {scenarios}, {scale}")
+    rows = td.batch_size[0]
+    many = td.expand(scenarios, rows).reshape(scenarios * rows)
+    draws = scenario_durations(obs, scenarios, scale, generator)
     action = decoded.action.repeat(scenarios, 1, 1)
     res = evaluate_schedule(many, action, semantics=semantics, durations=draws)
     feasible = res["feasible"].view(scenarios, -1, k).sum(0)
