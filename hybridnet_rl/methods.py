@@ -18,6 +18,7 @@ from hybridnet_rl.checkpoints import default_policy_checkpoint, load_policy, res
 from hybridnet_rl.constants import SCENARIO_SCALE
 from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy
+from hybridnet_rl.policies.decoding import check_scenarios
 from hybridnet_rl.solvers.base import SOLVERS, Solver, get_solver
 
 
@@ -47,12 +48,7 @@ class PolicyMethod:
         scenarios: int = 0,
         scenario_scale: float = SCENARIO_SCALE,
     ) -> None:
-        if scenarios < 0 or not scenario_scale > 0:
-            raise ValueError(
-                f"scenarios must be >= 0 and scenario_scale > 0, got {scenarios}, {scenario_scale}"
-            )
-        if scenarios and decode != "best_of_k":
-            raise ValueError(f"scenarios rank best_of_k's samples; decode is {decode!r}")
+        check_scenarios(scenarios, scenario_scale, decode)
         self.policy = policy.eval()
         self.name = policy.name
         self.settings = RunSettings() if settings is None else settings

@@ -30,6 +30,7 @@ from hybridnet_rl.policies.decoding import (
     best_of,
     block_steps,
     check_forced,
+    check_scenarios,
     choose,
     deadline_limit,
     decode_state,
@@ -292,8 +293,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         """
         if decode not in DECODE_STRATEGIES:
             raise ValueError(f"decode must be one of {DECODE_STRATEGIES}, got {decode!r}")
-        if scenarios and decode != "best_of_k":
-            raise ValueError(f"scenarios rank best_of_k's samples; decode is {decode!r}")
+        check_scenarios(scenarios, scenario_scale, decode)
         if decode == "best_of_k":
             k = self.num_samples if num_samples is None else num_samples
             obs, out = self._rollout(td, "sample", k, generator)

@@ -232,6 +232,29 @@ def deadline_limit(obs: dict[str, torch.Tensor]) -> torch.Tensor:
     return torch.minimum(obs["deadline"], obs["horizon"].unsqueeze(-1))
 
 
+def agent_durations(state: PartialSchedule) -> torch.Tensor:
+    """``[R, M, N]`` the estimated durations agent-major, ``inf`` on padded agents (so that
+    :func:`earliest_finish` is ``inf`` there)."""
+    real = state.agent_mask.unsqueeze(-1)  # [R, M, 1]
+    return torch.where(real, state.durations.transpose(1, 2), INF)
+
+
+def earliest_finish(state: PartialSchedule, durations: torch.Tensor) -> torch.Tensor:
+    """``[R, M, N]`` ``f(i, a) = max(release_i, free_a) + d(i, a)`` for the
+    :func:`agent_durations` ``durations``: the earliest finish of each task on each agent."""
+    finish = torch.maximum(state.release().unsqueeze(1), state.agent_free.unsqueeze(-1))
+    return finish + durations
+
+
+def check_scenarios(scenarios: int, scale: float, decode: str = "best_of_k") -> None:
+    """Refuse a scenario ranking (:func:`best_of`) that cannot run: ``scenarios < 0``,
+    ``scale <= 0``, or scenarios for a decode other than ``best_of_k``."""
+    if scenarios < 0 or not scale > 0:
+        raise ValueError(f"scenarios must be >= 0 and scenario_scale > 0, got {scenarios}, {scale}")
+    if scenarios and decode != "best_of_k":
+        raise ValueError(f"scenarios rank best_of_k's samples; decode is {decode!r}")
+
+
 class DeadlineMask:
     """The deadline-aware mask of a decode's rows, agent-major: ``[R, M, N]`` pairs.
 
@@ -248,20 +271,16 @@ class DeadlineMask:
 
     def __init__(self, state: PartialSchedule, limit: torch.Tensor) -> None:
         self.state = state
-        real = state.agent_mask.unsqueeze(-1)  # [R, M, 1]
-        est = state.durations.transpose(1, 2)  # [R, M, N]
-        # f(i, a) = max(release_i, free_a) + d(i, a): + inf on padded agents gives their inf
-        self._duration = torch.where(real, est, INF)
+        self._duration = agent_durations(state)
         self._limit = limit.unsqueeze(1)
-        self._latest_end = self._limit - est
-        self._real = real
+        self._latest_end = self._limit - state.durations.transpose(1, 2)
+        self._real = state.agent_mask.unsqueeze(-1)  # [R, M, 1]
 
     def __call__(self, eligible: torch.Tensor) -> torch.Tensor:
         """``task_ok [R, M, N]`` for the ``eligible`` tasks ``[R, N]``: the pairs that pass, or in
         a row where none does, every eligible task on every real agent."""
         state = self.state
-        finish = torch.maximum(state.release().unsqueeze(1), state.agent_free.unsqueeze(-1))
-        finish = finish + self._duration
+        finish = earliest_finish(state, self._duration)
         fin_ok = finish <= self._limit
         needs = fin_ok & (fin_ok.sum(1, keepdim=True) == 1) & state.open.unsqueeze(1)
         if bool(needs.any()):
@@ -362,8 +381,7 @@ def scenario_durations(
 
 def _most_robust(obs, td, decoded, k, semantics, scenarios, scale, generator) -> torch.Tensor:
     """:func:`best_of`'s scenario ranking: all ``S x R`` evaluations in one batch."""
-    if scenarios < 0 or not scale > 0:
-        raise ValueError(f"scenarios must be >= 0 and scenario_scale > 0, got {scenarios}, {scale}")
+    check_scenarios(scenarios, scale)
     rows = td.batch_size[0]
     many = td.expand(scenarios, rows).reshape(scenarios * rows)
     draws = scenario_durations(obs, scenarios, scale, generator)

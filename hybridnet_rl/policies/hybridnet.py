@@ -36,7 +36,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from hybridnet_rl.policies.base import SchedulingPolicy
-from hybridnet_rl.policies.decoding import deadline_limit
+from hybridnet_rl.policies.decoding import agent_durations, deadline_limit, earliest_finish
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances, time_scale
 from hybridnet_rl.policies.products import parameter_products
 from hybridnet_rl.solvers.partial import PartialSchedule
@@ -105,6 +105,11 @@ def _zero_linear(inputs: int, outputs: int) -> nn.Linear:
     layer = nn.Linear(inputs, outputs, bias=False)
     nn.init.zeros_(layer.weight)
     return layer
+
+
+def _in_durations(carry: dict, features: Tensor) -> Tensor:
+    """``[R, N, F]`` times in units of the row's mean duration, clipped to ``±FEATURE_CLIP``."""
+    return (features * carry["per_duration"].unsqueeze(-1)).clamp(-FEATURE_CLIP, FEATURE_CLIP)
 
 
 def _cell_weights(cell: nn.LSTMCell) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -188,8 +193,7 @@ class HybridNetPolicy(SchedulingPolicy):
             # [3, width]: addmm_ with the features' rows is one pass, F.linear's a copy and two
             carry["dynamic_task"] = self.dynamic["task"].weight.t().contiguous()
         if self.assignment_features:
-            est = state.durations.transpose(1, 2)  # [R, M, N]
-            carry["by_agent"] = torch.where(state.agent_mask.unsqueeze(-1), est, float("inf"))
+            carry["by_agent"] = agent_durations(state)
             carry["assignment"] = self.assignment.weight.t().contiguous()
         # every agent's (h, c) side by side, so that one index picks both and one copy sets both
         self._set_agents(carry, enc["agent_embedding"].clone())
@@ -221,19 +225,17 @@ class HybridNetPolicy(SchedulingPolicy):
         index = agent.view(-1, 1, 1).expand(-1, start.shape[1], 1)
         duration = state.durations.gather(2, index).squeeze(-1)
         features = torch.stack([start - free, duration, carry["limit"] - start - duration], -1)
-        return (features * carry["per_duration"].unsqueeze(-1)).clamp(-FEATURE_CLIP, FEATURE_CLIP)
+        return _in_durations(carry, features)
 
     @staticmethod
     def _assignment_features(carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
         """``[R, N, 2]`` of each task on ``agent``: finish beyond the earliest finish on any
         agent, and beyond the current makespan (see the module)."""
-        free = state.agent_free
-        finish = torch.maximum(state.release().unsqueeze(1), free.unsqueeze(-1))
-        finish = finish + carry["by_agent"]  # [R, M, N], inf on padded agents
+        finish = earliest_finish(state, carry["by_agent"])  # [R, M, N], inf on padded agents
         own = finish.gather(1, agent.view(-1, 1, 1).expand(-1, 1, finish.shape[2])).squeeze(1)
-        makespan = torch.where(state.agent_mask, free, 0.0).amax(-1, keepdim=True)
+        makespan = torch.where(state.agent_mask, state.agent_free, 0.0).amax(-1, keepdim=True)
         features = torch.stack([own - finish.amin(1), own - makespan], -1)
-        return (features * carry["per_duration"].unsqueeze(-1)).clamp(-FEATURE_CLIP, FEATURE_CLIP)
+        return _in_durations(carry, features)
 
     def task_logits(self, carry: dict, state: PartialSchedule, agent: Tensor) -> Tensor:
         at = carry["agent_at"] = carry["agent_base"] + agent
