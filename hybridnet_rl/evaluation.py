@@ -210,7 +210,7 @@ def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
         stepped = env.step(td)
         nxt = stepped["next"]
         # A solver without a schedule of its own (infeasible, gave up) fills ``action`` with a
-        # placeholder; whatever that placeholder scores is not the solver's and is dropped.
+        # stand-in schedule; whatever that stand-in scores is not the solver's and is dropped.
         none = no_schedule(status)
         nan = torch.tensor(math.nan, device=dev)
         per_round.append(

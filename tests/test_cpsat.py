@@ -95,7 +95,7 @@ def test_optional_intervals_of_one_task_end_apart():
         ([[4.0, 30.0], [4.0, 30.0]], [6.0, 6.0], []),  # both need agent 0 by t = 6
     ],
 )
-def test_proves_infeasible_and_emits_a_placeholder(durations, deadline, waits):
+def test_proves_infeasible_and_emits_a_stand_in(durations, deadline, waits):
     spec = ProblemSpec(
         durations=np.array(durations), deadline=np.array(deadline), waits=np.array(waits)
     )

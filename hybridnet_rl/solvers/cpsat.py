@@ -340,7 +340,7 @@ class CPSATSolver(Solver):
     solution, ``nan``-padded, so one run gives the whole anytime curve up to ``time_limit``.
 
     Where CP-SAT found no schedule (proven infeasible, or out of time) the ``action`` rows are a
-    placeholder (tasks in id order on their fastest agent) that only keeps the batch well formed:
+    stand-in (tasks in id order on their fastest agent) that only keeps the batch well formed:
     :func:`~hybridnet_rl.solvers.base.found_schedule` is False there, and the evaluation counts
     such problems as CP-SAT's failures, never with another method's schedule.
 
@@ -403,7 +403,7 @@ class CPSATSolver(Solver):
         dur = planning_inputs(td, self.duration_key)
         b = td.batch_size[0]
         hint_times = None if hint is None else self._hint_times(td, hint, dur)
-        action = _placeholder(td, dur)
+        action = _stand_in(td, dur)
         status = torch.zeros(b, dtype=torch.int64)
         bound = torch.full((b,), float("nan"))
         wall = torch.zeros(b)
@@ -545,7 +545,7 @@ def _local_hint(hint_times, idx, tasks, agents) -> tuple[np.ndarray, np.ndarray]
     return np.array([local.get(a, -1) for a in agent]), hint_times[idx, tasks, 1].numpy()
 
 
-def _placeholder(td: TensorDict, dur: torch.Tensor) -> torch.Tensor:
+def _stand_in(td: TensorDict, dur: torch.Tensor) -> torch.Tensor:
     """Tasks in id order, each on its fastest agent: a well-formed stand-in, never a result."""
     masked = dur.masked_fill(~td["agent_mask"][:, None, :], float("inf"))
     order = torch.arange(dur.shape[1]).expand(dur.shape[:2])
