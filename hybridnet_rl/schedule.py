@@ -78,13 +78,13 @@ def _structure(action: torch.Tensor, m: int) -> dict[str, torch.Tensor]:
     prev_row = torch.full((b, n), -1, dtype=torch.int64, device=action.device)
     prev_row[:, 1:] = last_row[:, :-1].gather(2, agent[:, 1:].clamp(0).unsqueeze(-1)).squeeze(-1)
     prev_task = torch.where(prev_row >= 0, task.gather(1, prev_row.clamp(0)), -1)
-    pos = _per_task(task, rows, n)
-    agent_of = _per_task(task, agent.clamp(0), 0)
-    pred = _per_task(task, prev_task, -1)
+    pos = per_task(task, rows, n)
+    agent_of = per_task(task, agent.clamp(0), 0)
+    pred = per_task(task, prev_task, -1)
     return {"pos": pos, "agent": agent_of, "pred": pred, "task": task}
 
 
-def _per_task(task: torch.Tensor, values: torch.Tensor, fill: int) -> torch.Tensor:
+def per_task(task: torch.Tensor, values: torch.Tensor, fill: int) -> torch.Tensor:
     """Scatter per-row ``values`` ``[B, N]`` to per-task slots; tasks not listed get ``fill``."""
     b, n = task.shape
     safe_task = torch.where(task >= 0, task, n)  # padding rows land in a dropped column
@@ -96,7 +96,7 @@ def _previous_listed(task: torch.Tensor) -> torch.Tensor:
     """Per task, the task listed just before it (``-1`` for the first and unlisted tasks)."""
     prev_in_list = torch.full_like(task, -1)
     prev_in_list[:, 1:] = task[:, :-1]
-    return _per_task(task, prev_in_list, -1)
+    return per_task(task, prev_in_list, -1)
 
 
 def _earliest_times(

@@ -163,9 +163,14 @@ TWIN = ProblemSpec(durations=np.array([[5.0, 5.0], [7.0, 7.0], [3.0, 3.0], [4.0,
     "hint, makespan",
     [([[1, 1], [0, 0], [2, 0], [3, 1]], 11.0), ([[0, 0], [1, 0], [2, 0], [3, 0]], 19.0)],
 )
-def test_hint_is_the_first_incumbent(hint, makespan):
-    td = problem_batch([TWIN])
-    out = get_solver("cpsat")(td.clone(), hint=torch.tensor([hint]))
+@pytest.mark.parametrize("padded", [False, True])
+def test_hint_is_the_first_incumbent(hint, makespan, padded):
+    specs, hints = [TWIN], [hint]
+    if padded:  # a longer problem beside it gives TWIN's hint a padding row
+        specs.append(ProblemSpec(durations=np.full((5, 2), 2.0)))
+        hints = [hint + [[-1, -1]], [[k, k % 2] for k in range(5)]]
+    td = problem_batch(specs)
+    out = get_solver("cpsat")(td.clone(), hint=torch.tensor(hints))
     log = out["solver_incumbents"][0]
     log = log[~torch.isnan(log[:, 0])]
     assert log[0, 1].item() == makespan  # CP-SAT started from the hinted schedule
@@ -173,7 +178,7 @@ def test_hint_is_the_first_incumbent(hint, makespan):
     assert (log[1:, 1] < log[:-1, 1]).all() and (log[1:, 0] >= log[:-1, 0]).all()
     assert (log[:, 0] <= out["solve_time"][0].item() + 1e-6).all()
     assert (log[:, 2] <= log[:, 1]).all()
-    plain = get_solver("cpsat")(td.clone())["solver_incumbents"][0]
+    plain = get_solver("cpsat")(td[:1].clone())["solver_incumbents"][0]
     assert plain[0, 1].item() != 19.0
 
 

@@ -14,7 +14,7 @@ from ortools.sat.python import cp_model
 from tensordict import TensorDict
 
 from hybridnet_rl.problem import ProblemError
-from hybridnet_rl.schedule import earliest_start_order, evaluate_schedule, file_minimum
+from hybridnet_rl.schedule import earliest_start_order, evaluate_schedule, file_minimum, per_task
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
 from hybridnet_rl.solvers.reference_order import DEFAULT_MAX_STATES, reference_order
@@ -527,9 +527,8 @@ class CPSATSolver(Solver):
     def _hint_times(self, td: TensorDict, hint: torch.Tensor, dur: torch.Tensor) -> torch.Tensor:
         """``[B, N, 2]`` per task: hinted agent (``-1`` unlisted) and earliest start time."""
         res = evaluate_schedule(td, hint, "exact", durations=dur)
-        task = hint[..., 0].long()
-        agent = torch.full(task.shape, -1, dtype=torch.int64)
-        agent.scatter_(1, task.clamp(min=0), torch.where(task >= 0, hint[..., 1].long(), -1))
+        # Padding rows (task -1) must not land on task 0: that dropped task 0's hint.
+        agent = per_task(hint[..., 0].long(), hint[..., 1].long(), -1)
         return torch.stack((agent.double(), res["start_time"].double()), -1)
 
 
