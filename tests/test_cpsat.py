@@ -205,6 +205,17 @@ def test_cpsat_edf_starts_from_edf(scale, count, hint_edf):
     assert (hinted["solve_time"] >= torch.nan_to_num(log[..., 0], nan=0).amax(-1)).all()
 
 
+def test_neighbourhood_search_improves_a_hint():
+    td = problem_batch([TWIN])
+    solver = get_solver("cpsat", lns_only=True, time_limit=5.0)
+    with pytest.raises(ValueError, match="hint"):
+        solver(td.clone())
+    out = solver(td.clone(), hint=torch.tensor([[[0, 0], [1, 0], [2, 0], [3, 0]]]))
+    log = out["solver_incumbents"][0]
+    assert log[0, 1].item() == 19.0  # it starts from the hint, all on one agent
+    assert evaluate_schedule(td, out["action"])["makespan"].item() == 10.0
+
+
 def test_malformed_hint_is_rejected():
     td = problem_batch([TWIN])
     with pytest.raises(ScheduleError):

@@ -7,6 +7,7 @@ import math
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 from hybridnet_rl.cli import main
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
@@ -130,6 +131,41 @@ def test_search_method_never_worse_than_edf(cpsat):
     assert not (mine.feasible & (status == SolverStatus.INFEASIBLE)).any()
     stats = method.stats[-1]
     assert sum(stats[f"from {s}"] for s in ("policy", "edf", "local search", "cp-sat")) == 5
+
+
+@pytest.mark.parametrize("lns_share", [0.0, 0.6, 1.0])
+def test_cpsat_step_splits_its_time(small_td, monkeypatch, lns_share):
+    """Complete search first (all the time where the start is infeasible), then the
+    neighbourhood search alone, with what is left, where the complete one proved nothing."""
+    solver = get_solver("hybridnet-search", samples=0, time_limit=1.0, lns_share=lns_share)
+    calls = []
+
+    def fake_cpsat(td, hint, limit, lns_only=False):
+        ids = td["problem_index"].tolist()
+        calls.append((tuple(ids), round(limit, 6), lns_only))
+        status = [SolverStatus.OPTIMAL if i == 2 else SolverStatus.FEASIBLE for i in ids]
+        return TensorDict(
+            {
+                "action": hint,
+                "solver_status": torch.tensor(status, dtype=torch.int64),
+                "solver_bound": torch.full((len(ids),), float("nan")),
+                "solve_time": torch.full((len(ids),), limit),
+            },
+            batch_size=[len(ids)],
+        )
+
+    monkeypatch.setattr(solver, "_cpsat", fake_cpsat)
+    horizon = small_td["horizon"].double()
+    key = torch.where(torch.arange(6) < 2, horizon + 1, horizon / 2)  # 0, 1 infeasible
+    best = {"action": random_schedule(small_td), "key": key, "source": torch.zeros(6).long()}
+    solver._cpsat_steps(small_td, solver.search.plan(small_td), best, 1.0)
+    expected = [((0, 1), 1.0, False)]
+    if lns_share < 1:
+        expected.append(((2, 3, 4, 5), round(1 - lns_share, 6), False))
+    if lns_share > 0:
+        unproven = (3, 4, 5) if lns_share < 1 else (2, 3, 4, 5)
+        expected += [((i,), round(lns_share, 6), True) for i in unproven]
+    assert calls == expected
 
 
 def test_search_method_refuses_bad_time_limits():

@@ -117,6 +117,7 @@ def solve_cpsat(
     probing_level: int | None = None,
     prefix_minimum: np.ndarray | None = None,
     repair_hint: bool = False,
+    lns_only: bool = False,
 ) -> CPSATResult:
     """Solve one problem to optimality (or until ``time_limit``) with CP-SAT.
 
@@ -161,11 +162,19 @@ def solve_cpsat(
             feasible hint). Hence off by default: without it no abort has been seen, but
             CP-SAT may drop the hint or stay near it (``cpsat-edf`` measured worse schedules
             with EDF's unrepaired hint than without a hint, so it gives none by default).
+        lns_only: improve the ``hint`` by CP-SAT's large-neighbourhood search alone
+            (``use_lns_only``, its subsolvers interleaved on the workers, and presolve probing
+            off unless ``probing_level`` says otherwise). It needs a complete hint and finds
+            nothing without a feasible one; it proves no more than the presolve's bound. With
+            one worker the complete search runs no LNS at all, and on 100-task problems it
+            barely moves from a good hint within a second, where LNS does.
 
     Raises:
         ProblemError: a time is too large (or not finite) for CP-SAT's integers, or CP-SAT
             rejects the model.
     """
+    if lns_only and hint is None:
+        raise ValueError("lns_only improves a hint: give one")
     tic = time.perf_counter()
     n, m = dur.shape
     _scaled(dur * time_scale, "durations")
@@ -223,6 +232,11 @@ def solve_cpsat(
     solver.parameters.random_seed = int(seed)
     if deterministic_limit is not None:
         solver.parameters.max_deterministic_time = float(deterministic_limit)
+    if lns_only:
+        solver.parameters.use_lns_only = True
+        solver.parameters.interleave_search = True
+        if probing_level is None:
+            probing_level = 0  # probing serves proofs, which LNS does not make
     if probing_level is not None:
         solver.parameters.cp_model_probing_level = int(probing_level)
     if hint is not None and repair_hint:
@@ -367,6 +381,7 @@ class CPSATSolver(Solver):
         deterministic_limit: see :func:`solve_cpsat` (``None``: the wall-clock limit only).
         probing_level: see :func:`solve_cpsat` (``None``: CP-SAT's default).
         repair_hint: see :func:`solve_cpsat`.
+        lns_only: see :func:`solve_cpsat`; :meth:`solve` then needs a ``hint``.
         duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
     """
 
@@ -380,6 +395,7 @@ class CPSATSolver(Solver):
         deterministic_limit: float | None = None,
         probing_level: int | None = None,
         repair_hint: bool = False,
+        lns_only: bool = False,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
@@ -397,9 +413,12 @@ class CPSATSolver(Solver):
         self.deterministic_limit = deterministic_limit
         self.probing_level = probing_level
         self.repair_hint = repair_hint
+        self.lns_only = lns_only
 
     def solve(self, td: TensorDict, hint: torch.Tensor | None = None) -> TensorDict:
         """Solve every problem of ``td``; ``hint`` is an optional ``[B, N, 2]`` schedule."""
+        if self.lns_only and hint is None:
+            raise ValueError("lns_only improves a hint: give one")
         dur = planning_inputs(td, self.duration_key)
         b = td.batch_size[0]
         hint_times = None if hint is None else self._hint_times(td, hint, dur)
@@ -472,6 +491,7 @@ class CPSATSolver(Solver):
                     else None
                 ),
                 repair_hint=self.repair_hint,
+                lns_only=self.lns_only and not prefix_rule,
             )
         except ProblemError as err:
             raise ProblemError(f"problem {idx}: {err}") from None

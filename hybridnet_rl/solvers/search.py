@@ -8,7 +8,12 @@ Per round, within ``time_limit`` seconds per problem:
    schedule, batched over the problems, for ``search_share`` of the time left after step 1
    (all of it when CP-SAT is off), or until it stalls.
 3. **CP-SAT** (:class:`~hybridnet_rl.solvers.cpsat.CPSATSolver`) with the best schedule so far
-   as its solution hint, for the rest of the budget.
+   as its solution hint, for the rest of the budget: its complete search first, for
+   ``1 - lns_share`` of that time (all of it where the best schedule is infeasible), then, on the
+   problems it has not proven, its large-neighbourhood search alone from the best schedule for
+   what is left. The complete search proves small problems optimal within a fraction of a
+   second; on 100-task problems it spends that second in presolve and barely moves from a good
+   hint, where the neighbourhood search improves it.
 
 Every candidate is scored by the one evaluator under the run's semantics and the planning
 durations, and the best is returned, so the method is never worse than EDF's schedule, the
@@ -63,6 +68,8 @@ class PolicySearchSolver(Solver):
         search_share: share of the time left after step 1 that the local search may use when
             CP-SAT follows.
         neighbours, patience: see :class:`~hybridnet_rl.solvers.local_search.LocalSearch`.
+        lns_share: share of CP-SAT's time for its neighbourhood search where the best schedule
+            is feasible (0: the complete search alone).
         num_workers: CP-SAT search workers.
         order_retries: CP-SAT re-solves under the reference semantics (see
             :class:`~hybridnet_rl.solvers.cpsat.CPSATSolver`); each may take the whole CP-SAT
@@ -86,6 +93,7 @@ class PolicySearchSolver(Solver):
         search_share: float = 0.3,
         neighbours: int = 64,
         patience: int = 50,
+        lns_share: float = 0.8,
         num_workers: int = 1,
         order_retries: int = 0,
         **kwargs,
@@ -93,8 +101,8 @@ class PolicySearchSolver(Solver):
         super().__init__(**kwargs)
         if not 0 < time_limit < float("inf"):
             raise ValueError(f"time_limit must be a positive, finite number, got {time_limit}")
-        if samples < 0 or not 0 <= search_share <= 1:
-            raise ValueError("samples must be >= 0 and search_share in [0, 1]")
+        if samples < 0 or not 0 <= search_share <= 1 or not 0 <= lns_share <= 1:
+            raise ValueError("samples must be >= 0, search_share and lns_share in [0, 1]")
         from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
 
         self.time_limit = float(time_limit)
@@ -107,6 +115,7 @@ class PolicySearchSolver(Solver):
         self.use_local_search = local_search
         self.use_cpsat = cpsat
         self.search_share = search_share
+        self.lns_share = lns_share
         self.search = LocalSearch(
             semantics=self.semantics,
             duration_key=self.duration_key,
@@ -139,7 +148,9 @@ class PolicySearchSolver(Solver):
         rows = torch.arange(b)
         return cand[rows, pick], key.view(b, k)[rows, pick], pick
 
-    def _cpsat(self, td: TensorDict, hint: torch.Tensor, limit: float) -> TensorDict:
+    def _cpsat(
+        self, td: TensorDict, hint: torch.Tensor, limit: float, lns_only: bool = False
+    ) -> TensorDict:
         """CP-SAT hinted with ``hint``, without hint repair: with it, OR-Tools 9.15 aborted the
         process at short limits on XL problems (see ``repair_hint`` of
         :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`). Where CP-SAT drops the hint, the
@@ -149,11 +160,57 @@ class PolicySearchSolver(Solver):
             num_workers=self.num_workers,
             order_retries=self.order_retries,
             repair_hint=False,
+            lns_only=lns_only,
             duration_key=self.duration_key,
             semantics=self.semantics,
             seed=self.seed,
         )
         return solver.solve(td, hint=hint)
+
+    def _cpsat_steps(self, td: TensorDict, plan: TensorDict, best: dict, limit: float):
+        """Step 3 within ``limit`` seconds per problem, updating ``best`` (``action``, ``key``,
+        ``source``) in place; returns CP-SAT's ``(status, bound, wall)`` per problem."""
+        b = td.batch_size[0]
+        status = torch.zeros(b, dtype=torch.int64)
+        bound = torch.full((b,), float("nan"))
+        wall = torch.zeros(b)
+        feasible = best["key"] <= plan["horizon"].double()
+        first = limit * (1 - self.lns_share)
+        groups = [(~feasible, limit), (feasible & (first >= MIN_CPSAT_SECONDS), first)]
+        for rows, part_limit in groups:
+            if rows.any():
+                self._cpsat_into(
+                    td,
+                    plan,
+                    best,
+                    rows.nonzero().squeeze(1),
+                    part_limit,
+                    False,
+                    (status, bound, wall),
+                )
+        proven = (status == SolverStatus.OPTIMAL) | (status == SolverStatus.INFEASIBLE)
+        for i in (feasible & ~proven).nonzero().squeeze(1).tolist():
+            left = limit - float(wall[i])
+            if left >= MIN_CPSAT_SECONDS:
+                self._cpsat_into(
+                    td, plan, best, torch.tensor([i]), left, True, (status, bound, wall)
+                )
+        return status, bound, wall
+
+    def _cpsat_into(self, td, plan, best, idx, limit, lns_only, record) -> None:
+        """CP-SAT on problems ``idx`` hinted with their best schedule; keeps what improves it."""
+        status, bound, wall = record
+        out = self._cpsat(td[idx], best["action"][idx], limit, lns_only)
+        found = found_schedule(out["solver_status"])
+        c_key, _ = self.search.score(plan[idx], out["action"])
+        better = found & (c_key < best["key"][idx])
+        best["action"][idx] = torch.where(better[:, None, None], out["action"], best["action"][idx])
+        best["key"][idx] = torch.where(better, c_key, best["key"][idx])
+        best["source"][idx] = torch.where(better, SOURCES.index("cp-sat"), best["source"][idx])
+        if not lns_only:  # the neighbourhood search proves nothing the complete one has not
+            status[idx] = out["solver_status"]
+        bound[idx] = torch.fmax(bound[idx], out["solver_bound"])
+        wall[idx] += out["solve_time"]
 
     def solve(self, td: TensorDict) -> TensorDict:
         dur = planning_inputs(td, self.duration_key)
@@ -182,14 +239,9 @@ class PolicySearchSolver(Solver):
         cpsat_wall = torch.zeros(b)
         limit = self.time_limit - batched_s
         if self.use_cpsat and limit >= MIN_CPSAT_SECONDS:
-            out = self._cpsat(td, action, limit)
-            status, bound, cpsat_wall = out["solver_status"], out["solver_bound"], out["solve_time"]
-            found = found_schedule(status)
-            c_key, _ = self.search.score(plan, out["action"])
-            better = found & (c_key < key)
-            action = torch.where(better[:, None, None], out["action"], action)
-            key = torch.where(better, c_key, key)
-            source = torch.where(better, 3, source)
+            best = {"action": action, "key": key, "source": source}
+            status, bound, cpsat_wall = self._cpsat_steps(td, plan, best, limit)
+            action, key, source = best["action"], best["key"], best["source"]
             stats["cpsat_s"] = float(cpsat_wall.mean())
         feasible = key <= plan["horizon"].double()
         makespan = torch.where(feasible, key, float("inf"))
