@@ -93,7 +93,7 @@ class PolicySearchSolver(Solver):
         search_share: float = 0.3,
         neighbours: int = 64,
         patience: int = 50,
-        lns_share: float = 0.8,
+        lns_share: float = 0.5,
         num_workers: int = 1,
         order_retries: int = 0,
         **kwargs,
