@@ -83,6 +83,12 @@ def _span(value) -> tuple[int, int] | None:
     return None
 
 
+def _span_text(span: tuple[int, int]) -> str:
+    """``a-b``, or ``a`` for a span of one count."""
+    low, high = span
+    return f"{low}" if low == high else f"{low}-{high}"
+
+
 def default_rejection(num_robots: int) -> str:
     """The rejection rule a component gets unless one is given (module docstring)."""
     return "problem" if num_robots <= PROBLEM_REJECTION_MAX_ROBOTS else "task"
@@ -280,8 +286,7 @@ class MixtureGenerator:
         spans = (self.num_tasks, self.num_robots, self.num_humans)
         if spans == tuple(MIXTURES["mix"][key] for key in _TEAM_KEYS):
             return "mix"
-        parts = [f"{a}" if a == b else f"{a}-{b}" for a, b in spans]
-        return "mix-n{}-r{}-h{}".format(*parts)
+        return "mix-n{}-r{}-h{}".format(*(_span_text(span) for span in spans))
 
     def describe(self) -> str:
         """What the mixture draws and its current component."""
@@ -309,6 +314,10 @@ class MixtureGenerator:
         Problem ``i`` is drawn with the seed ``(seed, i)``: its component and its problem do
         not depend on ``count``.
         """
+        return problem_batch(self.mixed_specs(count)).to(device)
+
+    def mixed_specs(self, count: int) -> list[ProblemSpec]:
+        """The problems of :meth:`mixed`, unpadded, named ``generated_NNNN``."""
         if count < 1:
             raise ValueError(f"count must be positive, got {count}")
         base = 0 if self.seed is None else int(self.seed)
@@ -318,7 +327,19 @@ class MixtureGenerator:
             spec = self._make(self.draw_component(seed), seed).sample(1)[0]
             spec.name = f"generated_{idx + 1:04d}"
             specs.append(spec)
-        return problem_batch(specs).to(device)
+        return specs
+
+    def describe_ranges(self) -> str:
+        """What the mixture draws from, without the current component (a set of problems
+        drawn by :meth:`mixed` has one component per problem)."""
+        if self.components is not None:
+            return f"mixture {self.label}: one of {len(self.components)} components per problem"
+        spans = (self.num_tasks, self.num_robots, self.num_humans)
+        tasks, robots, humans = (_span_text(span) for span in spans)
+        return (
+            f"mixture {self.label}: {tasks} tasks, {robots} robots, {humans} humans, "
+            "a component per problem"
+        )
 
 
 def get_mixture(name: str, **overrides) -> MixtureGenerator:

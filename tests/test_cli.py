@@ -10,6 +10,7 @@ import pytest
 
 from hybridnet_rl.cli import build_parser, main
 from hybridnet_rl.io import load_folder
+from hybridnet_rl.mixture import get_mixture
 
 
 def test_solve_writes_checkable_json(tmp_path):
@@ -137,6 +138,25 @@ def test_solve_generates_any_team_and_names_it(tmp_path):
     )
 
 
+def test_generate_and_solve_the_mixture(tmp_path, capsys):
+    team = ["--tasks", "5:12", "--humans", "1"]
+    assert main(["generate", "--scale", "mix", "--count", "6", *team, "--out", str(tmp_path)]) == 0
+    assert "6 mix-n5-12-r1-8-h1 problems (mixture mix-n5-12-r1-8-h1: 5-12 tasks" in (
+        capsys.readouterr().out
+    )
+    written = load_folder(tmp_path)
+    drawn = get_mixture("mix", num_tasks=(5, 12), num_humans=1, seed=0).mixed_specs(6)
+    assert [s.num_tasks for s in written] == [s.num_tasks for s in drawn]
+    assert len({(s.num_tasks, len(s.is_human)) for s in written}) > 1  # a component per problem
+    assert all(int(s.is_human.sum()) == 1 and 2 <= len(s.is_human) <= 9 for s in written)
+    out = tmp_path / "r.json"
+    argv = ["solve", "--method", "edf", "--generate", "mix:6", *team, "--rounds", "1"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    problems = json.loads(out.read_text())["problems"]
+    assert [p["id"] for p in problems] == [f"mix-n5-12-r1-8-h1_0_{i:04d}" for i in range(1, 7)]
+    assert [len(p["schedule"]) for p in problems] == [s.num_tasks for s in drawn]
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -147,6 +167,8 @@ def test_solve_generates_any_team_and_names_it(tmp_path):
         (["solve", "--method", "edf", "--generate", "small:2", "--humans", "x"], "an integer"),
         (["benchmark", "--methods", "edf", "--generate", "small:2", "--tasks", "9:3"], "9:3"),
         (["demo", "--robots", "0", "--humans", "0"], "0 robots + 0 humans: a team needs"),
+        (["generate", "--scale", "mix", "--robots", "0", "--humans", "0"], "allow no agent"),
+        (["solve", "--method", "edf", "--generate", "mix:2", "--tasks", "9:3"], "--tasks 9:3"),
         (["solve", "--method", "edf", "--data", ".", "--robots", "3"], "only for --generate"),
     ],
 )

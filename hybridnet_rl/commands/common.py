@@ -20,7 +20,8 @@ from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
 from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name, takes_checkpoint
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
+from hybridnet_rl.problem import ProblemSpec, problem_batch
 
 
 def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
@@ -34,12 +35,16 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
     source.add_argument(
         "--generate",
         metavar="SCALE:COUNT[:SEED]",
-        help=f"generate COUNT problems of a preset ({', '.join(PRESETS)}), seed 0 by default",
+        help=f"generate COUNT problems of a preset ({', '.join(PRESETS)}) or of the training "
+        f"mixture ({', '.join(MIXTURES)}: a task range and team drawn per problem), seed 0 by "
+        "default",
     )
     parser.add_argument("--limit", type=int, default=None, help="use only the first N problems")
     add_team_arguments(parser)
 
 
+#: What ``--generate`` and ``generate --scale`` draw from: the presets and the mixtures.
+GENERATED: tuple[str, ...] = (*PRESETS, *MIXTURES)
 #: The team flags and the generator argument each sets.
 _TEAM_FLAGS: dict[str, str] = {"tasks": "num_tasks", "robots": "num_robots", "humans": "num_humans"}
 
@@ -73,14 +78,19 @@ def _team_overrides(args: argparse.Namespace) -> dict[str, int | tuple[int, int]
 
 def generator_from_args(
     args: argparse.Namespace, scale: str, seed: int, **options
-) -> ProblemGenerator:
-    """The generator of preset ``scale`` with the ``--tasks/--robots/--humans`` of ``args``.
+) -> ProblemGenerator | MixtureGenerator:
+    """The generator of preset or mixture ``scale`` with the ``--tasks/--robots/--humans`` of
+    ``args`` (for a mixture they replace its ranges: one count is a range of one).
 
     A bad task range or team ends in one line naming the flag; the rules are the generator's
-    (:func:`~hybridnet_rl.generator.team_errors`).
+    (:func:`~hybridnet_rl.generator.team_errors`, :func:`~hybridnet_rl.mixture.mixture_errors`).
     """
-    team = {**PRESETS[scale], **_team_overrides(args)}
-    errors = team_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
+    if scale in MIXTURES:
+        team = {**MIXTURES[scale], **_team_overrides(args)}
+        errors = mixture_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
+    else:
+        team = {**PRESETS[scale], **_team_overrides(args)}
+        errors = team_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
     if errors:
         key, reason = next(iter(errors.items()))
         flag = next((f for f, k in _TEAM_FLAGS.items() if k == key), None)
@@ -90,6 +100,16 @@ def generator_from_args(
             shown = f"--{flag} {getattr(args, flag)}"
         raise UserError(f"{shown}: {reason}")
     return get_generator(scale, seed=seed, **team, **options)
+
+
+def draw_problems(
+    generator: ProblemGenerator | MixtureGenerator, count: int
+) -> tuple[list[ProblemSpec], str]:
+    """``count`` problems of :func:`generator_from_args`'s generator and a line saying what it
+    draws (a mixture: one component per problem, :meth:`MixtureGenerator.mixed_specs`)."""
+    if isinstance(generator, MixtureGenerator):
+        return generator.mixed_specs(count), generator.describe_ranges()
+    return generator.sample(count), generator.describe()
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -202,8 +222,8 @@ def check_run_arguments(args: argparse.Namespace) -> None:
 
 def parse_generate(spec: str) -> tuple[str, int, int]:
     parts = spec.split(":")
-    if len(parts) not in (2, 3) or parts[0] not in PRESETS:
-        raise UserError(f"--generate wants SCALE:COUNT[:SEED] with SCALE in {list(PRESETS)}")
+    if len(parts) not in (2, 3) or parts[0] not in GENERATED:
+        raise UserError(f"--generate wants SCALE:COUNT[:SEED] with SCALE in {list(GENERATED)}")
     try:
         count, seed = int(parts[1]), int(parts[2]) if len(parts) == 3 else 0
     except ValueError:
@@ -239,13 +259,14 @@ class ProblemSet(NamedTuple):
 def generated_problems(
     args: argparse.Namespace, scale: str, count: int, seed: int, limit: int | None = None
 ) -> ProblemSet:
-    """``count`` problems of preset ``scale`` with the team flags of ``args``, named
+    """``count`` problems of preset or mixture ``scale`` with the team flags of ``args``, named
     ``<generator label>_<seed>_NNNN`` (the first ``limit`` of them)."""
     generator = generator_from_args(args, scale, seed)
-    specs = generator.sample(count)[:limit]
+    specs, what = draw_problems(generator, count)
+    specs = specs[:limit]
     for idx, spec in enumerate(specs, start=1):
         spec.name = f"{generator.label}_{seed}_{idx:04d}"
-    source = f"generated {scale}:{count}:{seed} ({generator.describe()})"
+    source = f"generated {scale}:{count}:{seed} ({what})"
     return ProblemSet(problem_batch(specs), [s.name for s in specs], source)
 
 

@@ -10,18 +10,20 @@ import argparse
 from pathlib import Path
 
 from hybridnet_rl.commands.common import (
+    GENERATED,
     add_team_arguments,
     check_out_folder,
     check_seed,
+    draw_problems,
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.generator import LEARNING_SETTINGS, PRESETS
+from hybridnet_rl.generator import LEARNING_SETTINGS
 from hybridnet_rl.io import problem_set_files, save_folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scale", choices=list(PRESETS), default="small")
+    parser.add_argument("--scale", choices=list(GENERATED), default="small")
     parser.add_argument("--count", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--learning", choices=LEARNING_SETTINGS, default="reference")
@@ -46,13 +48,10 @@ def run(args: argparse.Namespace) -> int:
             "replace them or choose another folder"
         )
     generator = generator_from_args(args, args.scale, args.seed, learning=args.learning)
-    specs = generator.sample(args.count)
+    specs, what = draw_problems(generator, args.count)
     for path in old:
         path.unlink()
     paths = save_folder(specs, args.out)
     replaced = f" (replaced {len(old)} old problem files)" if old else ""
-    print(
-        f"wrote {len(paths)} {generator.label} problems ({generator.describe()}) to {args.out}"
-        f"{replaced}"
-    )
+    print(f"wrote {len(paths)} {generator.label} problems ({what}) to {args.out}{replaced}")
     return 0
