@@ -1,7 +1,8 @@
 """hybridnet-search's CP-SAT step: how much of its time goes to the neighbourhood search.
 
     OMP_NUM_THREADS=1 nice python benchmarks/cpsat_lns.py [--seed 7] [--time-limit 1]
-        [--shares 0,0.5,0.8,1] [--quick] [--out DIR]
+        [--shares 0,0.5,0.8,1] [--counts small:40,medium:30,large:20,xl:30] [--quick]
+        [--out DIR]
 
 ``hybridnet-search`` with ``lns_share`` = each of ``--shares`` (0: CP-SAT's complete search
 alone, as before) on *generated* problems of every scale and XL (``get_generator(scale,
@@ -37,12 +38,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=7, help="seed of the generated sets")
     parser.add_argument("--time-limit", type=float, default=1.0, help="s per problem")
     parser.add_argument("--shares", default="0,0.5,0.8,1", help="lns_share values")
+    parser.add_argument(
+        "--counts",
+        default=",".join(f"{scale}:{count}" for scale, count in COUNTS.items()),
+        help="SCALE:PROBLEMS,... (scales of small, medium, large, xl)",
+    )
     add_output_arguments(parser, "3 problems per scale, shares 0 and 0.5")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     warnings.simplefilter("ignore")
     shares = [float(s) for s in args.shares.split(",")]
-    counts = dict(COUNTS)
+    counts = {}
+    for item in args.counts.split(","):
+        scale, _, count = item.partition(":")
+        if scale not in COUNTS or not count.isdigit() or int(count) < 1:
+            parser.error(f"--counts {args.counts!r}: wants SCALE:PROBLEMS, SCALE in {[*COUNTS]}")
+        counts[scale] = int(count)
     if args.quick:
         counts = dict.fromkeys(COUNTS, 3)
         shares = [0.0, 0.5]

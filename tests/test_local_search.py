@@ -133,11 +133,15 @@ def test_search_method_never_worse_than_edf(cpsat):
     assert sum(stats[f"from {s}"] for s in ("policy", "edf", "local search", "cp-sat")) == 5
 
 
+@pytest.mark.parametrize("min_tasks", [0, 10])
 @pytest.mark.parametrize("lns_share", [0.0, 0.6, 1.0])
-def test_cpsat_step_splits_its_time(small_td, monkeypatch, lns_share):
-    """Complete search first (all the time where the start is infeasible), then the
-    neighbourhood search alone, with what is left, where the complete one proved nothing."""
-    solver = get_solver("hybridnet-search", samples=0, time_limit=1.0, lns_share=lns_share)
+def test_cpsat_step_splits_its_time(small_td, monkeypatch, lns_share, min_tasks):
+    """Complete search first (all the time where the start is infeasible or the problem has
+    fewer than ``lns_min_tasks`` tasks), then the neighbourhood search alone, with what is
+    left, where the complete one proved nothing."""
+    solver = get_solver(
+        "hybridnet-search", samples=0, time_limit=1.0, lns_share=lns_share, lns_min_tasks=min_tasks
+    )
     calls = []
 
     def fake_cpsat(td, hint, limit, lns_only=False):
@@ -159,11 +163,14 @@ def test_cpsat_step_splits_its_time(small_td, monkeypatch, lns_share):
     key = torch.where(torch.arange(6) < 2, horizon + 1, horizon / 2)  # 0, 1 infeasible
     best = {"action": random_schedule(small_td), "key": key, "source": torch.zeros(6).long()}
     solver._cpsat_steps(small_td, solver.search.plan(small_td), best, 1.0)
-    expected = [((0, 1), 1.0, False)]
+    tasks = small_td["task_mask"].sum(-1).tolist()
+    assert tasks == [11, 9, 9, 9, 9, 11]  # problem 5 alone reaches 10 tasks among 2-5
+    split = (2, 3, 4, 5) if min_tasks == 0 else (5,)
+    expected = [(tuple(i for i in range(6) if i not in split), 1.0, False)]
     if lns_share < 1:
-        expected.append(((2, 3, 4, 5), round(1 - lns_share, 6), False))
+        expected.append((split, round(1 - lns_share, 6), False))
     if lns_share > 0:
-        unproven = (3, 4, 5) if lns_share < 1 else (2, 3, 4, 5)
+        unproven = [i for i in split if i != 2 or lns_share == 1]  # 2: proven when searched
         expected += [((i,), round(lns_share, 6), True) for i in unproven]
     assert calls == expected
 
@@ -172,6 +179,8 @@ def test_search_method_refuses_bad_time_limits():
     for bad in (0.0, -1.0, math.inf, math.nan):
         with pytest.raises(ValueError, match="time_limit"):
             get_solver("hybridnet-search", time_limit=bad, samples=0)
+    with pytest.raises(ValueError, match="lns_min_tasks"):
+        get_solver("hybridnet-search", lns_min_tasks=-1, samples=0)
 
 
 def test_solve_cli_runs_hybridnet_search(tmp_path, capsys):

@@ -9,11 +9,13 @@ Per round, within ``time_limit`` seconds per problem:
    (all of it when CP-SAT is off), or until it stalls.
 3. **CP-SAT** (:class:`~hybridnet_rl.solvers.cpsat.CPSATSolver`) with the best schedule so far
    as its solution hint, for the rest of the budget: its complete search first, for
-   ``1 - lns_share`` of that time (all of it where the best schedule is infeasible), then, on the
-   problems it has not proven, its large-neighbourhood search alone from the best schedule for
-   what is left. The complete search proves small problems optimal within a fraction of a
-   second; on 100-task problems it spends that second in presolve and barely moves from a good
-   hint, where the neighbourhood search improves it.
+   ``1 - lns_share`` of that time (all of it where the best schedule is infeasible or the
+   problem has fewer than ``lns_min_tasks`` tasks), then, on the problems it has not proven, its
+   large-neighbourhood search alone from the best schedule for what is left. The complete
+   search proves most problems of up to about 20 tasks optimal within a second, and needs all of
+   it for some; from about 40 tasks it proves few, and on 100-task problems it spends much of a
+   second in presolve and barely moves from a good hint, where the neighbourhood search can
+   improve it.
 
 Every candidate is scored by the one evaluator under the run's semantics and the planning
 durations, and the best is returned, so the method is never worse than EDF's schedule, the
@@ -42,6 +44,10 @@ from hybridnet_rl.solvers.local_search import LocalSearch
 FALLBACK_CHECKPOINT: str = "hybridnet-medium"
 #: CP-SAT is skipped when less than this many seconds per problem remain for it.
 MIN_CPSAT_SECONDS: float = 0.01
+#: Problems with fewer real tasks keep CP-SAT's complete search for all of its time (below,
+#: the complete search proves most problems within a second, and halving its time loses proofs;
+#: chosen on generated sets, ``benchmarks/results/cpsat_lns.md``).
+LNS_MIN_TASKS: int = 30
 #: Where the returned schedule came from (``search_source``).
 SOURCES: tuple[str, ...] = ("policy", "edf", "local search", "cp-sat")
 
@@ -69,7 +75,9 @@ class PolicySearchSolver(Solver):
             CP-SAT follows.
         neighbours, patience: see :class:`~hybridnet_rl.solvers.local_search.LocalSearch`.
         lns_share: share of CP-SAT's time for its neighbourhood search where the best schedule
-            is feasible (0: the complete search alone).
+            is feasible and the problem has ``lns_min_tasks`` real tasks or more (0: the
+            complete search alone).
+        lns_min_tasks: see ``lns_share`` (:data:`LNS_MIN_TASKS`).
         num_workers: CP-SAT search workers.
         order_retries: CP-SAT re-solves under the reference semantics (see
             :class:`~hybridnet_rl.solvers.cpsat.CPSATSolver`); each may take the whole CP-SAT
@@ -94,6 +102,7 @@ class PolicySearchSolver(Solver):
         neighbours: int = 64,
         patience: int = 50,
         lns_share: float = 0.5,
+        lns_min_tasks: int = LNS_MIN_TASKS,
         num_workers: int = 1,
         order_retries: int = 0,
         **kwargs,
@@ -103,6 +112,8 @@ class PolicySearchSolver(Solver):
             raise ValueError(f"time_limit must be a positive, finite number, got {time_limit}")
         if samples < 0 or not 0 <= search_share <= 1 or not 0 <= lns_share <= 1:
             raise ValueError("samples must be >= 0, search_share and lns_share in [0, 1]")
+        if lns_min_tasks < 0:
+            raise ValueError(f"lns_min_tasks must be >= 0, got {lns_min_tasks}")
         from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
 
         self.time_limit = float(time_limit)
@@ -116,6 +127,7 @@ class PolicySearchSolver(Solver):
         self.use_cpsat = cpsat
         self.search_share = search_share
         self.lns_share = lns_share
+        self.lns_min_tasks = lns_min_tasks
         self.search = LocalSearch(
             semantics=self.semantics,
             duration_key=self.duration_key,
@@ -176,7 +188,8 @@ class PolicySearchSolver(Solver):
         wall = torch.zeros(b)
         feasible = best["key"] <= plan["horizon"].double()
         first = limit * (1 - self.lns_share)
-        groups = [(~feasible, limit), (feasible & (first >= MIN_CPSAT_SECONDS), first)]
+        split = feasible & (td["task_mask"].sum(-1) >= self.lns_min_tasks)
+        groups = [(~split, limit), (split & (first >= MIN_CPSAT_SECONDS), first)]
         for rows, part_limit in groups:
             if rows.any():
                 self._cpsat_into(
@@ -189,7 +202,7 @@ class PolicySearchSolver(Solver):
                     (status, bound, wall),
                 )
         proven = (status == SolverStatus.OPTIMAL) | (status == SolverStatus.INFEASIBLE)
-        for i in (feasible & ~proven).nonzero().squeeze(1).tolist():
+        for i in (split & ~proven).nonzero().squeeze(1).tolist():
             left = limit - float(wall[i])
             if left >= MIN_CPSAT_SECONDS:
                 self._cpsat_into(
