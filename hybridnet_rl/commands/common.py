@@ -85,12 +85,11 @@ def generator_from_args(
     A bad task range or team ends in one line naming the flag; the rules are the generator's
     (:func:`~hybridnet_rl.generator.team_errors`, :func:`~hybridnet_rl.mixture.mixture_errors`).
     """
-    if scale in MIXTURES:
-        team = {**MIXTURES[scale], **_team_overrides(args)}
-        errors = mixture_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
-    else:
-        team = {**PRESETS[scale], **_team_overrides(args)}
-        errors = team_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
+    defaults, check = (
+        (MIXTURES[scale], mixture_errors) if scale in MIXTURES else (PRESETS[scale], team_errors)
+    )
+    team = {**defaults, **_team_overrides(args)}
+    errors = check(team["num_tasks"], team["num_robots"], team["num_humans"])
     if errors:
         key, reason = next(iter(errors.items()))
         flag = next((f for f, k in _TEAM_FLAGS.items() if k == key), None)
