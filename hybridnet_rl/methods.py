@@ -138,6 +138,8 @@ def build_method(
     if ignored and warn_ignored:
         warnings.warn(f"{name}: ignoring options it does not take: {ignored}", stacklevel=2)
     kwargs = {k: v for k, v in given.items() if k in accepted}
+    if "rounds" in accepted:  # a multi-round planner (cpsat-rounds) needs the run's length
+        kwargs.setdefault("rounds", settings.rounds)
     return get_solver(name, semantics=settings.semantics, seed=settings.seed or 0, **kwargs)
 
 

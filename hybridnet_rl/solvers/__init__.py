@@ -2,17 +2,20 @@
 
 Every solver shares the interface of :class:`~hybridnet_rl.solvers.base.Solver` and is available
 by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"cpsat-edf"``,
-``"random"``, ``"edf-reference"``, ``"hybridnet-search"``).
+``"random"``, ``"edf-reference"``, ``"hybridnet-search"``, and the learning-aware ``"cpsat-rounds"``
+and ``"cpsat-rolling"``).
 """
 
 from hybridnet_rl.solvers import (  # noqa: F401
     cpsat,
     cpsat_edf,
+    cpsat_rounds,
     edf,
     edf_reference,
     genetic,
     local_search,
     random,
+    rolling,
     search,
 )
 from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, get_solver, register_solver

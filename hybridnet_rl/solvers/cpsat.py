@@ -469,14 +469,9 @@ class CPSATSolver(Solver):
     ) -> tuple[CPSATResult, torch.Tensor | None]:
         """CP-SAT on problem ``idx``: its result and its ``[N, 2]`` schedule (``None``: none)."""
         tasks, agents = _real(td, idx)
-        wait_idx = td["wait_mask"][idx][tasks][:, tasks].nonzero().tolist()
-        wait_val = td["wait"][idx][tasks][:, tasks]
         try:
             res = solve_cpsat(
-                dur[idx][tasks][:, agents].double().numpy(),
-                td["deadline"][idx][tasks].double().numpy(),
-                [(i, j, float(wait_val[i, j])) for i, j in wait_idx],
-                float(td["horizon"][idx]),
+                *problem_arrays(td, dur, idx),
                 time_limit=self.time_limit,
                 num_workers=self.num_workers,
                 seed=seed,
@@ -550,6 +545,21 @@ class CPSATSolver(Solver):
         # Padding rows (task -1) must not land on task 0: that dropped task 0's hint.
         agent = per_task(hint[..., 0].long(), hint[..., 1].long(), -1)
         return torch.stack((agent.double(), res["start_time"].double()), -1)
+
+
+def problem_arrays(
+    td: TensorDict, dur: torch.Tensor, idx: int
+) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int, float]], float]:
+    """Problem ``idx``'s real part in local ids: durations, deadlines, waits and horizon."""
+    tasks, agents = _real(td, idx)
+    wait_idx = td["wait_mask"][idx][tasks][:, tasks].nonzero().tolist()
+    wait_val = td["wait"][idx][tasks][:, tasks]
+    return (
+        dur[idx][tasks][:, agents].double().numpy(),
+        td["deadline"][idx][tasks].double().numpy(),
+        [(i, j, float(wait_val[i, j])) for i, j in wait_idx],
+        float(td["horizon"][idx]),
+    )
 
 
 def _real(td: TensorDict, idx: int) -> tuple[torch.Tensor, torch.Tensor]:

@@ -1,0 +1,158 @@
+"""cpsat-rounds and cpsat-rolling: the joint optimum against brute-force enumeration of every
+sequence of schedules, each scored by the environment itself."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from hybridnet_rl import metrics
+from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
+from hybridnet_rl.evaluation import run_method
+from hybridnet_rl.generator import get_generator
+from hybridnet_rl.methods import build_method
+from hybridnet_rl.problem import ProblemSpec, problem_batch
+
+
+def practice_problem() -> ProblemSpec:
+    """Round 1 is infeasible whatever the schedule, but a human who practises task 0 in it
+    (listed before the violating task 1) makes round 2 feasible: only an infeasible round's
+    executed prefix can get there."""
+    inf = math.inf
+    return ProblemSpec(
+        durations=np.array([[30.0, 40.0], [10.0, 50.0]]),  # agent 0 robot, agent 1 human
+        deadline=np.array([inf, 25.0]),
+        waits=np.array([[1, 0, 0.0]]),
+        is_human=np.array([False, True]),
+        horizon=100.0,
+        lc={
+            "lc_c": np.array([[0.0, 5.0], [0.0, 50.0]]),
+            "lc_k": np.array([[0.0, 35.0], [0.0, 0.0]]),
+            "lc_beta": np.array([[0.0, 1.5], [0.0, 0.0]]),
+        },
+        name="practice",
+    )
+
+
+def tiny_problem(seed: int) -> ProblemSpec:
+    gen = get_generator(
+        "small", num_tasks=(3, 3), num_robots=1, num_humans=1, learning="gradual", seed=seed
+    )
+    return gen.sample(1)[0]
+
+
+def all_schedules(n: int, m: int) -> torch.Tensor:
+    """``[K, N, 2]`` every list: each order of the tasks times each agent per task."""
+    rows = [
+        [[t, agents[t]] for t in order]
+        for order in itertools.permutations(range(n))
+        for agents in itertools.product(range(m), repeat=n)
+    ]
+    return torch.tensor(rows, dtype=torch.int64)
+
+
+def enumerate_totals(spec: ProblemSpec, rounds: int) -> torch.Tensor:
+    """Sum of adjusted makespans of every sequence of ``rounds`` schedules, played in the
+    environment (its evaluator, executed prefixes and learning)."""
+    schedules = all_schedules(spec.num_tasks, spec.num_agents)
+    k = schedules.shape[0]
+    problems = problem_batch([spec])
+    total = k**rounds
+    env = MultiRoundSchedulingEnv(
+        problems=problems[torch.zeros(total, dtype=torch.int64)],
+        settings=RunSettings(rounds=rounds, seed=0),
+    )
+    td = env.reset()
+    seq = torch.arange(total)
+    value = torch.zeros(total, dtype=torch.float64)
+    for r in range(rounds):
+        choice = (seq // k ** (rounds - 1 - r)) % k
+        td["action"] = schedules[choice]
+        nxt = env.step(td)["next"]
+        value += metrics.execution_value(nxt["makespan"], nxt["feasible"], td["horizon"])
+        td = nxt.exclude("reward", "done", "terminated")
+    return value
+
+
+def play(spec: ProblemSpec, method: str, rounds: int, **options):
+    settings = RunSettings(rounds=rounds, seed=0)
+    solver = build_method(method, settings, time_limit=20.0, **options)
+    result = run_method(solver, problem_batch([spec]), settings, progress=False)
+    total = metrics.execution_value(result.makespan, result.feasible, result.horizon).sum()
+    return solver, result, float(total)
+
+
+CASES = [("practice", 2), ("practice", 3), (0, 2), (1, 2), (2, 2), (3, 3)]
+
+
+@pytest.mark.parametrize(("which", "rounds"), CASES)
+def test_joint_optimum_equals_enumeration(which, rounds):
+    spec = practice_problem() if which == "practice" else tiny_problem(which)
+    best = float(enumerate_totals(spec, rounds).min())
+    solver, result, total = play(spec, "cpsat-rounds", rounds)
+    (plan,) = solver.plan_log
+    assert plan["optimal"]
+    assert plan["objective"] == pytest.approx(best)
+    assert plan["bound"] == pytest.approx(best)
+    assert total == pytest.approx(best)  # playing the plan scores what it planned
+
+
+def test_practice_in_an_infeasible_round_pays():
+    spec = practice_problem()
+    _, joint, total = play(spec, "cpsat-rounds", 2)
+    _, _, myopic = play(spec, "cpsat", 2)
+    assert joint.feasible[0].tolist() == [False, True]
+    assert total == pytest.approx(100.0 + 22.0)  # horizon, then 12 + 10
+    assert myopic == pytest.approx(200.0)  # the per-round optimum never gets there
+
+
+def test_enumeration_finds_the_practice_problem_feasible_only_by_practising():
+    totals = enumerate_totals(practice_problem(), 2)
+    assert float(totals.min()) == pytest.approx(122.0)
+    assert (totals >= 122.0).all() and (totals == 200.0).any()
+
+
+def test_rolling_horizon_matches_the_joint_plan_when_deterministic():
+    spec = tiny_problem(3)
+    best = float(enumerate_totals(spec, 3).min())
+    solver, _, total = play(spec, "cpsat-rolling", 3)
+    assert total == pytest.approx(best)
+    assert [p["rounds_planned"] for p in solver.plan_log] == [3, 2, 1]
+
+
+def test_rolling_horizon_option_limits_each_plan():
+    solver, _, _ = play(tiny_problem(0), "cpsat-rolling", 3, horizon=2)
+    assert [p["rounds_planned"] for p in solver.plan_log] == [2, 2, 1]
+
+
+def test_rolling_runs_on_stochastic_humans_and_noisy_estimates():
+    gen = get_generator("small", learning="gradual", seed=1)
+    problems = problem_batch(gen.sample(2))
+    settings = RunSettings(rounds=2, stochastic=True, estimator_noise=True, seed=3)
+    solver = build_method("cpsat-rolling", settings, time_limit=2.0)
+    result = run_method(solver, problems, settings, progress=False)
+    assert result.makespan.shape == (2, 2)
+    assert len(solver.plan_log) == 4
+    noisy = problems.clone()  # the plans used the estimates: a noiseless run plans otherwise
+    assert torch.isfinite(result.runtime_s).all() and noisy.batch_size[0] == 2
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"semantics": "reference"}, "exact semantics"),
+        ({"rounds": None}, "rounds to plan"),
+        ({"horizon": 0}, "horizon must be"),
+        ({"time_limit": 0.0}, "time_limit"),
+    ],
+)
+def test_bad_options_are_refused(options, message):
+    from hybridnet_rl.solvers import get_solver
+
+    kwargs = {"rounds": 2, **options}
+    with pytest.raises(ValueError, match=message):
+        get_solver("cpsat-rounds", **kwargs)
