@@ -14,6 +14,7 @@ from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.generator import get_generator
+from hybridnet_rl.humans import human_cells
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 
@@ -136,9 +137,27 @@ def test_rolling_runs_on_stochastic_humans_and_noisy_estimates():
     solver = build_method("cpsat-rolling", settings, time_limit=2.0)
     result = run_method(solver, problems, settings, progress=False)
     assert result.makespan.shape == (2, 2)
-    assert len(solver.plan_log) == 4
-    noisy = problems.clone()  # the plans used the estimates: a noiseless run plans otherwise
-    assert torch.isfinite(result.runtime_s).all() and noisy.batch_size[0] == 2
+    assert [p["round"] for p in solver.plan_log] == [0, 0, 1, 1]
+    assert torch.isfinite(result.runtime_s).all()
+
+
+def test_plans_read_the_estimates_not_the_true_durations():
+    gen = get_generator("small", learning="gradual", seed=2)
+    settings = RunSettings(rounds=2, estimator_noise=True, seed=0)
+    env = MultiRoundSchedulingEnv(problems=problem_batch(gen.sample(1)), settings=settings)
+    td = env.reset()
+    solver = build_method("cpsat-rounds", settings, time_limit=5.0)
+    planned = solver(td.clone())
+    hidden = td.clone()
+    hidden["durations"] = torch.where(human_cells(td), td["durations"] + 9, td["durations"])
+    again = build_method("cpsat-rounds", settings, time_limit=5.0)(hidden)
+    assert torch.equal(planned["plan_objective"], again["plan_objective"])
+    moved = td.clone()
+    moved["estimated_durations"] = torch.where(
+        human_cells(td), td["estimated_durations"] + 30, td["estimated_durations"]
+    )
+    other = build_method("cpsat-rounds", settings, time_limit=5.0)(moved)
+    assert not torch.equal(planned["plan_objective"], other["plan_objective"])
 
 
 @pytest.mark.parametrize(

@@ -148,6 +148,13 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--workers", type=int, default=None, help="CP-SAT search workers")
     parser.add_argument(
+        "--horizon",
+        type=int,
+        default=None,
+        help="learning-aware methods (cpsat-rounds, cpsat-rolling): rounds planned jointly "
+        "(default: the run's rounds)",
+    )
+    parser.add_argument(
         "--checkpoint",
         default=None,
         help="policy checkpoint path or name (hybridnet: the shipped generalist by default)",
@@ -217,6 +224,8 @@ def check_run_arguments(args: argparse.Namespace) -> None:
         check_time_limit(args.time_limit)
     if args.workers is not None:
         check_workers(args.workers)
+    if args.horizon is not None and args.horizon < 1:
+        raise UserError(f"--horizon {args.horizon}: must be at least 1")
 
 
 def parse_generate(spec: str) -> tuple[str, int, int]:
@@ -341,6 +350,7 @@ def make_method(
                 warn_ignored=warn_ignored,
                 time_limit=args.time_limit,
                 num_workers=args.workers,
+                horizon=args.horizon,
                 scenarios=args.scenarios,
                 scenario_scale=args.scenario_scale,
             )

@@ -21,6 +21,7 @@ from hybridnet_rl.commands.common import (
     run_settings,
     write_json,
 )
+from hybridnet_rl.solvers.cpsat_rounds import plan_records, plan_summary
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -56,6 +57,10 @@ def run(args: argparse.Namespace) -> int:
         "summary": summary,
         "problems": result.records(names),
     }
+    plans = getattr(method, "plan_log", None)
+    if plans is not None:  # learning-aware CP-SAT: its joint plans, proven bounds included
+        payload["plans"] = plan_records(plans, names, method.rounds)
+        payload["summary"].update(plan_summary(payload["plans"]))
     write_json(args.out, payload)
     gave_up = result.gave_up_note()
     print(

@@ -90,6 +90,7 @@ def solve_rounds(
     num_workers: int = 1,
     seed: int = 0,
     hint_limit: float = 0.0,
+    deterministic_limit: float | None = None,
 ) -> RoundsPlan:
     """Solve the joint ``R``-round model of one problem (see the module docstring).
 
@@ -102,8 +103,13 @@ def solve_rounds(
         horizon: latest allowed finish, and the value of an infeasible round.
         time_limit: seconds for the whole model.
         num_workers, seed: CP-SAT's search workers and random seed.
-        hint_limit: seconds (out of ``time_limit``) for a myopic hint, round by round the
-            single-round CP-SAT optimum of the durations its earlier rounds leave (0: none).
+        hint_limit: seconds (out of ``time_limit``) for the one-round CP-SAT solve of round 1
+            whose schedule, kept in every round, is the hint (0: no hint). Where it meets every
+            deadline and no plan with an infeasible round can beat it (the horizon plus the
+            other rounds' lower bounds is at least its total), every round is fixed feasible:
+            exact, and a much smaller search.
+        deterministic_limit: also stop the joint search after this much CP-SAT deterministic
+            time (machine-independent work units; see :func:`solve_cpsat`).
     """
     tic = time.perf_counter()
     rounds, n, m = tables.shape
@@ -117,8 +123,10 @@ def solve_rounds(
     # Tasks outside E may run past the horizon; no earliest-start time exceeds this.
     ub = hz + int(size.max(0).max(1).sum()) + sum(max(g, 0) for *_, g in gaps)
     model = cp_model.CpModel()
-    x, ex, starts, finishes, e_all, feas, mks = [], [], [], [], [], [], []
+    x, ex, starts, finishes, e_all, feas, mks, cuts = [], [], [], [], [], [], [], []
     counts = np.zeros((n, m), dtype=object)  # linear expressions: executions so far
+    sized: dict[tuple[int, int, int, int], object] = {}  # (round, task, agent, size) -> literal
+    myopic, lower = _round_pass(size, deadline, waits, horizon, hint_limit)
     for r in range(rounds):
         s = [model.new_int_var(0, ub, f"s{r}_{i}") for i in range(n)]
         f = [model.new_int_var(0, ub, f"f{r}_{i}") for i in range(n)]
@@ -134,27 +142,34 @@ def solve_rounds(
             model.add_exactly_one(xr[i])
             row = []
             for a in range(m):
-                lo, hi = int(size[: r + 1, i, a].min()), int(size[: r + 1, i, a].max())
-                if lo == hi:
-                    dur = lo
-                    loads[a].append(lo * xr[i][a])
+                # One optional fixed-size interval per duration the pair can have this round
+                # (its practice counts so far, grouped by their table entry), so the load is
+                # linear in literals and every interval has a fixed size; one variable-size
+                # interval over an element constraint proved no more on generated small problems.
+                values = sorted({int(v) for v in size[: r + 1, i, a]})
+                if len(values) == 1:
+                    options = [(values[0], xr[i][a])]
                 else:
-                    dur = model.new_int_var(lo, hi, f"d{r}_{i}_{a}")
                     count = model.new_int_var(0, r, f"n{r}_{i}_{a}")
                     model.add(count == counts[i, a])
-                    model.add_element(count, [int(v) for v in size[: r + 1, i, a]], dur)
-                    # one literal per practice count: the load stays linear, which tightens
-                    # CP-SAT's relaxation (the element constraint alone leaves it loose)
-                    lits = [model.new_bool_var(f"w{r}_{i}_{a}_{c}") for c in range(r + 1)]
-                    model.add(sum(lits) == xr[i][a])
-                    for c, lit in enumerate(lits):
-                        model.add(count == c).only_enforce_if(lit)
-                    loads[a].append(sum(int(size[c, i, a]) * lit for c, lit in enumerate(lits)))
-                end = model.new_int_var(0, ub, f"end{r}_{i}_{a}")
-                intervals[a].append(
-                    model.new_optional_interval_var(s[i], dur, end, xr[i][a], f"iv{r}_{i}_{a}")
-                )
-                model.add(f[i] == end).only_enforce_if(xr[i][a])
+                    options = []
+                    for v in values:
+                        lit = model.new_bool_var(f"w{r}_{i}_{a}_{v}")
+                        allowed = [c for c in range(r + 1) if int(size[c, i, a]) == v]
+                        model.add_linear_expression_in_domain(
+                            count, cp_model.Domain.from_values(allowed)
+                        ).only_enforce_if(lit)
+                        options.append((v, lit))
+                    model.add(sum(lit for _, lit in options) == xr[i][a])
+                for v, lit in options:
+                    if len(options) > 1:
+                        sized[r, i, a, v] = lit
+                    name = f"iv{r}_{i}_{a}_{v}"
+                    intervals[a].append(
+                        model.new_optional_fixed_size_interval_var(s[i], v, lit, name)
+                    )
+                    model.add(f[i] == s[i] + v).only_enforce_if(lit)
+                    loads[a].append(v * lit)
                 both = model.new_bool_var(f"ex{r}_{i}_{a}")
                 model.add_bool_and([xr[i][a], e[i]]).only_enforce_if(both)
                 model.add_bool_or([~xr[i][a], ~e[i], both])
@@ -184,21 +199,33 @@ def solve_rounds(
         starts.append(s)
         finishes.append(f)
         e_all.append(e)
+        cuts.append(cut)
         feas.append(ok)
         mks.append(mk)
     model.minimize(sum(mks) + sum(hz * (1 - ok) for ok in feas))
-    if hint_limit > 0:
-        _myopic_hint(model, size, deadline, waits, horizon, hint_limit, (x, starts, e_all, feas))
+    floor = np.minimum(lower, hz)
+    for r in range(rounds):  # no round's value is below its learning lower bound
+        model.add(mks[r] + hz * (1 - feas[r]) >= int(floor[r]))
+    if myopic is not None:
+        total = sum(value for value, _ in myopic)
+        if all(sched is not None for _, sched in myopic) and (
+            hz + floor.sum() - floor.max() >= total
+        ):
+            # a plan with an infeasible round costs at least this, the myopic plan no more:
+            # the optimum meets every deadline in every round
+            for ok in feas:
+                model.add(ok == 1)
+        _add_rounds_hint(model, myopic, size, (x, starts, finishes, e_all, feas, sized, mks, cuts))
     invalid = model.validate()
     if invalid:
         raise ProblemError(f"CP-SAT rejects the model: {invalid}")
     solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = max(0.01, float(time_limit) - (time.perf_counter() - tic))
+    left = float(time_limit) - (time.perf_counter() - tic)
+    solver.parameters.max_time_in_seconds = max(0.01, left)
     solver.parameters.num_workers = int(num_workers)
     solver.parameters.random_seed = int(seed)
-    import os
-    if os.environ.get("LIN"):
-        solver.parameters.linearization_level = int(os.environ["LIN"])
+    if deterministic_limit is not None:
+        solver.parameters.max_deterministic_time = float(deterministic_limit)
     code = solver.solve(model)
     if code == cp_model.MODEL_INVALID:
         raise ProblemError(f"CP-SAT rejects the model: {solver.solution_info()}")
@@ -206,7 +233,20 @@ def solve_rounds(
     bound = float(solver.best_objective_bound)
     if status == SolverStatus.INFEASIBLE or not math.isfinite(bound):
         bound = float("nan")
-    if status not in (SolverStatus.OPTIMAL, SolverStatus.FEASIBLE):
+    found = status in (SolverStatus.OPTIMAL, SolverStatus.FEASIBLE)
+    hinted = myopic is not None and all(sched is not None for _, sched in myopic)
+    if hinted and (not found or solver.objective_value > sum(v for v, _ in myopic)):
+        # CP-SAT may drop a hint (it does not repair it, see solve_cpsat's repair_hint) and end
+        # worse than the myopic plan: that plan is then the better one found
+        plans = [
+            [(int(i), int(agent[i])) for i in np.lexsort((np.arange(n), start))]
+            for _, (agent, start) in myopic
+        ]
+        value = float(sum(v for v, _ in myopic))
+        status = SolverStatus.OPTIMAL if bound >= value else SolverStatus.FEASIBLE
+        wall = time.perf_counter() - tic
+        return RoundsPlan(status, plans, np.ones(rounds, bool), value, bound, wall)
+    if not found:
         empty = [[] for _ in range(rounds)]
         wall = time.perf_counter() - tic
         return RoundsPlan(status, empty, np.zeros(rounds, bool), math.nan, bound, wall)
@@ -229,27 +269,72 @@ def solve_rounds(
     )
 
 
-def _myopic_hint(model, size, deadline, waits, horizon, limit, variables) -> None:
-    """Hint the myopic plan: each round CP-SAT's single-round schedule for the durations the
-    hinted earlier rounds leave; a round without one is hinted infeasible with nothing run."""
-    x, starts, executed, feas = variables
+def _round_pass(size, deadline, waits, horizon, limit):
+    """The repeated round-1 plan and every round's lower bound, from one one-round solve.
+
+    Returns ``(myopic, lower)``: ``myopic`` per round ``(value, (agent, start))`` of round 1's
+    CP-SAT schedule kept in every round (practice only shortens durations, so its start times
+    stay valid and its deadlines met; a round's value is its makespan with that round's
+    durations), ``None`` schedules where round 1 has none, and ``None`` overall when ``limit``
+    is 0. ``lower[r]`` bounds any feasible round-``r`` makespan: round 1's proven bound, and for
+    every round the larger of the longest task and the mean agent load, each pair at its
+    shortest duration so far.
+    """
+    rounds, n, m = size.shape
+    lower = np.zeros(rounds)
+    for r in range(rounds):
+        best = size[: r + 1].min(0)
+        lower[r] = max(best.min(1).max(), math.ceil(best.min(1).sum() / m))
+    if limit <= 0:
+        return None, lower
+    res = solve_cpsat(size[0].astype(np.float64), deadline, waits, horizon, time_limit=limit)
+    if res.status == SolverStatus.INFEASIBLE:
+        lower[0] = math.inf
+    elif math.isfinite(res.bound):
+        lower[0] = max(lower[0], math.ceil(res.bound - 1e-9))
+    if not res.pairs:
+        return [(float(horizon), None)] * rounds, lower
+    agent = np.array([a for _, a in sorted(res.pairs)])
+    start = np.rint(res.start).astype(np.int64)
+    count = np.zeros((n, m), dtype=np.int64)
+    myopic = []
+    for _ in range(rounds):
+        finish = start + size[count[np.arange(n), agent], np.arange(n), agent]
+        myopic.append((float(finish.max()), (agent, start)))
+        count[np.arange(n), agent] += 1
+    return myopic, lower
+
+
+def _add_rounds_hint(model, myopic, size, variables) -> None:
+    """Hint the myopic plan (a round without a schedule: infeasible, nothing executed)."""
+    x, starts, finishes, executed, feas, sized, mks, cuts = variables
     rounds, n, m = size.shape
     count = np.zeros((n, m), dtype=np.int64)
-    cells = np.arange(n)[:, None], np.arange(m)[None, :]
-    for r in range(rounds):
-        dur = size[count, cells[0], cells[1]].astype(np.float64)
-        res = solve_cpsat(dur, deadline, waits, horizon, time_limit=limit / rounds)
-        model.add_hint(feas[r], bool(res.pairs))
-        if not res.pairs:
+    for r, (_, sched) in enumerate(myopic):
+        model.add_hint(feas[r], sched is not None)
+        if sched is None:
             for i in range(n):
                 model.add_hint(executed[r][i], False)
             continue
-        for i, a in res.pairs:
+        agent, start = sched
+        ends = []
+        for i in range(n):
+            a = int(agent[i])
+            begin = int(round(start[i]))
+            ends.append(begin + int(size[count[i, a], i, a]))
             model.add_hint(executed[r][i], True)
-            model.add_hint(starts[r][i], int(round(res.start[i])))
+            model.add_hint(starts[r][i], begin)
+            model.add_hint(finishes[r][i], ends[-1])
             for b in range(m):
                 model.add_hint(x[r][i][b], b == a)
+            v = int(size[count[i, a], i, a])
+            for (rr, ii, aa, vv), lit in sized.items():
+                if rr == r and ii == i:
+                    model.add_hint(lit, aa == a and vv == v)
             count[i, a] += 1
+        model.add_hint(mks[r], max(ends))
+        for a in range(m):
+            model.add_hint(cuts[r][a], max(ends))
 
 
 def planning_tables(td: TensorDict, dur: torch.Tensor, rounds: int) -> torch.Tensor:
@@ -279,13 +364,15 @@ class _RoundsPlanner(Solver):
         num_workers: int = 1,
         rounds: int | None = None,
         horizon: int | None = None,
-        hint_share: float = 0.1,
+        hint_share: float = 0.2,
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
         if self.semantics != EXACT:
-            raise ValueError(f"{type(self).name} plans for learning, which only the exact "
-                             "semantics has (humans never learn under the reference one)")
+            raise ValueError(
+                f"{type(self).name} plans for learning, which only the exact "
+                "semantics has (humans never learn under the reference one)"
+            )
         if not time_limit > 0 or num_workers < 1 or not 0 <= hint_share < 1:
             raise ValueError(
                 "time_limit must be positive, num_workers at least 1 and hint_share in [0, 1)"
@@ -333,6 +420,7 @@ class _RoundsPlanner(Solver):
             plans.append(plan)
             self.plan_log.append(
                 {
+                    "problem": int(td["problem_index"][idx]),
                     "round": int(td["round"][idx]),
                     "rounds_planned": length,
                     "status": plan.status.name.lower(),
@@ -415,3 +503,31 @@ class CPSATRoundsSolver(_RoundsPlanner):
         length = self._actions.shape[0]
         share = [p.wall_time / length for p in self._plans]
         return self._keys(self._actions[k], self._plans, k, share)
+
+
+def plan_records(log: list[dict], names: list[str], rounds: int | None = None) -> list[dict]:
+    """JSON-ready records of a planner's :attr:`plan_log`, named by problem (``names``)."""
+    del rounds  # every record says how many rounds it planned
+    out = []
+    for rec in log:
+        row = {"id": names[rec["problem"]], **{k: v for k, v in rec.items() if k != "problem"}}
+        for key in ("objective", "bound"):
+            row[key] = row[key] if math.isfinite(row[key]) else None
+        out.append(row)
+    return out
+
+
+def plan_summary(records: list[dict]) -> dict[str, float]:
+    """Totals of the plans made at round 0: proven-optimal share and mean objective and bound
+    (sums of adjusted makespans over the planned rounds)."""
+    first = [r for r in records if r["round"] == 0]
+    if not first:
+        return {}
+    bounds = [r["bound"] for r in first if r["bound"] is not None]
+    values = [r["objective"] for r in first if r["objective"] is not None]
+    return {
+        "plans_proven_optimal_pct": 100.0 * sum(r["optimal"] for r in first) / len(first),
+        "plan_objective_mean": sum(values) / len(values) if values else math.nan,
+        "plan_bound_mean": sum(bounds) / len(bounds) if len(bounds) == len(first) else math.nan,
+        "plan_solve_time_mean": sum(r["solve_time"] for r in first) / len(first),
+    }
