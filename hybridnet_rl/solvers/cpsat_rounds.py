@@ -103,8 +103,8 @@ def solve_rounds(
         horizon: latest allowed finish, and the value of an infeasible round.
         time_limit: seconds for the whole model.
         num_workers, seed: CP-SAT's search workers and random seed.
-        hint_limit: seconds (out of ``time_limit``) for the one-round CP-SAT solve of round 1
-            whose schedule, kept in every round, is the hint (0: no hint). Where it meets every
+        hint_limit: seconds (out of ``time_limit``) for the one-round CP-SAT solves of a myopic
+            plan, which is the hint (0: none; see :func:`_round_pass`). Where it meets every
             deadline and no plan with an infeasible round can beat it (the horizon plus the
             other rounds' lower bounds is at least its total), every round is fixed feasible:
             exact, and a much smaller search.
@@ -270,15 +270,16 @@ def solve_rounds(
 
 
 def _round_pass(size, deadline, waits, horizon, limit):
-    """The repeated round-1 plan and every round's lower bound, from one one-round solve.
+    """A myopic plan and every round's lower bound, from one-round CP-SAT solves.
 
-    Returns ``(myopic, lower)``: ``myopic`` per round ``(value, (agent, start))`` of round 1's
-    CP-SAT schedule kept in every round (practice only shortens durations, so its start times
-    stay valid and its deadlines met; a round's value is its makespan with that round's
-    durations), ``None`` schedules where round 1 has none, and ``None`` overall when ``limit``
-    is 0. ``lower[r]`` bounds any feasible round-``r`` makespan: round 1's proven bound, and for
-    every round the larger of the longest task and the mean agent load, each pair at its
-    shortest duration so far.
+    Returns ``(myopic, lower)``: ``myopic`` per round ``(value, (agent, start))``: round 1's
+    CP-SAT schedule (half of ``limit``), then each round re-solved warm-started from the last
+    round's schedule, which is kept where the re-solve finds nothing better (practice only
+    shortens durations, so its start times stay valid and its deadlines met); ``None``
+    schedules where round 1 has none, and ``None`` overall when ``limit`` is 0. ``lower[r]``
+    bounds any feasible round-``r`` makespan: round 1's proven bound, and for every round the
+    larger of the longest task and the mean agent load, each pair at its shortest duration
+    so far.
     """
     rounds, n, m = size.shape
     lower = np.zeros(rounds)
@@ -287,7 +288,8 @@ def _round_pass(size, deadline, waits, horizon, limit):
         lower[r] = max(best.min(1).max(), math.ceil(best.min(1).sum() / m))
     if limit <= 0:
         return None, lower
-    res = solve_cpsat(size[0].astype(np.float64), deadline, waits, horizon, time_limit=limit)
+    first = limit / 2 if rounds > 1 else limit
+    res = solve_cpsat(size[0].astype(np.float64), deadline, waits, horizon, time_limit=first)
     if res.status == SolverStatus.INFEASIBLE:
         lower[0] = math.inf
     elif math.isfinite(res.bound):
@@ -297,11 +299,26 @@ def _round_pass(size, deadline, waits, horizon, limit):
     agent = np.array([a for _, a in sorted(res.pairs)])
     start = np.rint(res.start).astype(np.int64)
     count = np.zeros((n, m), dtype=np.int64)
+    tasks = np.arange(n)
     myopic = []
-    for _ in range(rounds):
-        finish = start + size[count[np.arange(n), agent], np.arange(n), agent]
-        myopic.append((float(finish.max()), (agent, start)))
-        count[np.arange(n), agent] += 1
+    for r in range(rounds):
+        dur = size[count, tasks[:, None], np.arange(m)[None, :]]
+        kept = float((start + dur[tasks, agent]).max())
+        if r:  # re-solve warm-started from the last round's schedule; keep it if no better
+            res = solve_cpsat(
+                dur.astype(np.float64),
+                deadline,
+                waits,
+                horizon,
+                time_limit=(limit - first) / (rounds - 1),
+                hint=(agent, start.astype(np.float64)),
+            )
+            if res.pairs and res.objective < kept:
+                agent = np.array([a for _, a in sorted(res.pairs)])
+                start = np.rint(res.start).astype(np.int64)
+                kept = float(res.objective)
+        myopic.append((kept, (agent, start)))
+        count[tasks, agent] += 1
     return myopic, lower
 
 
