@@ -31,7 +31,7 @@ import torch
 
 from hybridnet_rl.anytime import MethodSpec, anytime_points, markdown, plot
 from hybridnet_rl.envs import RunSettings
-from hybridnet_rl.generator import get_generator
+from hybridnet_rl.problem.generator import get_generator
 
 ROOT = Path(__file__).resolve().parents[1]
 

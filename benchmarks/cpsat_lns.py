@@ -24,10 +24,10 @@ from _tables import add_output_arguments, add_row, command_line, wall_note, writ
 
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.paper.settings import PAPER_SETTINGS
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.spec import problem_batch
 
 #: Problems per scale.
 COUNTS: dict[str, int] = {"small": 40, "medium": 30, "large": 20, "xl": 30}

@@ -31,9 +31,9 @@ from pathlib import Path
 import torch
 
 from hybridnet_rl import metrics
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.problem import problem_batch
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.schedule import evaluate_schedule
+from hybridnet_rl.problem.spec import problem_batch
 from hybridnet_rl.solvers import get_solver
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule, gave_up
 

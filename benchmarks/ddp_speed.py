@@ -30,7 +30,7 @@ DRIVER = r"""
 import json, os, sys, tempfile, time
 import torch
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.generator import get_generator
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
 from hybridnet_rl.trainers import HybridNetTrainer
 args = json.loads(sys.argv[1])

@@ -72,8 +72,8 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
 
 def setup(name: str, n: int, k: int, heads: int):
     """The policy, the problem and its ``K`` decode rows."""
-    from hybridnet_rl.generator import get_generator
     from hybridnet_rl.policies import get_policy
+    from hybridnet_rl.problem.generator import get_generator
 
     torch.manual_seed(0)
     with torch.inference_mode(False):  # as a loaded checkpoint's, parameters made outside

@@ -34,9 +34,9 @@ import torch
 from _tables import add_row, emit
 
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.generator import PRESETS, get_generator
-from hybridnet_rl.problem import problem_spec
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.generator import PRESETS, get_generator
+from hybridnet_rl.problem.schedule import evaluate_schedule
+from hybridnet_rl.problem.spec import problem_spec
 
 #: Scales of the throughput table (the oracle gets slow beyond xl).
 THROUGHPUT_SCALES: tuple[str, ...] = ("small", "medium", "large", "xl")

@@ -39,8 +39,8 @@ from _tables import (
 from search_ablation import add_set_arguments, problem_sets
 
 from hybridnet_rl.envs import RunSettings
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.spec import problem_batch
 
 GENERALIST = "hybridnet"
 #: The generalist's third phase, from which the assignment-features phase started (ablation).

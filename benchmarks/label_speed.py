@@ -23,8 +23,8 @@ from pathlib import Path
 import torch
 from _tables import RESULTS, add_row, emit
 
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.labels import LabelConfig, LabelSet, write_label_set
+from hybridnet_rl.problem.generator import get_generator
 
 
 def measure(preset: str, num: int, time_limit: float, workers: int) -> dict:

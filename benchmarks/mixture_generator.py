@@ -7,7 +7,8 @@ team and size, and how long a training step's problems take to draw.
 Acceptance: the share of single-problem draws that ``rejection="problem"`` accepts at the first
 try (``max_tries=1``, public API only: a refused draw raises ``GenerationError``), over
 ``--attempts`` draws per cell. Draw time: ``--step`` problems of one component through
-:class:`~hybridnet_rl.mixture.MixtureGenerator` (what one training step draws), on one thread,
+:class:`~hybridnet_rl.problem.mixture.MixtureGenerator` (what one training step draws), on one
+thread,
 median and maximum over ``--seeds`` seeds; the first row is the largest component ``env=mix``
 can draw, with the rejection rule the mixture picks for it.
 """
@@ -23,8 +24,8 @@ from pathlib import Path
 import torch
 from _tables import RESULTS, add_row, emit
 
-from hybridnet_rl.generator import GenerationError, ProblemGenerator
-from hybridnet_rl.mixture import MIXTURES, PROBLEM_REJECTION_MAX_ROBOTS, MixtureGenerator
+from hybridnet_rl.problem.generator import GenerationError, ProblemGenerator
+from hybridnet_rl.problem.mixture import MIXTURES, PROBLEM_REJECTION_MAX_ROBOTS, MixtureGenerator
 
 
 def acceptance(n: int, robots: int, humans: int, attempts: int) -> float:

@@ -31,11 +31,11 @@ from hybridnet_rl.constants import DEFAULT_ROUNDS
 from hybridnet_rl.data import PAPER_SETS
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import PolicyMethod
 from hybridnet_rl.policies import get_policy
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.spec import problem_batch
 
 
 def load_scale(scale: str, count: int):

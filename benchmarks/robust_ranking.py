@@ -27,10 +27,10 @@ from _tables import add_output_arguments, add_row, command_line, wall_note, writ
 
 from hybridnet_rl.constants import SCALES
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.paper.experiments import STOCHASTIC_SETTINGS
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.spec import problem_batch
 
 #: ``(scenarios, scale)`` of the policy rows; ``(0, None)`` ranks under the estimates.
 CONFIGS: tuple[tuple[int, float | None], ...] = (

@@ -39,10 +39,10 @@ from _tables import (
 )
 
 from hybridnet_rl.envs import RunSettings
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_data
 from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.spec import problem_batch
 from hybridnet_rl.solvers.search import default_checkpoint
 
 #: The issue's targets for hybridnet-search within 1 s per problem (adjusted makespan).

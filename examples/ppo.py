@@ -34,8 +34,8 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.trainers import Validator
 
 #: Rewards are makespans of a few hundred time units; scale them to O(1) for the critic.

@@ -64,9 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     args.overrides = extra
     import torch
 
-    from hybridnet_rl.generator import GenerationError
-    from hybridnet_rl.io import ReferenceFormatError
-    from hybridnet_rl.problem import ProblemError
+    from hybridnet_rl.problem.generator import GenerationError
+    from hybridnet_rl.problem.io import ReferenceFormatError
+    from hybridnet_rl.problem.spec import ProblemError
 
     torch.set_num_threads(max(1, args.threads))
     try:

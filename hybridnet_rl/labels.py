@@ -14,7 +14,7 @@ A label set is a folder:
 
 Problem ``i`` is drawn alone by the generator reseeded with :func:`problem_seed` ``(seed,
 i)``, so every problem is the same whichever chunks were labelled first, by how many workers,
-and in which run. Each chunk holds the problem keys of :func:`~hybridnet_rl.problem.
+and in which run. Each chunk holds the problem keys of :func:`~hybridnet_rl.problem.spec.
 problem_batch` (padded to the generator's largest task count; ``problem_index`` is the global
 index ``i``) and :data:`LABEL_KEYS`:
 
@@ -30,7 +30,7 @@ index ``i``) and :data:`LABEL_KEYS`:
 **Canonical order.** A schedule is a set of (task, agent) pairs with each agent's sequence;
 many list orders encode it. The labels list it by the earliest (left-justified) start time
 of each task under the ``exact`` evaluator, ties broken by finish time, then task id
-(:func:`~hybridnet_rl.schedule.earliest_start_order`, the order CP-SAT's solver already
+(:func:`~hybridnet_rl.problem.schedule.earliest_start_order`, the order CP-SAT's solver already
 returns). That order keeps every agent's sequence and puts a task after the tasks it waits
 on, so the evaluator gives it the times of the left-justified schedule: its makespan is at
 most CP-SAT's objective, and equal to it where CP-SAT proved optimality (the tests check
@@ -59,8 +59,8 @@ import torch
 from tensordict import TensorDict
 from tqdm.auto import tqdm
 
-from hybridnet_rl.generator import ProblemGenerator
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.generator import ProblemGenerator
+from hybridnet_rl.problem.schedule import evaluate_schedule
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 from hybridnet_rl.solvers.cpsat import CPSATSolver
 
@@ -92,7 +92,7 @@ class LabelConfig:
     """What a label set holds; two runs with equal configs write the same problems.
 
     Attributes:
-        generator: the :class:`~hybridnet_rl.generator.ProblemGenerator` arguments (without
+        generator: the :class:`~hybridnet_rl.problem.generator.ProblemGenerator` arguments (without
             ``seed``), as :func:`generator_arguments` reads them.
         label: the generator's name for run and problem names (``large``, ``n90-110-r4-h4``).
         seed: seed of the problems (problem ``i`` from :func:`problem_seed`).

@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from hybridnet_rl.data import extract_paper_set
-from hybridnet_rl.io import load_data
-from hybridnet_rl.problem import ProblemSpec
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.spec import ProblemSpec
 
 # The suite works on small tensors, where intra-op threads only add overhead; on a busy 2-core
 # machine that overhead grows by two orders of magnitude.

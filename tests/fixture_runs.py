@@ -116,8 +116,8 @@ def decode_records() -> dict[str, dict]:
     small generated problems, round 0, exact semantics."""
     from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint, shipped_checkpoints
     from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-    from hybridnet_rl.generator import get_generator
-    from hybridnet_rl.problem import problem_batch
+    from hybridnet_rl.problem.generator import get_generator
+    from hybridnet_rl.problem.spec import problem_batch
 
     specs = get_generator("small", seed=5).sample(3)
     env = MultiRoundSchedulingEnv(problems=problem_batch(specs), settings=RunSettings(seed=0))

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hybridnet_rl.problem import ProblemSpec
+from hybridnet_rl.problem.spec import ProblemSpec
 
 
 def floyd_warshall(weights: np.ndarray) -> np.ndarray:

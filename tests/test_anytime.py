@@ -81,7 +81,7 @@ def test_benchmark_anytime_bad_methods_are_one_line(tmp_path, capsys, methods, m
 
 def test_cpsat_run_is_cached_and_search_runs_at_each_budget(tmp_path):
     from hybridnet_rl.anytime import MethodSpec, anytime_points
-    from hybridnet_rl.generator import get_generator
+    from hybridnet_rl.problem.generator import get_generator
 
     problems = get_generator("small", seed=3)(2)
     search = MethodSpec("hybridnet-search", "hybridnet-small")

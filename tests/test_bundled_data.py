@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hybridnet_rl.data import PAPER_SETS, paper_set_files
-from hybridnet_rl.io import load_data, load_folder, read_problem
+from hybridnet_rl.problem.io import load_data, load_folder, read_problem
 from hybridnet_rl.trainers.build import compose_config, validation_problems
 
 # SHA-256 over the published files, sorted by name, each as name + NUL + bytes; computed from the

@@ -146,7 +146,7 @@ CHILD = textwrap.dedent(
 def child_trainer(run: Path):
     """A tiny trainer in ``run`` (shared by the test and its child process)."""
     from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-    from hybridnet_rl.generator import get_generator
+    from hybridnet_rl.problem.generator import get_generator
     from hybridnet_rl.trainers import HybridNetTrainer
 
     generator = get_generator("small", num_tasks=(4, 5))

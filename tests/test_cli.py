@@ -9,8 +9,8 @@ import sys
 import pytest
 
 from hybridnet_rl.cli import build_parser, main
-from hybridnet_rl.io import load_folder
-from hybridnet_rl.mixture import get_mixture
+from hybridnet_rl.problem.io import load_folder
+from hybridnet_rl.problem.mixture import get_mixture
 
 
 def test_solve_writes_checkable_json(tmp_path):

@@ -23,7 +23,7 @@ import pytest
 import hybridnet_rl.commands.common as common
 from hybridnet_rl.cli import main
 from hybridnet_rl.data import paper_set_files
-from hybridnet_rl.io import problem_set_files
+from hybridnet_rl.problem.io import problem_set_files
 
 STEM = "problem_0001"
 

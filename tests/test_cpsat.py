@@ -12,11 +12,11 @@ import torch
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import adjusted_makespan
-from hybridnet_rl.problem import ProblemError, ProblemSpec, problem_batch
-from hybridnet_rl.schedule import ScheduleError, evaluate_schedule, validate_action
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.schedule import ScheduleError, evaluate_schedule, validate_action
+from hybridnet_rl.problem.spec import ProblemError, ProblemSpec, problem_batch
 from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
 from tests.conftest import random_spec
 

@@ -10,8 +10,8 @@ import torch
 
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import evaluate_schedule, file_minimum
+from hybridnet_rl.problem.schedule import evaluate_schedule, file_minimum
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
 from hybridnet_rl.solvers.base import found_schedule
 from hybridnet_rl.solvers.reference_order import reference_order
@@ -163,11 +163,11 @@ def test_prefix_rule_model_is_a_relaxation(seed):
 
 def paper_or_large(name: str):
     if name.startswith("large:"):  # problems of the paper tables' generated large set
-        from hybridnet_rl.generator import get_generator
+        from hybridnet_rl.problem.generator import get_generator
 
         specs = get_generator("large", seed=0).sample(200)
         return problem_batch([specs[int(i)] for i in name.split(":")[1].split(",")])
-    from hybridnet_rl.io import load_data
+    from hybridnet_rl.problem.io import load_data
 
     return problem_batch(load_data(f"paper:{name}"))
 

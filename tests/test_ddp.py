@@ -12,8 +12,8 @@ import torch
 import torch.multiprocessing as mp
 
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.trainers import HybridNetTrainer
 from hybridnet_rl.trainers.collector import EpisodeCollector, block_seed, step_seed
 from hybridnet_rl.trainers.rollout import training_env

@@ -21,7 +21,7 @@ import torch
 
 from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
 from hybridnet_rl.policies.graph import OBS_KEYS
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from tests.conftest import policy_specs
 
 FIXTURE = Path(__file__).parent / "data" / "decode_reference.pt"

@@ -16,7 +16,7 @@ from hybridnet_rl.policies.decoding import (
     deadline_limit,
     decode_state,
 )
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from tests.conftest import policy_specs
 
 

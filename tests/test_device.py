@@ -17,7 +17,7 @@ from torch.overrides import TorchFunctionMode
 
 from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import RunSettings
-from hybridnet_rl.generator import get_generator
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.trainers import Validator
 from tests.test_trainer import TINY_TASKS, tiny_trainer
 
@@ -38,7 +38,11 @@ FACTORIES = {
     torch.scalar_tensor,
 }
 #: Build problems from Python specs on the CPU, then move them once (``.to(device)``).
-BUILT_ON_CPU = ("hybridnet_rl/problem.py", "hybridnet_rl/generator.py", "hybridnet_rl/io.py")
+BUILT_ON_CPU = (
+    "hybridnet_rl/problem/spec.py",
+    "hybridnet_rl/problem/generator.py",
+    "hybridnet_rl/problem/io.py",
+)
 
 
 class DevicelessFactories(TorchFunctionMode):

@@ -13,9 +13,9 @@ from hybridnet_rl.checkpoints import (
     read_policy_state,
     save_policy,
 )
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import get_policy
 from hybridnet_rl.policies.decoding import decode_state
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.trainers.objectives import teacher_forced
 from tests.test_scale_invariance import scaled
 

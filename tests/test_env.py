@@ -9,9 +9,9 @@ from hybridnet_rl.envs import (
     priority_schedule,
     settings_from_config,
 )
-from hybridnet_rl.generator import ProblemGenerator
-from hybridnet_rl.humans import human_cells
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.generator import ProblemGenerator
+from hybridnet_rl.problem.humans import human_cells
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from hybridnet_rl.solvers.random import random_schedule
 
 
@@ -259,7 +259,7 @@ def test_env_reads_everything_from_its_settings():
 def test_settings_from_the_hydra_config_keys():
     config = {
         "_target_": "hybridnet_rl.envs.MultiRoundSchedulingEnv",
-        "generator": {"_target_": "hybridnet_rl.generator.get_generator", "name": "small"},
+        "generator": {"_target_": "hybridnet_rl.problem.generator.get_generator", "name": "small"},
         "rounds": 3,
         "semantics": "reference",
         "stochastic": True,

@@ -1,7 +1,9 @@
 """Property-based fuzzing of the reference-format loader (hypothesis, bounded examples).
 
-Random bytes, random tokens and random values go through :func:`hybridnet_rl.io.parse_problem`.
-Only :class:`~hybridnet_rl.io.ReferenceFormatError` may escape, as one line naming a file of the
+Random bytes, random tokens and random values go through
+:func:`hybridnet_rl.problem.io.parse_problem`.
+Only :class:`~hybridnet_rl.problem.io.ReferenceFormatError` may escape, as one line naming a file
+of the
 problem; every problem it accepts must evaluate without error under both semantics, in every
 round, and exactly: the float32 evaluation equals a float64 evaluation of the same problem.
 """
@@ -14,10 +16,10 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from hybridnet_rl.constants import SEMANTICS
-from hybridnet_rl.humans import expected_durations
-from hybridnet_rl.io import ReferenceFormatError, parse_problem
-from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.humans import expected_durations
+from hybridnet_rl.problem.io import ReferenceFormatError, parse_problem
+from hybridnet_rl.problem.schedule import evaluate_schedule
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 STEM = "fuzz/problem_0001"
 SUFFIXES = ("", "_dur", "_ddl", "_wait", "_human")
@@ -194,7 +196,7 @@ def test_random_values_in_well_shaped_files(files):
 @given(files=_problems())
 def test_accepted_problems_round_trip(files, tmp_path_factory):
     """What the loader accepts, the writer writes back to files that load to the same problem."""
-    from hybridnet_rl.io import read_problem, write_problem
+    from hybridnet_rl.problem.io import read_problem, write_problem
 
     spec = _parse(files)
     if spec is None:

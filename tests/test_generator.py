@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hybridnet_rl.generator import (
+from hybridnet_rl.problem.generator import (
     CHUNK,
     PRESETS,
     GenerationError,
@@ -11,8 +11,8 @@ from hybridnet_rl.generator import (
     relaxed_stn_consistent,
     team_errors,
 )
-from hybridnet_rl.io import read_problem, write_problem
-from hybridnet_rl.problem import problem_spec
+from hybridnet_rl.problem.io import read_problem, write_problem
+from hybridnet_rl.problem.spec import problem_spec
 
 
 def full_stn_consistent(spec, coef=2.0) -> bool:

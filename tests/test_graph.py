@@ -8,7 +8,6 @@ import torch
 from scipy.sparse.csgraph import NegativeCycleError, csgraph_from_dense
 from scipy.sparse.csgraph import floyd_warshall as scipy_fw
 
-from hybridnet_rl.io import load_data
 from hybridnet_rl.policies.graph import (
     NODE_DIMS,
     OBS_KEYS,
@@ -24,7 +23,8 @@ from hybridnet_rl.policies.stn import (
     start_node,
     stn_weights,
 )
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 
 def random_specs(sizes, seed=0, agents=4, humans=2):

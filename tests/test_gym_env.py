@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 from hybridnet_rl.constants import GYM_ENV_ID
 from hybridnet_rl.envs import RunSettings, priority_schedule
 from hybridnet_rl.envs.gym_env import GymSchedulingEnv
-from hybridnet_rl.generator import ProblemGenerator
+from hybridnet_rl.problem.generator import ProblemGenerator
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,7 @@ import torch
 
 from hybridnet_rl.policies.graph import OBS_KEYS, build_graph, initial_distances
 from hybridnet_rl.policies.hetgat import HetGATEncoder
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 
 def random_specs(sizes, seed=0, agents=4):

@@ -23,7 +23,7 @@ from hybridnet_rl.policies.graph import (  # noqa: E402
     to_heterodata,
 )
 from hybridnet_rl.policies.hetgat import NEGATIVE_SLOPE, SELF_RELATION, HetGATEncoder  # noqa: E402
-from hybridnet_rl.problem import problem_batch  # noqa: E402
+from hybridnet_rl.problem.spec import problem_batch  # noqa: E402
 from tests.test_hetgat import random_specs  # noqa: E402
 
 

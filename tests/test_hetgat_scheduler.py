@@ -8,12 +8,12 @@ from tensordict.nn import TensorDictModule
 from torchrl.objectives import ClipPPOLoss
 
 from hybridnet_rl.checkpoints import load_policy, save_policy
-from hybridnet_rl.io import load_data
 from hybridnet_rl.policies import HetGATScheduler, get_policy
 from hybridnet_rl.policies.graph import build_graph
 from hybridnet_rl.policies.stn import finish_node, floyd_warshall, start_node, stn_weights
-from hybridnet_rl.problem import problem_batch
-from hybridnet_rl.schedule import validate_action
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.schedule import validate_action
+from hybridnet_rl.problem.spec import problem_batch
 from tests.conftest import policy_specs
 
 SMALL_NET = dict(hidden_dim=16, num_heads=2, embed_dim=8, selector_hidden=8)

@@ -2,8 +2,8 @@ import pytest
 import torch
 
 from hybridnet_rl.constants import ESTIMATOR_STD0, MAX_DURATION, MIN_DURATION
-from hybridnet_rl.generator import ProblemGenerator
-from hybridnet_rl.humans import (
+from hybridnet_rl.problem.generator import ProblemGenerator
+from hybridnet_rl.problem.humans import (
     estimate_durations,
     estimator_std,
     expected_durations,

@@ -9,10 +9,10 @@ from tensordict.nn import TensorDictModule, set_interaction_type
 from torchrl.objectives import ClipPPOLoss
 
 from hybridnet_rl.checkpoints import CheckpointError, load_policy, save_policy, write_checkpoint
-from hybridnet_rl.io import load_data
 from hybridnet_rl.policies import HybridNetPolicy, get_policy
-from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import evaluate_schedule, validate_action
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.schedule import evaluate_schedule, validate_action
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from tests.conftest import policy_specs
 
 SMALL_NET = dict(hidden_dim=16, num_heads=2, lstm_dim=8, selector_hidden=16)

@@ -9,7 +9,6 @@ import torch
 from omegaconf import OmegaConf
 
 from hybridnet_rl.cli import main
-from hybridnet_rl.generator import ProblemGenerator
 from hybridnet_rl.labels import (
     LABEL_KEYS,
     LabelConfig,
@@ -20,7 +19,8 @@ from hybridnet_rl.labels import (
     write_label_set,
 )
 from hybridnet_rl.policies import get_policy
-from hybridnet_rl.schedule import earliest_start_order, evaluate_schedule
+from hybridnet_rl.problem.generator import ProblemGenerator
+from hybridnet_rl.problem.schedule import earliest_start_order, evaluate_schedule
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 from hybridnet_rl.trainers.build import build_trainer, compose_config
 from hybridnet_rl.trainers.imitation import LabelSampler

@@ -12,10 +12,10 @@ from tensordict import TensorDict
 from hybridnet_rl.cli import main
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.methods import build_method
-from hybridnet_rl.problem import problem_batch
-from hybridnet_rl.schedule import evaluate_schedule, validate_action
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.schedule import evaluate_schedule, validate_action
+from hybridnet_rl.problem.spec import problem_batch
 from hybridnet_rl.solvers.base import SolverStatus, get_solver
 from hybridnet_rl.solvers.local_search import (
     MOVES,

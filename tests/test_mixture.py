@@ -8,16 +8,16 @@ import torch
 from omegaconf import OmegaConf
 
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.generator import ProblemGenerator, get_generator
-from hybridnet_rl.mixture import (
+from hybridnet_rl.policies import get_policy
+from hybridnet_rl.problem.generator import ProblemGenerator, get_generator
+from hybridnet_rl.problem.mixture import (
     MIXTURES,
     PROBLEM_REJECTION_MAX_ROBOTS,
     Component,
     MixtureGenerator,
     mixture_errors,
 )
-from hybridnet_rl.policies import get_policy
-from hybridnet_rl.problem import problem_spec
+from hybridnet_rl.problem.spec import problem_spec
 from hybridnet_rl.trainers.build import compose_config
 from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
 from hybridnet_rl.trainers.rollout import training_env

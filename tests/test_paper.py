@@ -11,7 +11,6 @@ from hybridnet_rl import checkpoints
 from hybridnet_rl.checkpoints import read_checkpoint, save_policy, write_checkpoint
 from hybridnet_rl.constants import SCALES
 from hybridnet_rl.envs import RunSettings
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.paper import QUICK, PaperSettings, reproduce
 from hybridnet_rl.paper import learning as learning_benchmark
 from hybridnet_rl.paper import settings as paper_settings
@@ -35,7 +34,8 @@ from hybridnet_rl.paper.settings import (
 )
 from hybridnet_rl.paper.tables import NOT_RUN, Line, group_table, stat_cell
 from hybridnet_rl.policies import get_policy
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.spec import problem_batch
 
 TINY = PaperSettings(
     problems=2,

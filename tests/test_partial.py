@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import evaluate_schedule
-from hybridnet_rl.solvers.partial import PartialSchedule
+from hybridnet_rl.problem.partial import PartialSchedule
+from hybridnet_rl.problem.schedule import evaluate_schedule
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from tests.conftest import policy_specs
 
 

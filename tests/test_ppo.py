@@ -8,8 +8,8 @@ from pathlib import Path
 import torch
 from torchrl.collectors import Collector
 
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
+from hybridnet_rl.problem.generator import get_generator
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ppo.py"
 

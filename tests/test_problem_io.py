@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl.humans import curve_range, learning_curve
-from hybridnet_rl.io import (
+from hybridnet_rl.problem.humans import curve_range, learning_curve
+from hybridnet_rl.problem.io import (
     ReferenceFormatError,
     load_data,
     load_folder,
@@ -18,8 +18,8 @@ from hybridnet_rl.io import (
     read_problem,
     save_folder,
 )
-from hybridnet_rl.problem import ProblemError, ProblemSpec, problem_batch, problem_spec
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.schedule import evaluate_schedule
+from hybridnet_rl.problem.spec import ProblemError, ProblemSpec, problem_batch, problem_spec
 from tests.conftest import random_spec
 
 

@@ -7,7 +7,7 @@ from torch import nn
 
 from hybridnet_rl.policies import get_policy
 from hybridnet_rl.policies.products import parameter_products
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.spec import problem_batch
 from tests.conftest import policy_specs
 
 

@@ -14,6 +14,7 @@ from hybridnet_rl.envs import RETIRED_ENV_OPTIONS
 from hybridnet_rl.paper import DEFAULT_CHECKPOINTS
 from hybridnet_rl.policies import RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.trainers.build import compose_config
+from hybridnet_rl.trainers.schema import RETIRED_TARGETS
 
 SHIPPED = shipped_checkpoints()
 #: Where a run wrote, whether it drew a progress bar and on which device it ran do not change
@@ -42,6 +43,8 @@ def _current_shape(config: dict) -> dict:
     for key, value in RETIRED_ENV_OPTIONS.items():
         assert env.pop(key, value) == value, f"env.{key} recorded a behaviour that was removed"
     config["policy"] = _current_policy_config(config["policy"], env["semantics"])
+    target = env["generator"]["_target_"]
+    env["generator"]["_target_"] = RETIRED_TARGETS.get(target, target)
     return config
 
 

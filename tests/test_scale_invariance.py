@@ -14,9 +14,9 @@ from hybridnet_rl.checkpoints import (
     resolve_checkpoint,
     save_policy,
 )
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import get_policy
 from hybridnet_rl.policies.graph import OBS_KEYS, build_graph, initial_distances
+from hybridnet_rl.problem.generator import get_generator
 
 TIME_KEYS = ("durations", "estimated_durations", "file_durations", "deadline", "wait", "horizon")
 

@@ -8,8 +8,8 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import FAILURES, ScheduleError, evaluate_schedule
+from hybridnet_rl.problem.schedule import FAILURES, ScheduleError, evaluate_schedule
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from tests.conftest import random_spec
 from tests.stn_oracle import check
 

@@ -9,7 +9,7 @@ from omegaconf import OmegaConf
 
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.envs.actions import random_schedule
-from hybridnet_rl.generator import get_generator
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.solvers.local_search import LocalSearch
 from hybridnet_rl.trainers.build import compose_config
 from hybridnet_rl.trainers.objectives import teacher_forced

@@ -8,11 +8,11 @@ import torch
 from hybridnet_rl.checkpoints import load_policy, read_checkpoint, save_policy, write_checkpoint
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.methods import PolicyMethod, build_method
 from hybridnet_rl.policies import HybridNetPolicy
 from hybridnet_rl.policies.decoding import best_of
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.schedule import evaluate_schedule
 
 TINY_NET = dict(hidden_dim=16, num_heads=2, lstm_dim=8, selector_hidden=16)
 

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl.generator import ProblemGenerator
-from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import execution_value
-from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import evaluate_schedule, validate_action
+from hybridnet_rl.problem.generator import ProblemGenerator
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.schedule import evaluate_schedule, validate_action
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from hybridnet_rl.solvers import (
     SOLVERS,
     SolverStatus,

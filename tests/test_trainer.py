@@ -11,8 +11,8 @@ import torch
 
 from hybridnet_rl.checkpoints import CheckpointError, load_policy, save_policy
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies import HybridNetPolicy
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.trainers import (
     HybridNetTrainer,
     TrainingLogger,

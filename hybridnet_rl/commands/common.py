@@ -17,11 +17,11 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
-from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
-from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name, takes_checkpoint
-from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.generator import PRESETS, ProblemGenerator, get_generator, team_errors
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.mixture import MIXTURES, MixtureGenerator, mixture_errors
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 
 def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
@@ -83,7 +83,8 @@ def generator_from_args(
     ``args`` (for a mixture they replace its ranges: one count is a range of one).
 
     A bad task range or team ends in one line naming the flag; the rules are the generator's
-    (:func:`~hybridnet_rl.generator.team_errors`, :func:`~hybridnet_rl.mixture.mixture_errors`).
+    (:func:`~hybridnet_rl.problem.generator.team_errors`,
+    :func:`~hybridnet_rl.problem.mixture.mixture_errors`).
     """
     defaults, check = (
         (MIXTURES[scale], mixture_errors) if scale in MIXTURES else (PRESETS[scale], team_errors)

@@ -20,9 +20,9 @@ from hybridnet_rl.commands.common import (
     run_settings,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.gantt import draw_gantt
-from hybridnet_rl.generator import PRESETS
 from hybridnet_rl.paper.report import markdown_table
+from hybridnet_rl.problem.gantt import draw_gantt
+from hybridnet_rl.problem.generator import PRESETS
 
 BASELINES = ["edf", "genetic"]
 

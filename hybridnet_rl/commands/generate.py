@@ -18,8 +18,8 @@ from hybridnet_rl.commands.common import (
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.generator import LEARNING_SETTINGS
-from hybridnet_rl.io import problem_set_files, save_folder
+from hybridnet_rl.problem.generator import LEARNING_SETTINGS
+from hybridnet_rl.problem.io import problem_set_files, save_folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -22,13 +22,13 @@ from hybridnet_rl.commands.common import (
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.generator import LEARNING_SETTINGS, PRESETS
 from hybridnet_rl.labels import (
     LabelConfig,
     LabelError,
     LabelSet,
     write_label_set,
 )
+from hybridnet_rl.problem.generator import LEARNING_SETTINGS, PRESETS
 
 #: Defaults: CP-SAT's seconds per problem, problems per chunk.
 DEFAULT_TIME_LIMIT = 10.0

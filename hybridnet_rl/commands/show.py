@@ -13,9 +13,9 @@ from hybridnet_rl.commands.common import (
     run_settings,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.gantt import draw_gantt
-from hybridnet_rl.io import load_data
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.gantt import draw_gantt
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.spec import problem_batch
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

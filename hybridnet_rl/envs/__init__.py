@@ -8,8 +8,8 @@ from __future__ import annotations
 from hybridnet_rl.envs.actions import priority_schedule
 from hybridnet_rl.envs.config import settings_from_config
 from hybridnet_rl.envs.multi_round import RESULT_KEYS, MultiRoundSchedulingEnv, executed_pairs
-from hybridnet_rl.envs.reward import remaining_penalty, schedule_reward
 from hybridnet_rl.envs.settings import RETIRED_ENV_OPTIONS, RunSettings
+from hybridnet_rl.problem.reward import remaining_penalty, schedule_reward
 
 __all__ = [
     "RESULT_KEYS",

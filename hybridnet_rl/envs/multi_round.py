@@ -11,11 +11,11 @@ from torchrl.envs import EnvBase
 
 from hybridnet_rl.constants import MAX_DURATION, MIN_DURATION
 from hybridnet_rl.envs.actions import random_schedule
-from hybridnet_rl.envs.reward import schedule_reward
 from hybridnet_rl.envs.settings import RunSettings
-from hybridnet_rl.generator import ProblemGenerator, get_generator
-from hybridnet_rl.humans import estimate_durations, expected_durations, sample_durations
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.generator import ProblemGenerator, get_generator
+from hybridnet_rl.problem.humans import estimate_durations, expected_durations, sample_durations
+from hybridnet_rl.problem.reward import schedule_reward
+from hybridnet_rl.problem.schedule import evaluate_schedule
 
 #: Evaluation results written by every step (and their initial values at reset).
 RESULT_KEYS: tuple[str, ...] = (
@@ -31,7 +31,8 @@ RESULT_KEYS: tuple[str, ...] = (
 class MultiRoundSchedulingEnv(EnvBase):
     """The paper's multi-round environment: one step is one round, its action a whole schedule.
 
-    The state is a problem batch TensorDict (:mod:`hybridnet_rl.problem`); the observation holds
+    The state is a problem batch TensorDict (:mod:`hybridnet_rl.problem.spec`); the observation
+    holds
     all of its keys plus the previous round's results (:data:`RESULT_KEYS`; at reset
     ``makespan = 0``, ``feasible = False``, ``num_executed = 0``, times ``nan``) and
     ``realized_durations``, the durations the last round actually executed with (one stochastic
@@ -40,10 +41,11 @@ class MultiRoundSchedulingEnv(EnvBase):
     ``estimated_durations`` (the Learning Curve Estimator's output), which equals ``durations``
     when ``settings.estimator_noise`` is off.
 
-    A step evaluates ``action`` (``[B, N, 2]`` int64, see :mod:`hybridnet_rl.schedule`) with
+    A step evaluates ``action`` (``[B, N, 2]`` int64, see :mod:`hybridnet_rl.problem.schedule`) with
     ``durations``, or with one stochastic draw per cell when ``settings.stochastic``; writes
     ``reward``
-    (:func:`~hybridnet_rl.envs.reward.schedule_reward`, with the round's expected ``durations`` in
+    (:func:`~hybridnet_rl.problem.reward.schedule_reward`, with the round's expected ``durations``
+    in
     the penalty term) and the results; adds one repetition for every executed (task, agent) pair;
     moves human ``durations`` along their learning curves; redraws the estimates; and increments
     ``round``. The episode is done after ``settings.rounds`` steps.
@@ -60,7 +62,8 @@ class MultiRoundSchedulingEnv(EnvBase):
 
     Args:
         generator: draws fresh problems at every reset (a :class:`ProblemGenerator`, a
-            :class:`~hybridnet_rl.mixture.MixtureGenerator` or a preset name). The environment
+            :class:`~hybridnet_rl.problem.mixture.MixtureGenerator` or a preset name). The
+            environment
             owns it: :meth:`set_seed` reseeds it. Default (when ``problems`` is not given
             either): the ``small`` preset. A mixture's batches change their task count and
             team between resets; the specs follow the last reset.
@@ -191,7 +194,7 @@ class MultiRoundSchedulingEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         out = self._fresh_problems()
         if out["durations"].shape != self.observation_spec["durations"].shape:
-            # a mixture generator (hybridnet_rl.mixture) draws another task range or team
+            # a mixture generator (hybridnet_rl.problem.mixture) draws another task range or team
             self._make_specs(out)
         out["estimated_durations"] = self._estimate(out)
         out.update(self._initial_results(out))

@@ -33,7 +33,7 @@ class RunSettings:
         stochastic: execute one random draw of every human duration per round.
         estimator_noise: the Learning Curve Estimator adds its noise to ``estimated_durations``.
         restrict_same_time: the reference EDF/GA execution rule that a later-listed task never
-            starts before an earlier-listed one (see :mod:`hybridnet_rl.schedule`). A method
+            starts before an earlier-listed one (see :mod:`hybridnet_rl.problem.schedule`). A method
             whose schedules are meant for it (``edf_reference``) turns it on by itself.
         infeasible_coef: ``C_i`` of the infeasible reward (paper: 2.0 in training).
         seed: seed of the environment's randomness (fresh problems, stochastic draws, estimator

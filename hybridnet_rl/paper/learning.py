@@ -32,13 +32,13 @@ from hybridnet_rl.checkpoints import CHECKPOINT_DIR
 from hybridnet_rl.constants import EXACT
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.humans import expected_durations, human_cells
 from hybridnet_rl.paper.experiments import status_counts
 from hybridnet_rl.paper.runs import Runner, clairvoyant_optimum, elapsed_note
 from hybridnet_rl.paper.settings import DEFAULT_CHECKPOINTS, RunSpec, find_checkpoint
 from hybridnet_rl.paper.tables import simple_table, stat_cell
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.humans import expected_durations, human_cells
+from hybridnet_rl.problem.spec import problem_batch
 
 RESULTS_FILE = "learning_rounds.md"
 #: Humans must really learn, which the reference semantics never lets them do.

@@ -20,12 +20,12 @@ from tensordict import TensorDict
 
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings, RunSpec, cpsat_spec
 from hybridnet_rl.paper.tables import Stat
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.spec import problem_batch
 
 #: Metrics aggregated over repeats (keys of :meth:`RunResult.summary`).
 METRICS: tuple[str, ...] = (

@@ -21,11 +21,11 @@ from hybridnet_rl.checkpoints import load_policy
 from hybridnet_rl.constants import DEFAULT_ROUNDS, SCALES
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings
 from hybridnet_rl.paper.tables import Stat
 from hybridnet_rl.policies import get_policy
+from hybridnet_rl.problem.generator import get_generator
 
 #: Policies of Table III.
 TIMED: tuple[str, ...] = ("hetgat", "hybridnet")

@@ -37,7 +37,7 @@ from hybridnet_rl.policies.decoding import (
 )
 from hybridnet_rl.policies.graph import OBS_KEYS
 from hybridnet_rl.policies.hetgat import HetGATEncoder
-from hybridnet_rl.solvers.partial import PartialSchedule
+from hybridnet_rl.problem.partial import PartialSchedule
 
 DECODE_STRATEGIES: tuple[str, ...] = ("sample", "greedy", "best_of_k")
 #: Samples per problem of ``best_of_k`` unless told otherwise (the paper evaluates 8 and 16).
@@ -72,7 +72,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
     A schedule is decoded in ``N`` steps (see :mod:`~hybridnet_rl.policies.decoding`): pick an
     agent from :meth:`agent_logits`, then one of its eligible tasks from :meth:`task_logits`,
     then :meth:`advance` the policy's own decoder state and place the pair on the
-    :class:`~hybridnet_rl.solvers.partial.PartialSchedule`.
+    :class:`~hybridnet_rl.problem.partial.PartialSchedule`.
 
     Args:
         hidden_dim: per-head hidden size of the HetGAT encoder (paper: 64).

@@ -25,10 +25,10 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.constants import SCENARIO_SCALE
-from hybridnet_rl.humans import estimate_durations
 from hybridnet_rl.metrics import execution_value
-from hybridnet_rl.schedule import evaluate_schedule
-from hybridnet_rl.solvers.partial import PartialSchedule
+from hybridnet_rl.problem.humans import estimate_durations
+from hybridnet_rl.problem.partial import PartialSchedule
+from hybridnet_rl.problem.schedule import evaluate_schedule
 
 MODES: tuple[str, ...] = ("sample", "greedy", "teacher")
 INF = float("inf")
@@ -329,7 +329,8 @@ def best_of(
 ) -> torch.Tensor:
     """Row index ``[B]`` of the best of each problem's ``k`` consecutive samples.
 
-    Scored with :func:`~hybridnet_rl.schedule.evaluate_schedule` under the *estimated* durations,
+    Scored with :func:`~hybridnet_rl.problem.schedule.evaluate_schedule` under the *estimated*
+    durations,
     so true durations never leak: feasible first, then more executed pairs, then smaller makespan.
 
     With ``scenarios = S > 0`` the samples are ranked by how they hold up when the estimates are
@@ -395,5 +396,5 @@ def _most_robust(obs, td, decoded, k, semantics, scenarios, scale, generator) ->
     return torch.arange(feasible.shape[0], device=choice.device) * k + choice
 
 
-#: What a scenario draw reads (:func:`~hybridnet_rl.humans.estimate_durations`).
+#: What a scenario draw reads (:func:`~hybridnet_rl.problem.humans.estimate_durations`).
 _CELL_KEYS = ("task_mask", "agent_mask", "is_human", "estimated_durations", "repetitions")

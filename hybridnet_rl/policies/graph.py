@@ -50,8 +50,8 @@ from typing import TYPE_CHECKING
 import torch
 
 from hybridnet_rl.constants import ESTIMATOR_STD0
-from hybridnet_rl.humans import estimator_std
 from hybridnet_rl.policies.stn import floyd_warshall, stn_weights
+from hybridnet_rl.problem.humans import estimator_std
 
 if TYPE_CHECKING:
     from torch_geometric.data import HeteroData

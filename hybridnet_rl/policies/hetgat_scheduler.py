@@ -17,7 +17,7 @@ from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances
 from hybridnet_rl.policies.hybridnet import Selector
 from hybridnet_rl.policies.stn import distance_floor, schedule_pair, stn_weights
-from hybridnet_rl.solvers.partial import PartialSchedule
+from hybridnet_rl.problem.partial import PartialSchedule
 
 
 class HetGATScheduler(SchedulingPolicy):

@@ -39,7 +39,7 @@ from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.decoding import agent_durations, deadline_limit, earliest_finish
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances, time_scale
 from hybridnet_rl.policies.products import parameter_products
-from hybridnet_rl.solvers.partial import PartialSchedule
+from hybridnet_rl.problem.partial import PartialSchedule
 
 
 class Selector(nn.Module):

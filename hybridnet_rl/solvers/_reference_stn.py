@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hybridnet_rl.problem import DurationShape
+from hybridnet_rl.problem.spec import DurationShape
 
 NO_EDGE = -np.inf
 

@@ -63,7 +63,7 @@ class Solver(abc.ABC):
         seed: seed of any randomness.
         restrict_same_time: the execution rule the solver's schedules are meant for: a
             later-listed task never starts before an earlier-listed one (the reference EDF and
-            GA rule, :mod:`hybridnet_rl.schedule`). Solvers that score schedules use it, and
+            GA rule, :mod:`hybridnet_rl.problem.schedule`). Solvers that score schedules use it, and
             :func:`~hybridnet_rl.evaluation.run_method` executes them under it.
     """
 

@@ -13,8 +13,13 @@ import torch
 from ortools.sat.python import cp_model
 from tensordict import TensorDict
 
-from hybridnet_rl.problem import ProblemError
-from hybridnet_rl.schedule import earliest_start_order, evaluate_schedule, file_minimum, per_task
+from hybridnet_rl.problem.schedule import (
+    earliest_start_order,
+    evaluate_schedule,
+    file_minimum,
+    per_task,
+)
+from hybridnet_rl.problem.spec import ProblemError
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
 from hybridnet_rl.solvers.reference_order import DEFAULT_MAX_STATES, reference_order

@@ -19,7 +19,7 @@ import time
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.schedule import evaluate_schedule
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule, register_solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver

@@ -7,9 +7,9 @@ import time
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.problem.partial import PartialSchedule
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, register_solver
-from hybridnet_rl.solvers.partial import PartialSchedule
 
 INF = float("inf")
 

@@ -2,7 +2,7 @@
 
 Every iteration draws ``neighbours`` random moves of each problem's current schedule, scores all
 of them (every problem's at once) with the one evaluator,
-:func:`~hybridnet_rl.schedule.evaluate_schedule`, under the run's semantics and the planning
+:func:`~hybridnet_rl.problem.schedule.evaluate_schedule`, under the run's semantics and the planning
 durations, and moves each problem to its best neighbour unless that is worse. The search stops
 at its time budget, its iteration cap, or when no problem has improved for ``patience``
 iterations (problems that stall drop out of the batch earlier). Moves keep every task exactly
@@ -25,7 +25,7 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.metrics import execution_value
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.schedule import evaluate_schedule
 
 #: Move kinds, in the order of :class:`LocalSearch`'s ``move_weights``.
 MOVES: tuple[str, ...] = ("reinsert", "swap", "reassign", "relocate")

@@ -2,7 +2,8 @@
 
 Under reference semantics every prefix of a schedule is checked, with the unscheduled tasks timed
 by their shortest *file* duration and every deadline applying to them too
-(:mod:`hybridnet_rl.schedule`). A schedule whose agent sequences are feasible can therefore be
+(:mod:`hybridnet_rl.problem.schedule`). A schedule whose agent sequences are feasible can therefore
+be
 rejected in one list order and accepted in another: a task whose file minimum exceeds its
 executed duration pushes its wait successors late while it is still unscheduled.
 
@@ -22,7 +23,7 @@ import heapq
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.schedule import evaluate_schedule
 
 #: Default cap on the states one search expands (a few hundred suffice on the paper's sets).
 DEFAULT_MAX_STATES: int = 2000

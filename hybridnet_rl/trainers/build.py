@@ -17,9 +17,9 @@ from omegaconf.errors import OmegaConfBaseException
 
 from hybridnet_rl.configs import CONFIG_DIR, CONFIG_NAME
 from hybridnet_rl.device import resolve_device
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_data
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.spec import problem_batch
 from hybridnet_rl.trainers.config import own_groups, register_configs, run_config
 from hybridnet_rl.trainers.distributed import launch_rank
 from hybridnet_rl.trainers.loggers import TrainingLogger
@@ -51,7 +51,7 @@ def generator_label(cfg: DictConfig) -> str:
     """
     gen = cfg.env.generator
     team = {key: gen.get(key) for key in ("num_tasks", "num_robots", "num_humans")}
-    if gen.get("components") is not None:  # a mixture's list (hybridnet_rl.mixture)
+    if gen.get("components") is not None:  # a mixture's list (hybridnet_rl.problem.mixture)
         team["components"] = gen.components
     try:
         return get_generator(gen.name, **team).label

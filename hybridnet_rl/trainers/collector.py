@@ -9,7 +9,7 @@ A batch may be drawn as several *blocks* of problems, block ``j`` seeded from
 ``(seed, step, j)`` (problems, stochastic draws and sampling), and a process may start at any
 block: under data-parallel training rank ``r`` collects blocks ``r * n .. r * n + n - 1``, so
 the union of the ranks' batches is the batch one process draws with all the blocks. A
-generator with ``select`` (a :class:`~hybridnet_rl.mixture.MixtureGenerator`) is told the
+generator with ``select`` (a :class:`~hybridnet_rl.problem.mixture.MixtureGenerator`) is told the
 step's seed after each block's reseed, so that every block of a step draws the same task range
 and team (blocks are concatenated, so they must have one shape).
 

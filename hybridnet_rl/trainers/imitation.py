@@ -7,7 +7,7 @@ draws labelled problems (those where CP-SAT found a schedule) at random, with th
 schedule as one more problem key, ``schedule``. Several label sets (a size and team
 curriculum of labels) take turns by step: each reseed picks one set, uniformly from a stream of
 its own, and the batch comes from it alone, because a batch is padded to one task count and team
-(see :mod:`hybridnet_rl.mixture`). :class:`LabelPolicy` is what the collector
+(see :mod:`hybridnet_rl.problem.mixture`). :class:`LabelPolicy` is what the collector
 rolls out: it plays that schedule, so the batch's reward, feasibility and makespan are the
 labels' own, and :class:`~hybridnet_rl.trainers.objectives.ImitationLoss` fits the policy to it.
 """

@@ -23,10 +23,10 @@ from hybridnet_rl.envs import (
     RunSettings,
     settings_from_config,
 )
-from hybridnet_rl.generator import ProblemGenerator, get_generator
 from hybridnet_rl.labels import LabelError
-from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
+from hybridnet_rl.problem.generator import ProblemGenerator, get_generator
+from hybridnet_rl.problem.mixture import MIXTURES, MixtureGenerator, mixture_errors
 from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.imitation import LabelSampler
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
@@ -50,10 +50,14 @@ def _names(*objects: Callable) -> dict[str, Callable]:
     return out
 
 
+#: Targets recorded by older checkpoints (the module has moved since) -> today's name.
+RETIRED_TARGETS: dict[str, str] = {
+    "hybridnet_rl.generator.get_generator": "hybridnet_rl.problem.generator.get_generator",
+}
 #: Config node -> the ``_target_`` names it may hold -> what they build.
 TARGETS: dict[str, dict[str, Callable]] = {
     "env": _names(MultiRoundSchedulingEnv),
-    "env.generator": _names(get_generator),
+    "env.generator": {**_names(get_generator), **dict.fromkeys(RETIRED_TARGETS, get_generator)},
     "policy": _names(*POLICIES.values()),
 }
 #: Hydra's other instantiation keys: never accepted (they change what gets called and how).

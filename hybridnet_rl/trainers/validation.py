@@ -43,7 +43,7 @@ class Validator:
         samples: ``K`` of ``best_of_k``.
         optimum: compute the CP-SAT optimum of the first round for the gap.
         gantt_dir: if given, draw the first problem's first-round schedule of the last decode
-            there at every validation (needs :mod:`hybridnet_rl.gantt`).
+            there at every validation (needs :mod:`hybridnet_rl.problem.gantt`).
         device: where the policy's validation runs (env, evaluator; the policy's own device).
     """
 
@@ -123,7 +123,7 @@ class Validator:
 
     def _gantt(self, result: RunResult, step: int | None) -> Path | None:
         try:
-            from hybridnet_rl.gantt import draw_gantt
+            from hybridnet_rl.problem.gantt import draw_gantt
         except ImportError:
             return None
         import matplotlib.pyplot as plt

@@ -1,5 +1,5 @@
 # The size and team curriculum (issue 14): every training step draws one task range and team
-# (hybridnet_rl.mixture.MixtureGenerator), deterministic humans. null keeps the mix preset's
+# (hybridnet_rl.problem.mixture.MixtureGenerator), deterministic humans. null keeps the mix preset's
 # value; give either the three ranges or components.
 defaults:
   - small

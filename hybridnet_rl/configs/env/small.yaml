@@ -4,7 +4,7 @@
 # restrict_same_time, infeasible_coef, seed).
 _target_: hybridnet_rl.envs.MultiRoundSchedulingEnv
 generator:
-  _target_: hybridnet_rl.generator.get_generator
+  _target_: hybridnet_rl.problem.generator.get_generator
   name: small             # preset: small | medium | large | xl | xxl (task range and team)
   num_tasks: null         # [low, high] tasks per problem, or one count; null: the preset's
   num_robots: null        # robots per problem (agents 0..R-1); null: the preset's

@@ -21,7 +21,7 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.constants import EXACT_TIME_LIMIT
-from hybridnet_rl.humans import curve_fault, curve_range
+from hybridnet_rl.problem.humans import curve_fault, curve_range
 
 LC_KEYS: tuple[str, ...] = ("lc_c", "lc_c_std", "lc_k", "lc_k_std", "lc_beta", "lc_beta_std")
 

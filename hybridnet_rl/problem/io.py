@@ -25,8 +25,8 @@ import torch
 
 from hybridnet_rl.constants import EXACT_TIME_LIMIT
 from hybridnet_rl.data import paper_set_files
-from hybridnet_rl.humans import curve_fault, learning_curve
-from hybridnet_rl.problem import LC_KEYS, ProblemError, ProblemSpec
+from hybridnet_rl.problem.humans import curve_fault, learning_curve
+from hybridnet_rl.problem.spec import LC_KEYS, ProblemError, ProblemSpec
 
 HEADER_DEFAULTS = (5, 15, 100, 0.25, 0.25)  # map_width min_dur max_dur prob_deadline prob_wait
 _STEM = re.compile(r"^problem_(\d+)\.txt$")

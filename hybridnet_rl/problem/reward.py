@@ -47,7 +47,7 @@ def schedule_reward(
     docs/reference-semantics.md §3.5; nothing here needs that scale, so it is not offered.)
 
     Args:
-        result: :func:`~hybridnet_rl.schedule.evaluate_schedule` output (``feasible``,
+        result: :func:`~hybridnet_rl.problem.schedule.evaluate_schedule` output (``feasible``,
             ``makespan``, ``num_executed``).
         action: ``[B, N, 2]`` the evaluated schedule.
         durations: ``[B, N, M]`` durations of the penalty term (the round's expected durations).

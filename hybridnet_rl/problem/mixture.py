@@ -1,9 +1,11 @@
 """The size and team curriculum: problems from a mixture of task ranges and teams.
 
 A :class:`MixtureGenerator` draws a *component* (a task range and a team, :class:`Component`)
-and then problems of that component with a :class:`~hybridnet_rl.generator.ProblemGenerator`,
+and then problems of that component with a
+:class:`~hybridnet_rl.problem.generator.ProblemGenerator`,
 so the reference distributions, the vectorized drawing and the rejection rules are those of
-:mod:`hybridnet_rl.generator`. The component is drawn from the seed of :meth:`reseed` (its own
+:mod:`hybridnet_rl.problem.generator`. The component is drawn from the seed of :meth:`reseed` (its
+own
 stream, apart from the problems'), so every training step, whose env is reseeded with the
 step's seed, plays one component, and the same seed gives the same component and problems.
 Under blocks (data-parallel ranks) the collector pins the step's component with
@@ -14,7 +16,7 @@ and team, and the policy's cost grows with the padded size, not the real one (th
 STN shortest paths are cubic in ``2N + 2`` events, the decoder takes ``N`` steps): a 10-task
 problem padded to 220 tasks costs as much as a 220-task one. Padding over agents does work
 (``agent_mask``; the policy, the decoding masks and the evaluator honour it), so
-:func:`~hybridnet_rl.problem.problem_batch` can put problems of several components into one
+:func:`~hybridnet_rl.problem.spec.problem_batch` can put problems of several components into one
 batch for evaluation, but training on such batches would spend most of its time on padding.
 
 Components come from ranges (``num_tasks``, ``num_robots``, ``num_humans``, the ``mix`` preset:
@@ -44,8 +46,8 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.generator import PRESETS, REJECTION_RULES, ProblemGenerator, team_errors
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.generator import PRESETS, REJECTION_RULES, ProblemGenerator, team_errors
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 #: Second word of the component choice's seed, so it never shares a stream with the problems.
 MIX_STREAM: int = 0x6D6978
@@ -181,7 +183,7 @@ class MixtureGenerator:
         task_spread: a component drawn from ranges spans ``c ± task_spread·c`` tasks.
         rejection: every component's rejection rule; ``None``: :func:`default_rejection`.
         seed: seed of the first component and its problems.
-        **options: the other :class:`~hybridnet_rl.generator.ProblemGenerator` arguments
+        **options: the other :class:`~hybridnet_rl.problem.generator.ProblemGenerator` arguments
             (``learning``, ``duration_range``, ``deadline_prob`` ...), shared by every component.
 
     See the module docstring for how components are drawn and why one serves a whole batch.

@@ -17,7 +17,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.schedule import FAILURES
+from hybridnet_rl.problem.schedule import FAILURES
 
 ROBOT_COLOUR, HUMAN_COLOUR, LATE_COLOUR, WAIT_COLOUR = "#4c72b0", "#dd8452", "#c44e52", "0.4"
 #: Opacity of the bars of rows after the first violation (planned, never executed).

@@ -1,6 +1,6 @@
 """Human learning curve ``y = c + k * exp(-beta * n)``, stochastic draws, and the estimator.
 
-All functions work on problem batch TensorDicts (see :mod:`hybridnet_rl.problem`) or their
+All functions work on problem batch TensorDicts (see :mod:`hybridnet_rl.problem.spec`) or their
 ``[B, N, M]`` tensors, and change only *human cells*: real tasks on real human agents. Robot
 columns and padding are passed through unchanged, because robots are deterministic and do not
 learn.

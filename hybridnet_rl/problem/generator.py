@@ -1,7 +1,7 @@
 """Random problem instances with the reference distributions (docs/reference-semantics.md §2.1).
 
 :class:`ProblemGenerator` draws problems (vectorized, in chunks) with a seeded ``numpy`` generator
-and returns either :class:`~hybridnet_rl.problem.ProblemSpec` lists or a padded problem batch
+and returns either :class:`~hybridnet_rl.problem.spec.ProblemSpec` lists or a padded problem batch
 TensorDict (always padded to the largest task count the generator can draw, so environments built
 on it have fixed shapes). Presets ``small`` / ``medium`` / ``large`` (2 robots + 2 humans, the
 paper's scales), ``xl`` (90-110 tasks, 4 + 4) and ``xxl`` (180-220 tasks, 8 + 8) are in
@@ -61,11 +61,11 @@ from hybridnet_rl.constants import (
     TRAIN_INFEASIBLE_COEF,
     WAIT_PROB,
 )
-from hybridnet_rl.humans import learning_curve
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.humans import learning_curve
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 if TYPE_CHECKING:
-    from hybridnet_rl.mixture import MixtureGenerator
+    from hybridnet_rl.problem.mixture import MixtureGenerator
 
 LEARNING_SETTINGS: tuple[str, ...] = ("reference", "gradual")
 #: ``problem``: redraw all deadlines and waits of an inconsistent problem (reference);
@@ -490,10 +490,10 @@ def get_generator(name: str, **overrides) -> ProblemGenerator | MixtureGenerator
 
     An override of ``None`` keeps the preset's value, so configs can list every key
     (``num_tasks: null``) and set only some. A name of
-    :data:`~hybridnet_rl.mixture.MIXTURES` (``mix``) gives a
-    :class:`~hybridnet_rl.mixture.MixtureGenerator` instead (the size and team curriculum).
+    :data:`~hybridnet_rl.problem.mixture.MIXTURES` (``mix``) gives a
+    :class:`~hybridnet_rl.problem.mixture.MixtureGenerator` instead (the size and team curriculum).
     """
-    from hybridnet_rl.mixture import MIXTURES, get_mixture  # it builds on this module
+    from hybridnet_rl.problem.mixture import MIXTURES, get_mixture  # it builds on this module
 
     if name in MIXTURES:
         return get_mixture(name, **overrides)

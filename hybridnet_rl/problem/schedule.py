@@ -194,7 +194,7 @@ def evaluate_schedule(
     """Evaluate a batch of schedules.
 
     Args:
-        td: problem batch (see :mod:`hybridnet_rl.problem`).
+        td: problem batch (see :mod:`hybridnet_rl.problem.spec`).
         action: ``[B, N, 2]`` int64 ``(task, agent)`` pairs in list order, padding rows ``-1``.
         semantics: ``"exact"`` or ``"reference"`` (see the module docstring).
         durations: ``[B, N, M]`` durations to execute with (default ``td["durations"]``), e.g.

@@ -1,0 +1,13 @@
+"""The scheduling problem, in one place: what a problem is and how it is made, read, scored and
+drawn.
+
+* :mod:`~hybridnet_rl.problem.spec`: one problem (:class:`ProblemSpec`) and the batch TensorDict;
+* :mod:`~hybridnet_rl.problem.generator` and :mod:`~hybridnet_rl.problem.mixture`: random
+  problems of a preset or of the training mixture;
+* :mod:`~hybridnet_rl.problem.io`: the reference text format and the bundled test sets;
+* :mod:`~hybridnet_rl.problem.humans`: human learning curves and the estimator;
+* :mod:`~hybridnet_rl.problem.schedule`: the evaluator (schedule -> times, feasibility);
+* :mod:`~hybridnet_rl.problem.partial`: the partial schedule the policies decode on;
+* :mod:`~hybridnet_rl.problem.reward`: makespan and infeasibility -> reward;
+* :mod:`~hybridnet_rl.problem.gantt`: the Gantt render.
+"""
