@@ -9,8 +9,8 @@ import sys
 import pytest
 
 from hybridnet_rl.cli import build_parser, main
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.io import load_folder
-from hybridnet_rl.problem.mixture import get_mixture
 
 
 def test_solve_writes_checkable_json(tmp_path):
@@ -145,7 +145,7 @@ def test_generate_and_solve_the_mixture(tmp_path, capsys):
         capsys.readouterr().out
     )
     written = load_folder(tmp_path)
-    drawn = get_mixture("mix", num_tasks=(5, 12), num_humans=1, seed=0).mixed_specs(6)
+    drawn = get_generator("mix", num_tasks=(5, 12), num_humans=1, seed=0).draw(6)
     assert [s.num_tasks for s in written] == [s.num_tasks for s in drawn]
     assert len({(s.num_tasks, len(s.is_human)) for s in written}) > 1  # a component per problem
     assert all(int(s.is_human.sum()) == 1 and 2 <= len(s.is_human) <= 9 for s in written)

@@ -1,14 +1,13 @@
 import numpy as np
 import pytest
 
+from hybridnet_rl.problem.consistency import consistent, relaxed_stn_consistent
 from hybridnet_rl.problem.generator import (
     CHUNK,
     PRESETS,
     GenerationError,
     ProblemGenerator,
-    _consistent,
     get_generator,
-    relaxed_stn_consistent,
     team_errors,
 )
 from hybridnet_rl.problem.io import read_problem, write_problem
@@ -188,7 +187,7 @@ def test_fast_check_matches_full_stn():
     agree, verdicts = [], []
     for _ in range(200):
         deadline, gap = gen._constraints(np.array([6]), np.ones((1, 6), dtype=bool))
-        fast = _consistent(spec.file_durations.min(1)[None], deadline, gap, 2 * spec.horizon)[0]
+        fast = consistent(spec.file_durations.min(1)[None], deadline, gap, 2 * spec.horizon)[0]
         i, j = np.nonzero(np.isfinite(gap[0]))
         spec.deadline, spec.waits = deadline[0], np.stack([i, j, gap[0, i, j]], 1)
         agree.append(fast == full_stn_consistent(spec))

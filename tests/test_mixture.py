@@ -93,7 +93,7 @@ def test_a_list_of_components():
 
 def test_mixed_batch_pads_components_together():
     gen = MixtureGenerator(**SMALL, seed=3)
-    three, two = gen.mixed(3), gen.mixed(2)
+    three, two = gen.draw_batch(3), gen.draw_batch(2)
     assert (
         len({int(m) for m in three["agent_mask"].sum(-1)}) > 1
         or len({int(n) for n in three["task_mask"].sum(-1)}) > 1

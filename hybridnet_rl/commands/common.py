@@ -18,9 +18,15 @@ from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name, takes_checkpoint
-from hybridnet_rl.problem.generator import PRESETS, ProblemGenerator, get_generator, team_errors
+from hybridnet_rl.problem.generator import (
+    GENERATORS,
+    PRESETS,
+    Generator,
+    generator_entry,
+    get_generator,
+)
 from hybridnet_rl.problem.io import load_data
-from hybridnet_rl.problem.mixture import MIXTURES, MixtureGenerator, mixture_errors
+from hybridnet_rl.problem.mixture import MIXTURES
 from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 
@@ -44,7 +50,7 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
 
 
 #: What ``--generate`` and ``generate --scale`` draw from: the presets and the mixtures.
-GENERATED: tuple[str, ...] = (*PRESETS, *MIXTURES)
+GENERATED: tuple[str, ...] = tuple(GENERATORS)
 #: The team flags and the generator argument each sets.
 _TEAM_FLAGS: dict[str, str] = {"tasks": "num_tasks", "robots": "num_robots", "humans": "num_humans"}
 
@@ -76,21 +82,16 @@ def _team_overrides(args: argparse.Namespace) -> dict[str, int | tuple[int, int]
     return out
 
 
-def generator_from_args(
-    args: argparse.Namespace, scale: str, seed: int, **options
-) -> ProblemGenerator | MixtureGenerator:
+def generator_from_args(args: argparse.Namespace, scale: str, seed: int, **options) -> Generator:
     """The generator of preset or mixture ``scale`` with the ``--tasks/--robots/--humans`` of
     ``args`` (for a mixture they replace its ranges: one count is a range of one).
 
     A bad task range or team ends in one line naming the flag; the rules are the generator's
-    (:func:`~hybridnet_rl.problem.generator.team_errors`,
-    :func:`~hybridnet_rl.problem.mixture.mixture_errors`).
+    (:meth:`Generator.team_errors`).
     """
-    defaults, check = (
-        (MIXTURES[scale], mixture_errors) if scale in MIXTURES else (PRESETS[scale], team_errors)
-    )
+    cls, defaults = generator_entry(scale)
     team = {**defaults, **_team_overrides(args)}
-    errors = check(team["num_tasks"], team["num_robots"], team["num_humans"])
+    errors = cls.team_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
     if errors:
         key, reason = next(iter(errors.items()))
         flag = next((f for f, k in _TEAM_FLAGS.items() if k == key), None)
@@ -102,14 +103,10 @@ def generator_from_args(
     return get_generator(scale, seed=seed, **team, **options)
 
 
-def draw_problems(
-    generator: ProblemGenerator | MixtureGenerator, count: int
-) -> tuple[list[ProblemSpec], str]:
+def draw_problems(generator: Generator, count: int) -> tuple[list[ProblemSpec], str]:
     """``count`` problems of :func:`generator_from_args`'s generator and a line saying what it
-    draws (a mixture: one component per problem, :meth:`MixtureGenerator.mixed_specs`)."""
-    if isinstance(generator, MixtureGenerator):
-        return generator.mixed_specs(count), generator.describe_ranges()
-    return generator.sample(count), generator.describe()
+    draws (a mixture: one component per problem, :meth:`Generator.draw`)."""
+    return generator.draw(count), generator.describe_draw()
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:

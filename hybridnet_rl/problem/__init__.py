@@ -2,8 +2,9 @@
 drawn.
 
 * :mod:`~hybridnet_rl.problem.spec`: one problem (:class:`ProblemSpec`) and the batch TensorDict;
-* :mod:`~hybridnet_rl.problem.generator` and :mod:`~hybridnet_rl.problem.mixture`: random
-  problems of a preset or of the training mixture;
+* :mod:`~hybridnet_rl.problem.generator`: the generators' base class and their one registry
+  (``get_generator``), with the presets; :mod:`~hybridnet_rl.problem.mixture`: the training
+  mixture; :mod:`~hybridnet_rl.problem.consistency`: the rejection rule's STN check;
 * :mod:`~hybridnet_rl.problem.io`: the reference text format and the bundled test sets;
 * :mod:`~hybridnet_rl.problem.humans`: human learning curves and the estimator;
 * :mod:`~hybridnet_rl.problem.schedule`: the evaluator (schedule -> times, feasibility);
@@ -11,3 +12,7 @@ drawn.
 * :mod:`~hybridnet_rl.problem.reward`: makespan and infeasibility -> reward;
 * :mod:`~hybridnet_rl.problem.gantt`: the Gantt render.
 """
+
+# The mixtures register themselves beside the presets: importing any part of the problem
+# makes every named generator available to get_generator.
+from hybridnet_rl.problem import mixture  # noqa: E402, F401

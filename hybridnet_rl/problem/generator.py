@@ -47,7 +47,6 @@ RNG-exact reproduction of the reference files is not a goal; the distributions a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -61,11 +60,10 @@ from hybridnet_rl.constants import (
     TRAIN_INFEASIBLE_COEF,
     WAIT_PROB,
 )
+from hybridnet_rl.problem.base import Generator
+from hybridnet_rl.problem.consistency import consistent, earliest_finish
 from hybridnet_rl.problem.humans import learning_curve
 from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
-
-if TYPE_CHECKING:
-    from hybridnet_rl.problem.mixture import MixtureGenerator
 
 LEARNING_SETTINGS: tuple[str, ...] = ("reference", "gradual")
 #: ``problem``: redraw all deadlines and waits of an inconsistent problem (reference);
@@ -131,7 +129,7 @@ class GenerationError(RuntimeError):
     """No consistent deadlines and waits were found within ``max_tries`` draws."""
 
 
-class ProblemGenerator:
+class ProblemGenerator(Generator):
     """Seeded generator of random problems (docs/reference-semantics.md §2.1 distributions).
 
     Args:
@@ -149,6 +147,8 @@ class ProblemGenerator:
         max_tries: draws of deadlines/waits per problem before giving up.
         seed: seed of the generator; the same seed gives the same sequence of problems.
     """
+
+    team_errors = staticmethod(team_errors)
 
     def __init__(
         self,
@@ -228,10 +228,6 @@ class ProblemGenerator:
             f"{type(self).__name__}(num_tasks={self.num_tasks}, num_robots={self.num_robots}, "
             f"num_humans={self.num_humans}, learning={self.learning!r}, seed={self.seed})"
         )
-
-    def __call__(self, batch_size: int, device: torch.device | str = "cpu") -> TensorDict:
-        """A problem batch TensorDict of ``batch_size`` fresh problems, padded to ``max_tasks``."""
-        return self.batch(self.sample(batch_size), device)
 
     def batch(self, specs: list[ProblemSpec], device: torch.device | str = "cpu") -> TensorDict:
         """Pad ``specs`` to ``max_tasks`` tasks into one batch TensorDict."""
@@ -345,7 +341,7 @@ class ProblemGenerator:
         pending = np.arange(len(n))
         for _ in range(self.max_tries):
             cand_deadline, cand_gap = self._constraints(n[pending], real[pending])
-            ok = _consistent(lo[pending], cand_deadline, cand_gap, horizon[pending])
+            ok = consistent(lo[pending], cand_deadline, cand_gap, horizon[pending])
             deadline[pending[ok]], gap[pending[ok]] = cand_deadline[ok], cand_gap[ok]
             pending = pending[~ok]
             if not len(pending):
@@ -365,7 +361,7 @@ class ProblemGenerator:
         pending = np.arange(len(n))
         for _ in range(self.max_tries):
             cand = self._waits(n[pending], real[pending])
-            cand_finish, cyclic = _earliest_finish(lo[pending], cand)
+            cand_finish, cyclic = earliest_finish(lo[pending], cand)
             ok = ~cyclic & (cand_finish <= horizon[pending, None]).all(-1)
             gap[pending[ok]], finish[pending[ok]] = cand[ok], cand_finish[ok]
             pending = pending[~ok]
@@ -411,69 +407,6 @@ class ProblemGenerator:
         return gap
 
 
-def relaxed_stn_consistent(
-    lo: np.ndarray, deadline: np.ndarray, waits: np.ndarray, horizon: float
-) -> bool:
-    """Whether the relaxed STN (no agent sequencing) of one problem has a solution.
-
-    Task ``i`` lasts at least ``lo[i]`` (its smallest file duration, positive), finishes by
-    ``deadline[i]`` (``inf``: none) and by ``horizon``; a wait row ``(i, j, w)`` means
-    ``s_i >= f_j + w``. The reference STN's upper duration bounds are left out: nothing bounds
-    a start from above except its own finish, so they can never bind.
-    """
-    n = len(lo)
-    gap = np.full((1, n, n), np.nan)
-    for i, j, w in np.asarray(waits, dtype=np.float64).reshape(-1, 3):
-        gap[0, int(i), int(j)] = np.nanmax([gap[0, int(i), int(j)], w])
-    lo = np.asarray(lo, dtype=np.float64)[None]
-    return bool(_consistent(lo, np.asarray(deadline, dtype=np.float64)[None], gap, horizon)[0])
-
-
-def _consistent(
-    lo: np.ndarray, deadline: np.ndarray, gap: np.ndarray, horizon: np.ndarray | float
-) -> np.ndarray:
-    """Batched consistency check of ``P`` relaxed STNs -> ``[P]`` bool.
-
-    ``lo``, ``deadline``: ``[P, N]``; ``gap``: ``[P, N, N]`` (``nan``: no wait); ``horizon``:
-    ``[P]`` or a scalar. The relaxed STN (docs/reference-semantics.md §3.2, no agent sequencing)
-    only bounds starts from below (``s_i >= 0``, ``s_i >= f_j + w_ij``) and finishes from
-    above (deadline,
-    horizon), so it is consistent iff its earliest solution ``f_i = lo_i + max(0, max_j f_j +
-    w_ij)`` exists (no wait cycle: every cycle is positive since ``lo > 0``) and meets every
-    deadline and the horizon. The earliest solution is found by Bellman–Ford longest-path
-    rounds, which stop as soon as nothing changes (wait chains are short); a network still
-    changing after ``N + 1`` rounds has a cycle. The tests check this against Floyd–Warshall on
-    the full STN. Padding tasks (``lo = 0``, no deadline, no waits) never make it inconsistent.
-    """
-    count, n = deadline.shape
-    lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (count, n))
-    finish, cyclic = _earliest_finish(lo, gap)
-    late = (finish > deadline).any(-1) | (finish > np.reshape(horizon, (-1, 1))).any(-1)
-    return ~cyclic & ~late
-
-
-def _earliest_finish(lo: np.ndarray, gap: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Earliest finishes ``[P, N]`` of the relaxed STN and whether it has a wait cycle ``[P]``.
-
-    See :func:`_consistent`; the finishes of a cyclic network are meaningless.
-    """
-    count, n = lo.shape
-    weight = np.where(np.isnan(gap), -np.inf, gap)
-    finish = lo.copy()
-    cyclic = np.zeros(count, dtype=bool)
-    active = np.arange(count)
-    for _ in range(n + 1):
-        via = (finish[active, None, :] + weight[active]).max(-1)
-        new = lo[active] + np.maximum(0.0, via)
-        changed = (new != finish[active]).any(-1)
-        finish[active] = new
-        active = active[changed]
-        if not len(active):
-            break
-    cyclic[active] = True
-    return finish, cyclic
-
-
 #: Named task ranges and teams (reference distributions). small, medium and large are the paper's
 #: scales; xl and xxl the size of real cells and warehouses.
 PRESETS: dict[str, dict] = {
@@ -485,19 +418,36 @@ PRESETS: dict[str, dict] = {
 }
 
 
-def get_generator(name: str, **overrides) -> ProblemGenerator | MixtureGenerator:
-    """A :class:`ProblemGenerator` for preset ``name``; keyword arguments override the preset.
+#: Every named generator: name -> (class, its keyword arguments). Presets register here
+#: (:data:`PRESETS`), mixtures in :mod:`~hybridnet_rl.problem.mixture`; the one registry that
+#: :func:`get_generator` and the command line read.
+GENERATORS: dict[str, tuple[type[Generator], dict]] = {}
 
-    An override of ``None`` keeps the preset's value, so configs can list every key
-    (``num_tasks: null``) and set only some. A name of
-    :data:`~hybridnet_rl.problem.mixture.MIXTURES` (``mix``) gives a
-    :class:`~hybridnet_rl.problem.mixture.MixtureGenerator` instead (the size and team curriculum).
+
+def register_generator(name: str, cls: type[Generator], options: dict) -> None:
+    """Make ``cls(**options)`` available to :func:`get_generator` as ``name``."""
+    if name in GENERATORS:
+        raise ValueError(f"generator {name!r} is registered twice")
+    GENERATORS[name] = (cls, options)
+
+
+def generator_entry(name: str) -> tuple[type[Generator], dict]:
+    """The class and keyword arguments of generator ``name`` (``ValueError``: unknown)."""
+    if name not in GENERATORS:
+        raise ValueError(f"unknown generator preset {name!r}; choose from {list(GENERATORS)}")
+    return GENERATORS[name]
+
+
+for _name, _preset in PRESETS.items():
+    register_generator(_name, ProblemGenerator, _preset)
+
+
+def get_generator(name: str, **overrides) -> Generator:
+    """The generator registered as ``name`` (:data:`GENERATORS`: a preset, or a mixture such as
+    ``mix``, the size and team curriculum); keyword arguments override its options.
+
+    An override of ``None`` keeps the registered value, so configs can list every key
+    (``num_tasks: null``) and set only some.
     """
-    from hybridnet_rl.problem.mixture import MIXTURES, get_mixture  # it builds on this module
-
-    if name in MIXTURES:
-        return get_mixture(name, **overrides)
-    if name not in PRESETS:
-        raise ValueError(f"unknown generator preset {name!r}; choose from {[*PRESETS, *MIXTURES]}")
-    given = {key: value for key, value in overrides.items() if value is not None}
-    return ProblemGenerator(**{**PRESETS[name], **given})
+    cls, options = generator_entry(name)
+    return cls.from_options(options, {k: v for k, v in overrides.items() if v is not None})

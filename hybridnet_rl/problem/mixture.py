@@ -2,12 +2,11 @@
 
 A :class:`MixtureGenerator` draws a *component* (a task range and a team, :class:`Component`)
 and then problems of that component with a
-:class:`~hybridnet_rl.problem.generator.ProblemGenerator`,
-so the reference distributions, the vectorized drawing and the rejection rules are those of
-:mod:`hybridnet_rl.problem.generator`. The component is drawn from the seed of :meth:`reseed` (its
-own
-stream, apart from the problems'), so every training step, whose env is reseeded with the
-step's seed, plays one component, and the same seed gives the same component and problems.
+:class:`~hybridnet_rl.problem.generator.ProblemGenerator`, so the reference distributions, the
+vectorized drawing and the rejection rules are those of :mod:`hybridnet_rl.problem.generator`.
+The component is drawn from the seed of :meth:`reseed` (its own stream, apart from the
+problems'), so every training step, whose env is reseeded with the step's seed, plays one
+component, and the same seed gives the same component and problems.
 Under blocks (data-parallel ranks) the collector pins the step's component with
 :meth:`select`, so all blocks of a step share it and each keeps its own problems.
 
@@ -46,7 +45,14 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.problem.generator import PRESETS, REJECTION_RULES, ProblemGenerator, team_errors
+from hybridnet_rl.problem.base import Generator
+from hybridnet_rl.problem.generator import (
+    PRESETS,
+    REJECTION_RULES,
+    ProblemGenerator,
+    register_generator,
+    team_errors,
+)
 from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 #: Second word of the component choice's seed, so it never shares a stream with the problems.
@@ -171,7 +177,7 @@ def mixture_errors(
     return errors
 
 
-class MixtureGenerator:
+class MixtureGenerator(Generator):
     """Seeded generator of problems from a mixture of task ranges and teams.
 
     Args:
@@ -188,6 +194,14 @@ class MixtureGenerator:
 
     See the module docstring for how components are drawn and why one serves a whole batch.
     """
+
+    mixes = True
+    team_errors = staticmethod(mixture_errors)
+
+    @classmethod
+    def from_options(cls, options: dict, given: dict) -> MixtureGenerator:
+        """``components`` replaces the registered ranges; other overrides replace one each."""
+        return cls(**{**({} if "components" in given else options), **given})
 
     def __init__(
         self,
@@ -297,10 +311,6 @@ class MixtureGenerator:
     def __repr__(self) -> str:
         return f"{type(self).__name__}(label={self.label!r}, component={self.component})"
 
-    def __call__(self, batch_size: int, device: torch.device | str = "cpu") -> TensorDict:
-        """``batch_size`` fresh problems of the current component, padded to its task range."""
-        return self.active(batch_size, device)
-
     def batch(self, specs: list[ProblemSpec], device: torch.device | str = "cpu") -> TensorDict:
         """Pad ``specs`` to the current component's task count and team."""
         return self.active.batch(specs, device)
@@ -309,17 +319,17 @@ class MixtureGenerator:
         """``count`` problems of the current component (advances its generator)."""
         return self.active.sample(count)
 
-    def mixed(self, count: int, device: torch.device | str = "cpu") -> TensorDict:
+    def draw_batch(self, count: int, device: torch.device | str = "cpu") -> TensorDict:
         """``count`` problems, each from its own component, padded into one batch (the
         validation set of a mixture run; padded problems cost what the largest one costs).
 
         Problem ``i`` is drawn with the seed ``(seed, i)``: its component and its problem do
         not depend on ``count``.
         """
-        return problem_batch(self.mixed_specs(count)).to(device)
+        return problem_batch(self.draw(count)).to(device)
 
-    def mixed_specs(self, count: int) -> list[ProblemSpec]:
-        """The problems of :meth:`mixed`, unpadded, named ``generated_NNNN``."""
+    def draw(self, count: int) -> list[ProblemSpec]:
+        """The problems of :meth:`draw_batch`, unpadded, named ``generated_NNNN``."""
         if count < 1:
             raise ValueError(f"count must be positive, got {count}")
         base = 0 if self.seed is None else int(self.seed)
@@ -331,9 +341,9 @@ class MixtureGenerator:
             specs.append(spec)
         return specs
 
-    def describe_ranges(self) -> str:
+    def describe_draw(self) -> str:
         """What the mixture draws from, without the current component (a set of problems
-        drawn by :meth:`mixed` has one component per problem)."""
+        drawn by :meth:`draw` has one component per problem)."""
         if self.components is not None:
             return f"mixture {self.label}: one of {len(self.components)} components per problem"
         spans = (self.num_tasks, self.num_robots, self.num_humans)
@@ -344,11 +354,5 @@ class MixtureGenerator:
         )
 
 
-def get_mixture(name: str, **overrides) -> MixtureGenerator:
-    """The :class:`MixtureGenerator` of :data:`MIXTURES` ``name``; keyword arguments override it
-    (``None`` keeps the preset's value; ``components`` replaces the preset's ranges)."""
-    if name not in MIXTURES:
-        raise ValueError(f"unknown mixture {name!r}; choose from {list(MIXTURES)}")
-    given = {key: value for key, value in overrides.items() if value is not None}
-    preset = {} if "components" in given else MIXTURES[name]
-    return MixtureGenerator(**{**preset, **given})
+for _name, _options in MIXTURES.items():
+    register_generator(_name, MixtureGenerator, _options)

@@ -68,15 +68,14 @@ def run_name(cfg: DictConfig) -> str:
 
 def validation_problems(cfg: DictConfig):
     """The fixed validation batch: a data spec (``paper:medium``, a folder), or generated (a
-    mixture's: every problem from its own component, :meth:`MixtureGenerator.mixed`)."""
+    mixture's: every problem from its own component, :meth:`Generator.draw_batch`)."""
     val = cfg.trainer.validation
     if val.data:
         return problem_batch(load_data(str(val.data), limit=val.num_problems))
     generator = build_node(
         OmegaConf.to_container(cfg.env.generator), "env.generator", seed=val.seed
     )
-    mixed = getattr(generator, "mixed", None)
-    return generator(val.num_problems) if mixed is None else mixed(val.num_problems)
+    return generator.draw_batch(val.num_problems)
 
 
 def build_trainer(

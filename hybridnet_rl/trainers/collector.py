@@ -8,9 +8,9 @@ repeated ``K`` times, rows ``b * K + k``). Each batch is one whole episode of ev
 A batch may be drawn as several *blocks* of problems, block ``j`` seeded from
 ``(seed, step, j)`` (problems, stochastic draws and sampling), and a process may start at any
 block: under data-parallel training rank ``r`` collects blocks ``r * n .. r * n + n - 1``, so
-the union of the ranks' batches is the batch one process draws with all the blocks. A
-generator with ``select`` (a :class:`~hybridnet_rl.problem.mixture.MixtureGenerator`) is told the
-step's seed after each block's reseed, so that every block of a step draws the same task range
+the union of the ranks' batches is the batch one process draws with all the blocks. The
+generator is told the step's seed after each block's reseed (``Generator.select``: a mixture
+pins its component), so that every block of a step draws the same task range
 and team (blocks are concatenated, so they must have one shape).
 
 Why not torchrl's ``Collector``: it runs the policy under ``torch.no_grad`` and steps the env
@@ -107,9 +107,8 @@ class EpisodeCollector(BaseCollector):
         for block in range(self.first_block, self.first_block + self.blocks):
             seed = block_seed(self.seed, step, block)
             self.env.set_seed(seed)
-            select = getattr(self.env.generator, "select", None)
-            if select is not None:  # a mixture: every block of the step draws one component
-                select(step_seed(self.seed, step))
+            # a mixture: every block of the step draws one component
+            self.env.generator.select(step_seed(self.seed, step))
             self._sampler.manual_seed(seed)
             resets.append(self.env.reset())
             with torch.set_grad_enabled(self.grad):

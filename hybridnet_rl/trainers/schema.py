@@ -25,8 +25,7 @@ from hybridnet_rl.envs import (
 )
 from hybridnet_rl.labels import LabelError
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
-from hybridnet_rl.problem.generator import ProblemGenerator, get_generator
-from hybridnet_rl.problem.mixture import MIXTURES, MixtureGenerator, mixture_errors
+from hybridnet_rl.problem.generator import GENERATORS, ProblemGenerator, get_generator
 from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.imitation import LabelSampler
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
@@ -307,15 +306,17 @@ def check_config(config: Mapping, files: bool = True) -> None:
 
 
 def _check_generator(node: Mapping) -> None:
-    """``env.generator``: a preset's keys, or a mixture's (:data:`MIXTURES` names), whose
-    ranges and components are checked here (``null``: the preset's value)."""
+    """``env.generator``: a preset's keys, or a mixture's, whose ranges and components are
+    checked here (``null``: the preset's value)."""
     keys = {"_target_": None, "name": None, **_parameters(ProblemGenerator)}
-    if node.get("name") not in MIXTURES:
+    cls = GENERATORS[node["name"]][0] if node.get("name") in GENERATORS else ProblemGenerator
+    if not cls.mixes:
         _check_keys(node, "env.generator.", keys, nullable=True)
         return
-    _check_keys(node, "env.generator.", {**keys, **_parameters(MixtureGenerator)}, nullable=True)
-    given = {k: node.get(k) for k in inspect.signature(mixture_errors).parameters if k in node}
-    for key, cause in mixture_errors(**given).items():
+    _check_keys(node, "env.generator.", {**keys, **_parameters(cls)}, nullable=True)
+    check = cls.team_errors
+    given = {k: node.get(k) for k in inspect.signature(check).parameters if k in node}
+    for key, cause in check(**given).items():
         key = "num_humans" if key == "team" else key
         raise _fail(f"env.generator.{key}", node.get(key), cause)
 

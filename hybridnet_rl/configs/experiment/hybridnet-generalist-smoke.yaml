@@ -16,5 +16,5 @@ trainer:
   num_problems: 2
   num_samples: 2
   validation:
-    num_problems: 3      # one component each, padded together (MixtureGenerator.mixed)
+    num_problems: 3      # one component each, padded together (Generator.draw_batch)
     optimum: false       # CP-SAT on up to 220 tasks is not a smoke test
