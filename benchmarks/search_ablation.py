@@ -38,12 +38,12 @@ from _tables import (
     write_results,
 )
 
+from hybridnet_rl.checkpoints import default_checkpoint
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.io import load_data
 from hybridnet_rl.problem.spec import problem_batch
-from hybridnet_rl.solvers.search import default_checkpoint
 
 #: The issue's targets for hybridnet-search within 1 s per problem (adjusted makespan).
 TARGETS = {"small": 208.0, "medium": 500.0}
@@ -88,7 +88,7 @@ def problem_sets(args) -> dict[str, tuple]:
 
 def rows(args, checkpoint: str | None) -> list[tuple[str, str, dict, bool]]:
     """(label, method, options, sampled) of every row."""
-    ck = checkpoint or default_checkpoint()
+    ck = checkpoint or default_checkpoint("hybridnet-search")
     search = {"samples": args.samples, "checkpoint": ck, "time_limit": args.time_limit}
     return [
         (

@@ -65,14 +65,15 @@ def shipped_checkpoints() -> list[str]:
     return sorted(p.stem for p in CHECKPOINT_DIR.glob("*.pt"))
 
 
-#: Policy -> the shipped checkpoint its method runs when no ``--checkpoint`` is given: the
-#: generalist (issue 14), trained on 10-110 tasks and teams of 1-4 robots and 2-4 humans.
-POLICY_DEFAULT_CHECKPOINTS: dict[str, str] = {"hybridnet": "hybridnet"}
+#: Method -> the shipped checkpoint it runs when no ``--checkpoint`` is given: the generalist,
+#: trained on 10-110 tasks and teams of 1-4 robots and 2-4 humans. The one table of defaults
+#: (a policy without an entry runs untrained weights, with a warning).
+METHOD_CHECKPOINTS: dict[str, str] = {"hybridnet": "hybridnet", "hybridnet-search": "hybridnet"}
 
 
-def default_policy_checkpoint(policy: str) -> str | None:
-    """The shipped checkpoint that policy ``policy`` runs by default (``None``: there is none)."""
-    name = POLICY_DEFAULT_CHECKPOINTS.get(policy)
+def default_checkpoint(method: str) -> str | None:
+    """The shipped checkpoint that method ``method`` runs by default (``None``: there is none)."""
+    name = METHOD_CHECKPOINTS.get(method)
     return name if name is not None and (CHECKPOINT_DIR / f"{name}.pt").is_file() else None
 
 

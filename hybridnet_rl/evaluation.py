@@ -143,6 +143,8 @@ class Method(Protocol):
     """What :func:`run_method` runs: solvers and :class:`~hybridnet_rl.methods.PolicyMethod`."""
 
     name: str
+    #: The run's settings the method was built for and plans under.
+    settings: RunSettings
     #: The execution rule the method's schedules are meant for (see ``Solver``).
     restrict_same_time: bool
 
@@ -178,6 +180,7 @@ def run_method(
             f"and a restrict_same_time rule, not a {type(method).__name__}"
         )
     settings = RunSettings() if settings is None else settings
+    check_planned_for(method, settings)
     name = name or method.name
     seed = settings.seed or 0
     rule = settings.restrict_same_time or method.restrict_same_time
@@ -192,6 +195,22 @@ def run_method(
     bar.close()
     fields = {key: torch.cat([c[key] for c in chunks]) for key in chunks[0]}
     return RunResult(method=name, horizon=problems["horizon"].unsqueeze(-1), **fields)
+
+
+def check_planned_for(method: Method, settings: RunSettings) -> None:
+    """Refuse (``ValueError``, one line) a method built for other settings than ``settings``:
+    it would plan under one semantics or seed and be scored under another."""
+    if method.settings == settings:
+        return
+    differ = [
+        f"{f.name} {getattr(method.settings, f.name)!r} vs {getattr(settings, f.name)!r}"
+        for f in fields(settings)
+        if getattr(method.settings, f.name) != getattr(settings, f.name)
+    ]
+    raise ValueError(
+        f"{method.name} was built for other run settings than it is run under "
+        f"({', '.join(differ)}); build it from the run's RunSettings"
+    )
 
 
 def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:

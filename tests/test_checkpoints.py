@@ -216,13 +216,12 @@ def test_kill_9_during_each_checkpoint_write_leaves_the_previous_file(tmp_path):
 
 
 def test_hybridnet_runs_the_shipped_generalist_by_default(recwarn):
-    from hybridnet_rl.checkpoints import POLICY_DEFAULT_CHECKPOINTS, default_policy_checkpoint
+    from hybridnet_rl.checkpoints import METHOD_CHECKPOINTS, default_checkpoint
     from hybridnet_rl.methods import build_method
-    from hybridnet_rl.solvers.search import default_checkpoint
 
-    assert default_policy_checkpoint("hybridnet") == POLICY_DEFAULT_CHECKPOINTS["hybridnet"]
-    assert default_policy_checkpoint("hetgat") is None  # no default: an untrained policy
-    assert default_checkpoint() == "hybridnet"  # hybridnet-search's too
+    assert default_checkpoint("hybridnet") == METHOD_CHECKPOINTS["hybridnet"]
+    assert default_checkpoint("hetgat") is None  # no default: an untrained policy
+    assert default_checkpoint("hybridnet-search") == "hybridnet"  # hybridnet-search's too
     method = build_method("hybridnet", samples=2)
     assert not [w for w in recwarn if "untrained" in str(w.message)]
     shipped = load_policy(resolve_checkpoint("hybridnet"))

@@ -248,7 +248,7 @@ def test_no_schedule_is_never_another_methods(small_specs):
     """Out of time: status unknown, no makespan or schedule, counted infeasible."""
     td = problem_batch(small_specs[:3])
     result = run_method(
-        get_solver("cpsat", time_limit=1e-6), td, ONE_ROUND, progress=False, name="cpsat"
+        get_solver("cpsat", ONE_ROUND, time_limit=1e-6), td, ONE_ROUND, progress=False, name="cpsat"
     )
     assert (result.solver_status == SolverStatus.UNKNOWN).all()
     assert not result.feasible.any() and torch.isnan(result.makespan).all()
@@ -262,8 +262,8 @@ def test_no_schedule_is_never_another_methods(small_specs):
 
 def test_records_and_summary_carry_optimality_and_bound(small_specs):
     td = problem_batch(small_specs[:4])  # problem 2 is infeasible (reference §1.5)
-    cpsat = run_method(get_solver("cpsat"), td, ONE_ROUND, progress=False)
-    edf = run_method(get_solver("edf"), td, ONE_ROUND, progress=False)
+    cpsat = run_method(get_solver("cpsat", ONE_ROUND), td, ONE_ROUND, progress=False)
+    edf = run_method(get_solver("edf", ONE_ROUND), td, ONE_ROUND, progress=False)
     rec = cpsat.records(list("abcd"))
     assert [r["optimal"] for r in rec] == [True, False, True, True]
     assert rec[1]["bound"] is None and rec[1]["status"] == "infeasible"

@@ -21,6 +21,8 @@ from tests.conftest import random_spec
 # an order passing it exists for the first two; none of the third's orders passes.
 REORDERED, NO_ORDER = (869, 1102), 800
 
+REFERENCE = RunSettings(semantics="reference")
+
 
 def drawn(seed: int) -> ProblemSpec:
     rng = np.random.default_rng(seed)
@@ -54,7 +56,7 @@ def passing_merges(td, action) -> int:
 def hard():
     """The three problems and CP-SAT's exact-semantics result on them."""
     td = problem_batch([drawn(s) for s in (*REORDERED, NO_ORDER)])
-    return td, get_solver("cpsat", semantics="exact")(td.clone())
+    return td, get_solver("cpsat", RunSettings())(td.clone())
 
 
 def test_start_time_order_fails_on_these(hard):
@@ -83,7 +85,7 @@ def test_search_finds_an_order_exactly_when_one_exists(hard, idx):
 
 def test_reference_solver_statuses(hard):
     td, exact = hard
-    out = get_solver("cpsat", semantics="reference")(td.clone())
+    out = get_solver("cpsat", REFERENCE)(td.clone())
     assert out["solver_status"].tolist() == [1, 1, int(SolverStatus.NO_ORDER)]
     ref = evaluate_schedule(td, out["action"], "reference")
     assert ref["feasible"].tolist() == [True, True, False]
@@ -93,10 +95,10 @@ def test_reference_solver_statuses(hard):
 
 def test_search_cap_is_reported(hard):
     td, _ = hard
-    solver = get_solver("cpsat", semantics="reference", max_order_states=1, order_retries=0)
+    settings = RunSettings(rounds=1, semantics="reference")
+    solver = get_solver("cpsat", settings, max_order_states=1, order_retries=0)
     out = solver(td[:1].clone())
     assert out["solver_status"].tolist() == [int(SolverStatus.ORDER_CAP)]
-    settings = RunSettings(rounds=1, semantics="reference")
     result = run_method(solver, td[:1], settings, progress=False)
     assert result.records(["a"])[0]["status"] == "unknown" and not result.feasible.any()
     assert "order passing the reference prefix rule capped" in result.gave_up_note()
@@ -109,7 +111,7 @@ def test_search_cap_is_reported(hard):
 def test_orders_that_pass_are_kept(small_specs):
     td = problem_batch(small_specs[:8])
     exact = get_solver("cpsat")(td.clone())
-    ref = get_solver("cpsat", semantics="reference")(td.clone())
+    ref = get_solver("cpsat", REFERENCE)(td.clone())
     assert torch.equal(exact["action"], ref["action"])
     assert torch.equal(exact["solver_status"], ref["solver_status"])
 
@@ -154,7 +156,7 @@ def test_prefix_rule_model_is_a_relaxation(seed):
     res = solve_cpsat(*args, prefix_minimum=file_minimum(td)[0].numpy())
     if not ref["feasible"].any():
         assert res.status == SolverStatus.INFEASIBLE
-        out = get_solver("cpsat", semantics="reference")(td.clone())
+        out = get_solver("cpsat", REFERENCE)(td.clone())
         assert out["solver_status"].tolist() == [int(SolverStatus.INFEASIBLE)]
         return
     assert res.status == SolverStatus.OPTIMAL
@@ -188,7 +190,7 @@ def test_reference_feasibility_equals_exact(name):
     except where it proves that no schedule passes the prefix rule."""
     td = paper_or_large(name)
     exact = get_solver("cpsat", time_limit=20.0)(td.clone())
-    ref = get_solver("cpsat", time_limit=20.0, semantics="reference")(td.clone())
+    ref = get_solver("cpsat", REFERENCE, time_limit=20.0)(td.clone())
     ex_ok = evaluate_schedule(td, exact["action"])["feasible"] & found_schedule(
         exact["solver_status"]
     )

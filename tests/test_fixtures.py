@@ -39,7 +39,7 @@ def test_every_case_is_recorded():
     assert set(RECORDED) == {*CASES, "benchmark", "decode"}
 
 
-@pytest.mark.parametrize("name", _params())
+@pytest.mark.parametrize("name", list(_params()))
 def test_solve_case(name):
     assert fixture_runs._cli(CASES[name]) == RECORDED[name]
 

@@ -13,6 +13,7 @@ from hybridnet_rl.cli import main
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.methods import build_method
+from hybridnet_rl.methods.search import PolicySearchSolver
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.schedule import evaluate_schedule, validate_action
 from hybridnet_rl.problem.spec import problem_batch
@@ -139,8 +140,8 @@ def test_cpsat_step_splits_its_time(small_td, monkeypatch, lns_share, min_tasks)
     """Complete search first (all the time where the start is infeasible or the problem has
     fewer than ``lns_min_tasks`` tasks), then the neighbourhood search alone, with what is
     left, where the complete one proved nothing."""
-    solver = get_solver(
-        "hybridnet-search", samples=0, time_limit=1.0, lns_share=lns_share, lns_min_tasks=min_tasks
+    solver = PolicySearchSolver(
+        samples=0, time_limit=1.0, lns_share=lns_share, lns_min_tasks=min_tasks
     )
     calls = []
 
@@ -178,9 +179,9 @@ def test_cpsat_step_splits_its_time(small_td, monkeypatch, lns_share, min_tasks)
 def test_search_method_refuses_bad_time_limits():
     for bad in (0.0, -1.0, math.inf, math.nan):
         with pytest.raises(ValueError, match="time_limit"):
-            get_solver("hybridnet-search", time_limit=bad, samples=0)
+            PolicySearchSolver(time_limit=bad, samples=0)
     with pytest.raises(ValueError, match="lns_min_tasks"):
-        get_solver("hybridnet-search", lns_min_tasks=-1, samples=0)
+        PolicySearchSolver(lns_min_tasks=-1, samples=0)
 
 
 def test_solve_cli_runs_hybridnet_search(tmp_path, capsys):

@@ -92,10 +92,27 @@ def test_run_method_is_reproducible_under_the_settings_seed(problems):
     edf = build_method("edf", settings)
     a = run_method(edf, problems, settings, progress=False)
     b = run_method(edf, problems, settings, progress=False)
-    c = run_method(edf, problems, settings.replace(seed=5), progress=False)
+    other = settings.replace(seed=5)
+    c = run_method(build_method("edf", other), problems, other, progress=False)
     assert torch.equal(a.realized_durations, b.realized_durations)
     assert not torch.equal(a.realized_durations, c.realized_durations)
     assert a.makespan.shape == (6, 2)
+
+
+@pytest.mark.parametrize(
+    "built, run, words",
+    [
+        (RunSettings(), RunSettings(semantics="reference"), "semantics 'exact' vs 'reference'"),
+        (RunSettings(seed=1), RunSettings(seed=2), "seed 1 vs 2"),
+        (RunSettings(), RunSettings(rounds=1), "rounds 4 vs 1"),
+    ],
+)
+@pytest.mark.parametrize("name", ["cpsat", "edf", "hybridnet"])
+def test_run_method_refuses_a_method_built_for_other_settings(problems, name, built, run, words):
+    method = build_method(name, built, samples=2)
+    with pytest.raises(ValueError, match="built for other run settings") as err:
+        run_method(method, problems, run, progress=False)
+    assert words in str(err.value) and "\n" not in str(err.value)
 
 
 def test_run_method_rejects_a_bare_callable(problems):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.metrics import execution_value
 from hybridnet_rl.problem.generator import ProblemGenerator
 from hybridnet_rl.problem.io import load_data
@@ -129,9 +130,9 @@ def test_random_is_seeded_and_uniform():
     counts = Counter(tuple(row) for row in a[..., 0].tolist())
     assert len(counts) == 6 and min(counts.values()) > 400  # 500 expected per permutation
     assert abs(a[..., 1].float().mean().item() - 0.5) < 0.02
-    solver = get_solver("random", seed=4)
+    solver = get_solver("random", RunSettings(seed=4))
     first = solver(td[:5].clone())["action"]
-    assert torch.equal(get_solver("random", seed=4)(td[:5].clone())["action"], first)
+    assert torch.equal(get_solver("random", RunSettings(seed=4))(td[:5].clone())["action"], first)
 
 
 def test_mutations_keep_every_task():
@@ -152,9 +153,11 @@ def test_mutations_keep_every_task():
 @pytest.mark.parametrize("semantics", ["exact", "reference"])
 def test_genetic_reproducible_and_no_worse_than_edf(semantics):
     td = problem_batch(load_data("paper:small", limit=24))
-    ga = get_solver("genetic", semantics=semantics, seed=7, generations=4)
+    ga = get_solver("genetic", RunSettings(semantics=semantics, seed=7), generations=4)
     out = ga(td.clone())
-    again = get_solver("genetic", semantics=semantics, seed=7, generations=4)(td.clone())
+    again = get_solver("genetic", RunSettings(semantics=semantics, seed=7), generations=4)(
+        td.clone()
+    )
     assert torch.equal(out["action"], again["action"])
     validate_action(td, out["action"])
     ga_val = value(td, out["action"], semantics)

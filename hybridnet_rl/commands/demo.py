@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.checkpoints import POLICY_DEFAULT_CHECKPOINTS, default_policy_checkpoint
+from hybridnet_rl.checkpoints import METHOD_CHECKPOINTS, default_checkpoint
 from hybridnet_rl.commands.benchmark import build_methods, solve_all, summarize
 from hybridnet_rl.commands.common import (
     add_run_arguments,
@@ -41,12 +41,12 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--count must be at least 1")
     check_out_folder(args.out)
     settings = run_settings(args)
-    checkpoint = args.checkpoint or default_policy_checkpoint("hybridnet")
+    checkpoint = args.checkpoint or default_checkpoint("hybridnet")
     methods = list(BASELINES)
     if checkpoint is not None:
         methods.insert(0, "hybridnet")
     else:
-        name = POLICY_DEFAULT_CHECKPOINTS["hybridnet"]
+        name = METHOD_CHECKPOINTS["hybridnet"]
         print(f"note: no shipped checkpoint {name}.pt; running the baselines only")
     problems, names, source = generated_problems(args, args.scale, args.count, args.seed)
     built = build_methods(methods, args, settings, checkpoint=checkpoint)

@@ -2,7 +2,9 @@
 
 Every solver shares the interface of :class:`~hybridnet_rl.solvers.base.Solver` and is available
 by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"cpsat-edf"``,
-``"random"``, ``"edf-reference"``, ``"hybridnet-search"``).
+``"random"``, ``"edf-reference"``); each plans under the run's
+:class:`~hybridnet_rl.envs.RunSettings` (``solver.settings``). ``hybridnet-search``, which runs a
+policy too, is a method of :mod:`hybridnet_rl.methods`.
 """
 
 from hybridnet_rl.solvers import (  # noqa: F401
@@ -13,7 +15,6 @@ from hybridnet_rl.solvers import (  # noqa: F401
     genetic,
     local_search,
     random,
-    search,
 )
 from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, get_solver, register_solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver, solve_cpsat

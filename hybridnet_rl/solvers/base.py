@@ -16,6 +16,8 @@ from enum import IntEnum
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.envs.settings import RunSettings
+
 
 class SolverStatus(IntEnum):
     """What a solver claims about its schedule; ``NONE`` leaves the verdict to the evaluator."""
@@ -57,10 +59,12 @@ class Solver(abc.ABC):
     """Base class: ``solver(td)`` writes the solver keys into ``td`` and returns it.
 
     Args:
+        settings: the run the solver plans for (default ``RunSettings()``); its semantics is
+            what solvers that score schedules score under, its seed (0 when ``None``) seeds any
+            randomness. The solver keeps no copy of either, and
+            :func:`~hybridnet_rl.evaluation.run_method` refuses to score it under other settings.
         duration_key: the duration matrix the solver plans with. ``estimated_durations`` is what a
             scheduler may observe; pass ``durations`` only for a clairvoyant bound.
-        semantics: ``exact`` or ``reference``; solvers that score schedules use it.
-        seed: seed of any randomness.
         restrict_same_time: the execution rule the solver's schedules are meant for: a
             later-listed task never starts before an earlier-listed one (the reference EDF and
             GA rule, :mod:`hybridnet_rl.problem.schedule`). Solvers that score schedules use it, and
@@ -73,15 +77,24 @@ class Solver(abc.ABC):
 
     def __init__(
         self,
+        settings: RunSettings | None = None,
+        *,
         duration_key: str = "estimated_durations",
-        semantics: str = "exact",
-        seed: int = 0,
         restrict_same_time: bool = False,
     ) -> None:
+        self.settings = RunSettings() if settings is None else settings
         self.duration_key = duration_key
-        self.semantics = semantics
-        self.seed = seed
         self.restrict_same_time = bool(restrict_same_time)
+
+    @property
+    def semantics(self) -> str:
+        """The semantics of the run the solver plans for."""
+        return self.settings.semantics
+
+    @property
+    def seed(self) -> int:
+        """The run's seed (0 when ``None``)."""
+        return self.settings.seed or 0
 
     @abc.abstractmethod
     def solve(self, td: TensorDict) -> TensorDict:
@@ -116,10 +129,10 @@ def register_solver(name: str) -> Callable[[type[Solver]], type[Solver]]:
     return wrap
 
 
-def get_solver(name: str, **kwargs) -> Solver:
-    """Instantiate the solver registered under ``name``."""
+def get_solver(name: str, settings: RunSettings | None = None, **kwargs) -> Solver:
+    """Instantiate the solver registered under ``name`` for runs under ``settings``."""
     import hybridnet_rl.solvers  # noqa: F401  (registers the built-in solvers)
 
     if name not in SOLVERS:
         raise KeyError(f"unknown solver {name!r}; choose from {sorted(SOLVERS)}")
-    return SOLVERS[name](**kwargs)
+    return SOLVERS[name](settings=settings, **kwargs)

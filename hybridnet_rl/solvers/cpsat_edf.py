@@ -45,7 +45,7 @@ class EDFFallbackCPSATSolver(CPSATSolver):
     def solve(self, td: TensorDict) -> TensorDict:
         b = td.batch_size[0]
         tic = time.perf_counter()
-        edf = EDFSolver(duration_key=self.duration_key, semantics=self.semantics).solve(td)
+        edf = EDFSolver(settings=self.settings, duration_key=self.duration_key).solve(td)
         edf_res = evaluate_schedule(
             td, edf["action"], self.semantics, durations=planning_inputs(td, self.duration_key)
         )

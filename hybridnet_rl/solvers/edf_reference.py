@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.solvers._reference_stn import PartialSTN, StaticProblem, static_check
 from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
 
@@ -178,21 +179,15 @@ class EDFReferenceSolver(Solver):
     them as the reference does.
 
     Args:
+        settings: the run's settings (the dispatcher is deterministic and scores nothing).
         duration_key: durations the dispatcher plans and steps with (the reference uses the
             executed matrix, equal to ``estimated_durations`` in deterministic problems).
-        semantics: the semantics its schedules are meant for; ``reference`` by default.
-        seed: unused (the dispatcher is deterministic).
     """
 
     def __init__(
-        self,
-        duration_key: str = "estimated_durations",
-        semantics: str = "reference",
-        seed: int = 0,
+        self, settings: RunSettings | None = None, duration_key: str = "estimated_durations"
     ) -> None:
-        super().__init__(
-            duration_key=duration_key, semantics=semantics, seed=seed, restrict_same_time=True
-        )
+        super().__init__(settings, duration_key=duration_key, restrict_same_time=True)
 
     def solve(self, td: TensorDict) -> TensorDict:
         b, n = td["task_mask"].shape

@@ -1,8 +1,13 @@
-"""Every scheduling method behind one callable: ``method(td) -> td`` writes ``action``.
+"""What a user runs, by name: solvers, policies and their combinations, built for one run.
 
-Solvers (:mod:`hybridnet_rl.solvers`) and learned policies (:mod:`hybridnet_rl.policies`) are
-both reachable by name, so the CLI, the benchmarks and the trainer's validation run any of them
-through the same environment, evaluator and metrics.
+Owns the name -> method table (:func:`build_method`, :func:`method_names`) and
+:class:`PolicyMethod`. Every method is built from the run's
+:class:`~hybridnet_rl.envs.RunSettings` and keeps them as ``method.settings`` (no solver or
+policy holds its own copy of the semantics or the seed), and
+:func:`~hybridnet_rl.evaluation.run_method` refuses a method built for other settings. Solvers
+(:mod:`hybridnet_rl.solvers`), learned policies (:mod:`hybridnet_rl.policies`) and the
+combinations of this package (:data:`COMBINED`) run through the same environment, evaluator and
+metrics in the CLI, the benchmarks and the trainer's validation.
 """
 
 from __future__ import annotations
@@ -14,12 +19,16 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.checkpoints import default_policy_checkpoint, load_policy, resolve_checkpoint
+from hybridnet_rl.checkpoints import default_checkpoint, load_policy, resolve_checkpoint
 from hybridnet_rl.constants import SCENARIO_SCALE
 from hybridnet_rl.envs.settings import RunSettings
+from hybridnet_rl.methods.search import PolicySearchSolver
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy
 from hybridnet_rl.policies.decoding import check_scenarios
-from hybridnet_rl.solvers.base import SOLVERS, Solver, get_solver
+from hybridnet_rl.solvers.base import SOLVERS, Solver
+
+#: Methods that combine a policy with solvers (they live above both).
+COMBINED: dict[str, type[Solver]] = {PolicySearchSolver.name: PolicySearchSolver}
 
 
 class PolicyMethod:
@@ -86,7 +95,7 @@ def method_names() -> list[str]:
     """Names accepted by :func:`build_method`."""
     import hybridnet_rl.solvers  # noqa: F401  (registers the built-in solvers)
 
-    return sorted(SOLVERS) + sorted(POLICIES)
+    return sorted({**SOLVERS, **COMBINED}) + sorted(POLICIES)
 
 
 def check_method_name(name: str) -> None:
@@ -107,10 +116,10 @@ def build_method(
 ):
     """A callable scheduler by name for runs under ``settings`` (default ``RunSettings()``).
 
-    Solvers get the settings' semantics and seed (0 when ``None``); a policy reads the semantics
-    from them at every call. ``solver_options`` go to solvers that accept them; options a solver
-    does not take are dropped, with a warning if ``warn_ignored``; a policy takes
-    :data:`POLICY_OPTIONS` (the scenario ranking) alone.
+    The method keeps ``settings`` (``method.settings``) and plans under them.
+    ``solver_options`` go to solvers that accept them; options a solver does not take are
+    dropped, with a warning if ``warn_ignored``; a policy takes :data:`POLICY_OPTIONS` (the
+    scenario ranking) alone.
     """
     settings = RunSettings() if settings is None else settings
     if name in POLICIES:
@@ -118,7 +127,7 @@ def build_method(
         ignored = sorted(set(given) - set(POLICY_OPTIONS))
         if ignored and warn_ignored:
             warnings.warn(f"{name}: ignoring options it does not take: {ignored}", stacklevel=2)
-        checkpoint = checkpoint if checkpoint is not None else default_policy_checkpoint(name)
+        checkpoint = checkpoint if checkpoint is not None else default_checkpoint(name)
         if checkpoint is None:
             warnings.warn(f"{name}: no --checkpoint given, using an untrained policy", stacklevel=2)
             policy = POLICIES[name]()
@@ -127,7 +136,8 @@ def build_method(
         options = {k: kind(given[k]) for k, kind in POLICY_OPTIONS.items() if k in given}
         return PolicyMethod(policy, settings, decode=decode, samples=samples, **options)
     check_method_name(name)
-    accepted = _accepted(SOLVERS[name])
+    cls = _solver_class(name)
+    accepted = _accepted(cls)
     if checkpoint is not None and "checkpoint" not in accepted:
         raise ValueError(f"method {name!r} takes no checkpoint")
     # a solver that runs a policy (hybridnet-search) takes its K and checkpoint too
@@ -138,12 +148,18 @@ def build_method(
     if ignored and warn_ignored:
         warnings.warn(f"{name}: ignoring options it does not take: {ignored}", stacklevel=2)
     kwargs = {k: v for k, v in given.items() if k in accepted}
-    return get_solver(name, semantics=settings.semantics, seed=settings.seed or 0, **kwargs)
+    return cls(settings=settings, **kwargs)
 
 
 def takes_checkpoint(name: str) -> bool:
     """Whether method ``name`` runs a policy checkpoint (a policy, or a solver that uses one)."""
-    return name in POLICIES or (name in SOLVERS and "checkpoint" in _accepted(SOLVERS[name]))
+    if name in POLICIES:
+        return True
+    return name in method_names() and "checkpoint" in _accepted(_solver_class(name))
+
+
+def _solver_class(name: str) -> type[Solver]:
+    return COMBINED[name] if name in COMBINED else SOLVERS[name]
 
 
 def _accepted(cls: type[Solver]) -> set[str]:
@@ -157,4 +173,4 @@ def _accepted(cls: type[Solver]) -> set[str]:
         names |= {p.name for p in params if p.kind is p.KEYWORD_ONLY or p.default is not p.empty}
         if not any(p.kind is p.VAR_KEYWORD for p in params):
             break
-    return names - {"self", "semantics", "seed"}
+    return names - {"self", "settings"}

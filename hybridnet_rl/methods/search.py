@@ -34,14 +34,13 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.checkpoints import default_checkpoint, load_policy, resolve_checkpoint
 from hybridnet_rl.solvers._common import planning_inputs
-from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
+from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule
 from hybridnet_rl.solvers.cpsat import CPSATSolver
 from hybridnet_rl.solvers.edf import edf_schedule
 from hybridnet_rl.solvers.local_search import LocalSearch
 
-#: The checkpoint when none is given and the generalist is not shipped: the paper's medium one.
-FALLBACK_CHECKPOINT: str = "hybridnet-medium"
 #: CP-SAT is skipped when less than this many seconds per problem remain for it.
 MIN_CPSAT_SECONDS: float = 0.01
 #: Problems with fewer real tasks keep CP-SAT's complete search for all of its time (below,
@@ -52,23 +51,17 @@ LNS_MIN_TASKS: int = 30
 SOURCES: tuple[str, ...] = ("policy", "edf", "local search", "cp-sat")
 
 
-def default_checkpoint() -> str:
-    """The ``hybridnet`` method's default checkpoint (the generalist), else
-    :data:`FALLBACK_CHECKPOINT`."""
-    from hybridnet_rl.checkpoints import default_policy_checkpoint
-
-    return default_policy_checkpoint("hybridnet") or FALLBACK_CHECKPOINT
-
-
-@register_solver("hybridnet-search")
 class PolicySearchSolver(Solver):
     """HybridNet samples and EDF, improved by local search, then by hinted CP-SAT.
+
+    A method, not a solver: it combines a policy with solvers, so it lives above both and is
+    reached by name through :func:`~hybridnet_rl.methods.build_method` (``hybridnet-search``).
 
     Args:
         time_limit: seconds per problem (and round) for the whole method.
         samples: schedules sampled from the policy per problem (0: EDF alone starts).
         checkpoint: HybridNet checkpoint path or shipped name (default
-            :func:`default_checkpoint`).
+            :data:`~hybridnet_rl.checkpoints.METHOD_CHECKPOINTS`).
         local_search: run step 2.
         cpsat: run step 3.
         search_share: share of the time left after step 1 that the local search may use when
@@ -82,14 +75,16 @@ class PolicySearchSolver(Solver):
         order_retries: CP-SAT re-solves under the reference semantics (see
             :class:`~hybridnet_rl.solvers.cpsat.CPSATSolver`); each may take the whole CP-SAT
             limit again, so the default 0 keeps the budget.
-        duration_key, semantics, seed, restrict_same_time: see
-            :class:`~hybridnet_rl.solvers.base.Solver`. ``seed`` seeds the policy's sampling and
-            the moves once, at construction, so successive rounds draw differently.
+        settings, duration_key, restrict_same_time: see
+            :class:`~hybridnet_rl.solvers.base.Solver`. The run's seed seeds the policy's sampling
+            and the moves once, at construction, so successive rounds draw differently.
 
     Attributes:
         stats: one dict per call: seconds per problem of each step, the local search's
             iterations and evaluator throughput, and which step's schedule was returned.
     """
+
+    name = "hybridnet-search"
 
     def __init__(
         self,
@@ -114,11 +109,12 @@ class PolicySearchSolver(Solver):
             raise ValueError("samples must be >= 0, search_share and lns_share in [0, 1]")
         if lns_min_tasks < 0:
             raise ValueError(f"lns_min_tasks must be >= 0, got {lns_min_tasks}")
-        from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
-
         self.time_limit = float(time_limit)
         self.samples = samples
-        self.checkpoint = str(checkpoint or default_checkpoint())
+        checkpoint = checkpoint or default_checkpoint(self.name)
+        if checkpoint is None:
+            raise ValueError(f"{self.name}: no checkpoint given and none shipped")
+        self.checkpoint = str(checkpoint)
         self.policy = None
         if samples:
             self.policy = load_policy(resolve_checkpoint(self.checkpoint), policy="hybridnet")
@@ -173,9 +169,8 @@ class PolicySearchSolver(Solver):
             order_retries=self.order_retries,
             repair_hint=False,
             lns_only=lns_only,
+            settings=self.settings,
             duration_key=self.duration_key,
-            semantics=self.semantics,
-            seed=self.seed,
         )
         return solver.solve(td, hint=hint)
 
