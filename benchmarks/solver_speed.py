@@ -21,7 +21,7 @@ from _tables import add_row, emit
 
 from hybridnet_rl.constants import SCALES
 from hybridnet_rl.problem.generator import get_generator
-from hybridnet_rl.solvers.base import SolverStatus, get_solver
+from hybridnet_rl.solvers import SolverStatus, get_solver
 
 SOLVERS = ("random", "edf", "edf-reference", "genetic", "cpsat")
 

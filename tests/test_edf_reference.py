@@ -10,7 +10,7 @@ from hybridnet_rl.metrics import adjusted_makespan
 from hybridnet_rl.problem.io import load_data
 from hybridnet_rl.problem.schedule import evaluate_schedule, validate_action
 from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
-from hybridnet_rl.solvers.base import SolverStatus, get_solver
+from hybridnet_rl.solvers import SolverStatus, get_solver
 from hybridnet_rl.solvers.edf_reference import Outcome, dispatch, static_problems
 
 

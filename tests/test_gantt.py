@@ -12,7 +12,7 @@ import torch  # noqa: E402
 from hybridnet_rl.problem.gantt import draw_gantt  # noqa: E402
 from hybridnet_rl.problem.generator import get_generator  # noqa: E402
 from hybridnet_rl.problem.schedule import evaluate_schedule  # noqa: E402
-from hybridnet_rl.solvers.base import get_solver  # noqa: E402
+from hybridnet_rl.solvers import get_solver  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from hybridnet_rl.methods.search import PolicySearchSolver
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.schedule import evaluate_schedule, validate_action
 from hybridnet_rl.problem.spec import problem_batch
-from hybridnet_rl.solvers.base import SolverStatus, get_solver
+from hybridnet_rl.solvers import SolverStatus, get_solver
 from hybridnet_rl.solvers.local_search import (
     MOVES,
     LocalSearch,

@@ -206,7 +206,7 @@ def test_unknown_semantics_is_rejected(small_specs):
 @pytest.mark.parametrize("semantics", ["exact", "reference"])
 def test_agrees_with_oracle_on_good_schedules(medium_specs, semantics):
     """EDF schedules are mostly feasible on medium, where random ones almost never are."""
-    from hybridnet_rl.solvers.base import get_solver
+    from hybridnet_rl.solvers import get_solver
 
     specs = medium_specs[:100]
     td = problem_batch(specs)

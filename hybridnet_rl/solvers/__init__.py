@@ -7,6 +7,7 @@ by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"cp
 policy too, is a method of :mod:`hybridnet_rl.methods`.
 """
 
+from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.solvers import (  # noqa: F401
     cpsat,
     cpsat_edf,
@@ -16,11 +17,19 @@ from hybridnet_rl.solvers import (  # noqa: F401
     local_search,
     random,
 )
-from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, get_solver, register_solver
+from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, register_solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver, solve_cpsat
 from hybridnet_rl.solvers.edf import EDFSolver, edf_schedule, effective_deadline
 from hybridnet_rl.solvers.genetic import GeneticSolver
 from hybridnet_rl.solvers.random import RandomSolver, random_schedule
+
+
+def get_solver(name: str, settings: RunSettings | None = None, **kwargs) -> Solver:
+    """Instantiate the solver registered under ``name`` for runs under ``settings``."""
+    if name not in SOLVERS:
+        raise KeyError(f"unknown solver {name!r}; choose from {sorted(SOLVERS)}")
+    return SOLVERS[name](settings=settings, **kwargs)
+
 
 __all__ = [
     "SOLVERS",

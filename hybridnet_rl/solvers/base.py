@@ -117,7 +117,8 @@ SOLVERS: dict[str, type[Solver]] = {}
 
 
 def register_solver(name: str) -> Callable[[type[Solver]], type[Solver]]:
-    """Class decorator that makes a solver available to :func:`get_solver` under ``name``."""
+    """Class decorator that makes a solver available to
+    :func:`~hybridnet_rl.solvers.get_solver` under ``name``."""
 
     def wrap(cls: type[Solver]) -> type[Solver]:
         if name in SOLVERS:
@@ -127,12 +128,3 @@ def register_solver(name: str) -> Callable[[type[Solver]], type[Solver]]:
         return cls
 
     return wrap
-
-
-def get_solver(name: str, settings: RunSettings | None = None, **kwargs) -> Solver:
-    """Instantiate the solver registered under ``name`` for runs under ``settings``."""
-    import hybridnet_rl.solvers  # noqa: F401  (registers the built-in solvers)
-
-    if name not in SOLVERS:
-        raise KeyError(f"unknown solver {name!r}; choose from {sorted(SOLVERS)}")
-    return SOLVERS[name](settings=settings, **kwargs)
