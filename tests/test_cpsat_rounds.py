@@ -13,10 +13,10 @@ import torch
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.humans import human_cells
 from hybridnet_rl.methods import build_method
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.humans import human_cells
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 
 def practice_problem() -> ProblemSpec:
@@ -161,17 +161,15 @@ def test_plans_read_the_estimates_not_the_true_durations():
 
 
 @pytest.mark.parametrize(
-    ("options", "message"),
+    ("settings", "options", "message"),
     [
-        ({"semantics": "reference"}, "exact semantics"),
-        ({"rounds": None}, "rounds to plan"),
-        ({"horizon": 0}, "horizon must be"),
-        ({"time_limit": 0.0}, "time_limit"),
+        (RunSettings(semantics="reference"), {}, "exact semantics"),
+        (RunSettings(), {"horizon": 0}, "horizon must be"),
+        (RunSettings(), {"time_limit": 0.0}, "time_limit"),
     ],
 )
-def test_bad_options_are_refused(options, message):
+def test_bad_options_are_refused(settings, options, message):
     from hybridnet_rl.solvers import get_solver
 
-    kwargs = {"rounds": 2, **options}
     with pytest.raises(ValueError, match=message):
-        get_solver("cpsat-rounds", **kwargs)
+        get_solver("cpsat-rounds", settings, **options)

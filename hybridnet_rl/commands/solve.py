@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     }
     plans = getattr(method, "plan_log", None)
     if plans is not None:  # learning-aware CP-SAT: its joint plans, proven bounds included
-        payload["plans"] = plan_records(plans, names, method.rounds)
+        payload["plans"] = plan_records(plans, names)
         payload["summary"].update(plan_summary(payload["plans"]))
     write_json(args.out, payload)
     gave_up = result.gave_up_note()

@@ -32,12 +32,12 @@ from tensordict import TensorDict
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.methods import _accepted, build_method
+from hybridnet_rl.methods.build import _accepted, build_method
 from hybridnet_rl.paper.learning import learning_bound
 from hybridnet_rl.paper.runs import Runner
 from hybridnet_rl.paper.tables import simple_table
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.spec import problem_batch
 from hybridnet_rl.solvers.base import SOLVERS
 
 RESULTS_FILE = "learning_anchors.md"

@@ -34,8 +34,8 @@ from ortools.sat.python import cp_model
 from tensordict import TensorDict
 
 from hybridnet_rl.constants import EXACT
-from hybridnet_rl.humans import expected_durations, human_cells
-from hybridnet_rl.problem import ProblemError
+from hybridnet_rl.problem.humans import expected_durations, human_cells
+from hybridnet_rl.problem.spec import ProblemError
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
 from hybridnet_rl.solvers.cpsat import (
@@ -379,7 +379,6 @@ class _RoundsPlanner(Solver):
         self,
         time_limit: float = 10.0,
         num_workers: int = 1,
-        rounds: int | None = None,
         horizon: int | None = None,
         hint_share: float = 0.2,
         **kwargs,
@@ -394,15 +393,13 @@ class _RoundsPlanner(Solver):
             raise ValueError(
                 "time_limit must be positive, num_workers at least 1 and hint_share in [0, 1)"
             )
-        for name, value in (("rounds", rounds), ("horizon", horizon)):
-            if value is not None and (isinstance(value, bool) or int(value) != value or value < 1):
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if rounds is None and horizon is None:
-            raise ValueError("give the rounds to plan: horizon (or the run's rounds)")
+        if horizon is not None and (
+            isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1
+        ):
+            raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
         self.time_limit = float(time_limit)
         self.num_workers = int(num_workers)
-        self.rounds = None if rounds is None else int(rounds)
-        self.horizon = int(horizon) if horizon is not None else int(rounds)
+        self.horizon = int(horizon) if horizon is not None else self.settings.rounds
         self.hint_share = float(hint_share)
         #: one record per joint plan made (problem index within its batch, round, outcome)
         self.plan_log: list[dict] = []
@@ -492,11 +489,10 @@ class CPSATRoundsSolver(_RoundsPlanner):
     Args:
         time_limit: seconds per problem for the whole joint model.
         num_workers: CP-SAT search workers.
-        rounds: the run's rounds (``build_method`` fills them in from the run's settings).
-        horizon: rounds planned jointly (default: ``rounds``).
+        horizon: rounds planned jointly (default: the run's, ``settings.rounds``).
         hint_share: share of ``time_limit`` spent on the myopic hint (see :func:`solve_rounds`).
-        duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver` (only the
-            exact semantics).
+        settings, duration_key: see :class:`~hybridnet_rl.solvers.base.Solver` (only the exact
+            semantics).
     """
 
     def __init__(self, **kwargs) -> None:
@@ -511,9 +507,7 @@ class CPSATRoundsSolver(_RoundsPlanner):
         if not (td["round"] == r).all():
             raise ValueError("cpsat-rounds plays a batch whose problems are all in one round")
         if r == 0 or self._actions is None or r - self._first >= self._actions.shape[0]:
-            length = self.horizon
-            if self.rounds is not None:
-                length = max(1, min(length, self.rounds - r))
+            length = max(1, min(self.horizon, self.settings.rounds - r))
             self._actions, self._plans = self._plan(td, dur, length)
             self._first = r
         k = r - self._first
@@ -522,9 +516,8 @@ class CPSATRoundsSolver(_RoundsPlanner):
         return self._keys(self._actions[k], self._plans, k, share)
 
 
-def plan_records(log: list[dict], names: list[str], rounds: int | None = None) -> list[dict]:
+def plan_records(log: list[dict], names: list[str]) -> list[dict]:
     """JSON-ready records of a planner's :attr:`plan_log`, named by problem (``names``)."""
-    del rounds  # every record says how many rounds it planned
     out = []
     for rec in log:
         row = {"id": names[rec["problem"]], **{k: v for k, v in rec.items() if k != "problem"}}

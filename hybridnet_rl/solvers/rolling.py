@@ -28,11 +28,9 @@ class CPSATRollingSolver(_RoundsPlanner):
     Args:
         time_limit: seconds per problem for each round's joint model.
         num_workers: CP-SAT search workers.
-        rounds: the run's rounds (``build_method`` fills them in from the run's settings);
-            without them every plan spans ``horizon`` rounds.
-        horizon: rounds planned jointly (default: ``rounds``).
+        horizon: rounds planned jointly (default: the run's, ``settings.rounds``).
         hint_share: share of ``time_limit`` spent on the myopic hint.
-        duration_key, semantics, seed: see :class:`~hybridnet_rl.solvers.base.Solver`.
+        settings, duration_key: see :class:`~hybridnet_rl.solvers.base.Solver`.
     """
 
     def solve(self, td: TensorDict) -> TensorDict:
@@ -40,8 +38,6 @@ class CPSATRollingSolver(_RoundsPlanner):
         r = int(td["round"][0])
         if not (td["round"] == r).all():
             raise ValueError("cpsat-rolling plays a batch whose problems are all in one round")
-        length = self.horizon
-        if self.rounds is not None:
-            length = max(1, min(length, self.rounds - r))
+        length = max(1, min(self.horizon, self.settings.rounds - r))
         actions, plans = self._plan(td, dur, length)
         return self._keys(actions[0], plans, 0, [p.wall_time for p in plans])
