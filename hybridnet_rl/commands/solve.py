@@ -51,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
         if not key.startswith("_") and key not in ("overrides", "command")
     }
     recorded["rounds"] = settings.rounds
+    if recorded.get("horizon") is None:  # only the learning-aware planners read it
+        recorded.pop("horizon", None)
     payload = {
         "method": args.method,
         "settings": recorded,
