@@ -17,6 +17,7 @@ from hybridnet_rl.methods import build_method
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.humans import human_cells
 from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
+from hybridnet_rl.solvers.base import SolverStatus
 
 
 def practice_problem() -> ProblemSpec:
@@ -142,22 +143,19 @@ def test_rolling_runs_on_stochastic_humans_and_noisy_estimates():
 
 
 def test_plans_read_the_estimates_not_the_true_durations():
-    gen = get_generator("small", learning="gradual", seed=2)
     settings = RunSettings(rounds=2, estimator_noise=True, seed=0)
-    env = MultiRoundSchedulingEnv(problems=problem_batch(gen.sample(1)), settings=settings)
-    td = env.reset()
-    solver = build_method("cpsat-rounds", settings, time_limit=5.0)
-    planned = solver(td.clone())
-    hidden = td.clone()
+    problems = problem_batch([tiny_problem(4)])
+    td = MultiRoundSchedulingEnv(problems=problems, settings=settings).reset()
+    hidden = td.clone()  # the true durations moved: the plan (an optimum) must not change
     hidden["durations"] = torch.where(human_cells(td), td["durations"] + 9, td["durations"])
-    again = build_method("cpsat-rounds", settings, time_limit=5.0)(hidden)
-    assert torch.equal(planned["plan_objective"], again["plan_objective"])
-    moved = td.clone()
+    moved = td.clone()  # the estimates moved: it must
     moved["estimated_durations"] = torch.where(
         human_cells(td), td["estimated_durations"] + 30, td["estimated_durations"]
     )
-    other = build_method("cpsat-rounds", settings, time_limit=5.0)(moved)
-    assert not torch.equal(planned["plan_objective"], other["plan_objective"])
+    out = [build_method("cpsat-rounds", settings, time_limit=20.0)(x) for x in (td, hidden, moved)]
+    assert all(int(o["plan_status"][0]) == SolverStatus.OPTIMAL for o in out)
+    assert torch.equal(out[0]["plan_objective"], out[1]["plan_objective"])
+    assert not torch.equal(out[0]["plan_objective"], out[2]["plan_objective"])
 
 
 @pytest.mark.parametrize(
