@@ -159,6 +159,7 @@ def run_method(
     chunk_size: int = 50,
     progress: bool = True,
     device: torch.device | str = "cpu",
+    ray: str | None = None,
 ) -> RunResult:
     """Solve every problem for ``settings.rounds`` rounds (learning between rounds as the env
     defines), each chunk in a :class:`~hybridnet_rl.envs.MultiRoundSchedulingEnv` with
@@ -171,6 +172,11 @@ def run_method(
     chunk is shared equally by its problems, unless the method reports its own per-problem
     ``solve_time``. Envs (and so the evaluator) run on ``device``; the results come back on
     the CPU.
+
+    With ``ray`` (a Ray address, see :func:`hybridnet_rl.distributed_ray.connect`; the ``ray``
+    extra) the same chunks run on the cluster's CPUs with the same seeds, so the results are
+    the local run's; a method that carries a random stream across chunks is refused
+    (``ValueError``, :func:`~hybridnet_rl.distributed_ray.carries_random_state`).
     """
     if not isinstance(method, Method):
         raise TypeError(
@@ -179,19 +185,43 @@ def run_method(
         )
     settings = RunSettings() if settings is None else settings
     name = name or method.name
-    seed = settings.seed or 0
     rule = settings.restrict_same_time or method.restrict_same_time
-    total, rounds = problems.batch_size[0], settings.rounds
-    chunks = []
-    bar = tqdm(total=total * rounds, desc=name, unit="run", disable=not progress, leave=False)
-    for lo in range(0, total, chunk_size):
-        part = problems[lo : lo + chunk_size]
-        chunk_settings = settings.replace(restrict_same_time=rule, seed=seed + lo)
-        env = MultiRoundSchedulingEnv(problems=part, settings=chunk_settings, device=device)
-        chunks.append(_run_chunk(method, env, part, rounds, bar))
+    settings = settings.replace(restrict_same_time=rule)
+    total = problems.batch_size[0]
+    starts = range(0, total, chunk_size)
+    if ray is not None and torch.device(device).type != "cpu":
+        raise ValueError(f"ray: the workers run on their CPUs, not on device {device}")
+    bar = tqdm(
+        total=total * settings.rounds, desc=name, unit="run", disable=not progress, leave=False
+    )
+    if ray is None:
+        chunks = [
+            solve_chunk(method, problems, settings, lo, chunk_size, device, bar) for lo in starts
+        ]
+    else:
+        from hybridnet_rl.distributed_ray import run_chunks  # the optional ray extra
+
+        chunks = run_chunks(method, problems, settings, starts, chunk_size, ray, bar)
     bar.close()
     fields = {key: torch.cat([c[key] for c in chunks]) for key in chunks[0]}
     return RunResult(method=name, horizon=problems["horizon"].unsqueeze(-1), **fields)
+
+
+def solve_chunk(
+    method: Method,
+    problems: TensorDict,
+    settings: RunSettings,
+    lo: int,
+    chunk_size: int,
+    device: torch.device | str = "cpu",
+    bar=None,
+) -> dict[str, torch.Tensor]:
+    """:func:`run_method`'s chunk ``problems[lo : lo + chunk_size]``, in an env seeded with
+    ``settings.seed + lo``; ``[P, R, ...]`` tensors on the CPU (``bar`` counts runs)."""
+    part = problems[lo : lo + chunk_size]
+    chunk_settings = settings.replace(seed=(settings.seed or 0) + lo)
+    env = MultiRoundSchedulingEnv(problems=part, settings=chunk_settings, device=device)
+    return _run_chunk(method, env, part, settings.rounds, bar)
 
 
 def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
@@ -229,5 +259,6 @@ def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
             }
         )
         td = nxt.exclude("reward", "done", "terminated")
-        bar.update(b)
+        if bar is not None:
+            bar.update(b)
     return {key: torch.stack([r[key] for r in per_round], 1).cpu() for key in per_round[0]}

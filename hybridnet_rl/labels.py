@@ -290,6 +290,7 @@ def write_label_set(
     workers: int = 1,
     progress: bool = True,
     max_chunks: int | None = None,
+    ray: str | None = None,
 ) -> int:
     """Label the problems of ``config`` into ``folder``, continuing what is there.
 
@@ -301,6 +302,9 @@ def write_label_set(
         progress: show a progress bar (problems).
         max_chunks: stop after writing this many chunks (``None``: all); a partial run that
             the next call continues.
+        ray: a Ray address (:func:`hybridnet_rl.distributed_ray.connect`; the ``ray`` extra):
+            label the chunks on that cluster instead, one task per chunk, each written as it
+            finishes (``workers`` unused).
 
     Returns:
         The number of chunks written by this call.
@@ -315,7 +319,7 @@ def write_label_set(
     if not indices:
         return 0
     pool = None
-    if workers > 1:
+    if workers > 1 and ray is None:
         methods = multiprocessing.get_all_start_methods()
         # fork starts the workers without re-importing torch (before any thread of this one)
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
@@ -331,9 +335,15 @@ def write_label_set(
         unit="problem",
         disable=not progress,
     )
+    if ray is not None:
+        from hybridnet_rl.distributed_ray import label_chunks  # the optional ray extra
+
+        labelled = label_chunks(config, todo, ray, bar)
+    else:
+        labelled = _by_chunk(config, todo, results, bar)
     written = 0
     try:
-        for chunk, rows in _by_chunk(config, todo, results, bar):
+        for chunk, rows in labelled:
             _write_chunk(folder, chunk, _assemble(rows))
             written += 1
     finally:

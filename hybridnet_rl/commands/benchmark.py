@@ -23,6 +23,7 @@ from hybridnet_rl.commands.common import (
     run_settings,
     write_json,
 )
+from hybridnet_rl.distributed_ray import add_ray_argument
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import Method, RunResult
@@ -43,6 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_problem_arguments(parser, required=False)
     add_run_arguments(parser)
+    add_ray_argument(parser, chunk_size=True)
     parser.add_argument("--no-ceiling", action="store_true", help="do not run CP-SAT")
     parser.add_argument(
         "--anytime",
@@ -89,6 +91,8 @@ def summarize(results: dict[str, RunResult], ceiling: bool) -> dict[str, dict[st
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.ray is not None and (args.preset or args.anytime):
+        raise UserError("--ray: not with --preset paper or --anytime (they run here)")
     if args.preset == "paper":
         from hybridnet_rl.paper import reproduce
 

@@ -217,6 +217,8 @@ def check_run_arguments(args: argparse.Namespace) -> None:
         check_time_limit(args.time_limit)
     if args.workers is not None:
         check_workers(args.workers)
+    if getattr(args, "chunk_size", None) is not None and args.chunk_size < 1:
+        raise UserError(f"--chunk-size {args.chunk_size}: must be at least 1")
 
 
 def parse_generate(spec: str) -> tuple[str, int, int]:
@@ -366,10 +368,23 @@ def run_from_args(
     progress: bool = True,
 ) -> RunResult:
     """:func:`~hybridnet_rl.evaluation.run_method` with progress bars unless ``--no-progress``
-    or ``progress=False``."""
+    or ``progress=False``, on the Ray cluster of ``--ray`` where the method can be spread."""
     progress = progress and not args.no_progress
+    ray, chunk_size = getattr(args, "ray", None), getattr(args, "chunk_size", None)
+    if ray is not None:
+        from hybridnet_rl.distributed_ray import spread_or_note
+
+        ray = spread_or_note(method, name, ray, run_device(args))
+    options = {} if chunk_size is None else {"chunk_size": chunk_size}
     return run_method(
-        method, problems, settings, name=name, progress=progress, device=run_device(args)
+        method,
+        problems,
+        settings,
+        name=name,
+        progress=progress,
+        device=run_device(args),
+        ray=ray,
+        **options,
     )
 
 

@@ -6,6 +6,8 @@ one search worker for at most ``--time-limit`` seconds per problem. Chunks of ``
 problems are written as tensordict memmaps (:mod:`hybridnet_rl.labels`), so a run that was
 killed continues where it stopped when the same command is run again (``--workers`` may
 change); the same ``--out`` with other problems, time limit or chunk size is refused.
+``--ray ADDRESS`` labels the chunks on a Ray cluster instead (:mod:`hybridnet_rl.distributed_ray`),
+with the same labels.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from hybridnet_rl.commands.common import (
     check_workers,
     generator_from_args,
 )
+from hybridnet_rl.distributed_ray import add_ray_argument, connect
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.generator import LEARNING_SETTINGS, PRESETS
 from hybridnet_rl.labels import (
@@ -58,6 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_CHUNK_SIZE,
         help=f"problems per stored chunk; a kill loses at most one (default {DEFAULT_CHUNK_SIZE})",
     )
+    add_ray_argument(parser)
     parser.add_argument("--out", type=Path, required=True, help="label folder")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -78,9 +82,13 @@ def label_config(args: argparse.Namespace) -> LabelConfig:
 def run(args: argparse.Namespace) -> int:
     config = label_config(args)
     check_out_folder(args.out)
+    if args.ray is not None:
+        if args.workers != 1:
+            raise UserError(f"--workers {args.workers}: not with --ray (a task per CPU there)")
+        connect(args.ray)  # before the folder is made
     try:
         written = write_label_set(
-            args.out, config, workers=args.workers, progress=not args.no_progress
+            args.out, config, workers=args.workers, progress=not args.no_progress, ray=args.ray
         )
         summary = LabelSet(args.out).summary()
     except LabelError as err:

@@ -21,12 +21,14 @@ from hybridnet_rl.commands.common import (
     run_settings,
     write_json,
 )
+from hybridnet_rl.distributed_ray import add_ray_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", required=True, help="solver or policy name")
     add_problem_arguments(parser)
     add_run_arguments(parser)
+    add_ray_argument(parser, chunk_size=True)
     parser.add_argument("--out", type=Path, required=True, help="results JSON file")
 
 
@@ -44,10 +46,11 @@ def run(args: argparse.Namespace) -> int:
         )
     result = run_from_args(method, problems, settings, args, args.method)
     summary = result.summary()
+    # --ray is left out: where the problems ran changes no result
     recorded = {
         key: (str(v) if isinstance(v, Path) else v)
         for key, v in vars(args).items()
-        if not key.startswith("_") and key not in ("overrides", "command")
+        if not key.startswith("_") and key not in ("overrides", "command", "ray")
     }
     recorded["rounds"] = settings.rounds
     payload = {
