@@ -85,11 +85,11 @@ def connect(address: str):
         raise RayError("--ray: give an address (auto, local, HOST:PORT or ray://HOST:PORT)")
     import logging
 
-    target = None if address == "local" else address
-    if target not in (None, "auto"):
-        _check_reachable(target)
+    if address not in ("local", "auto"):
+        _check_reachable(address)
     try:
-        ray.init(address=target, include_dashboard=False, logging_level=logging.WARNING)
+        # "local" starts an instance of its own even where a cluster runs on this machine
+        ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING)
     except (ConnectionError, RuntimeError, ValueError) as err:
         cause = " ".join(str(err).split()) or type(err).__name__
         raise RayError(f"--ray {address}: cannot connect to Ray ({cause})") from None

@@ -12,7 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "hybridnet_rl"
 #: Optional extras and the only modules allowed to import them (inside a function).
-OPTIONAL = {"torch_geometric": "pyg"}
+OPTIONAL = {"torch_geometric": "pyg", "ray": "ray"}
 
 
 def _requirements(text: str) -> set[str]:
