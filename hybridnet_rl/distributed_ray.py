@@ -41,7 +41,7 @@ MAX_RETRIES = 3
 #: What ``--ray`` takes (the CLI's help text).
 ADDRESS_HELP = (
     "spread the problems over a Ray cluster: 'auto' (the cluster `ray start` joined this machine "
-    "to), 'local' (a Ray instance on this machine only), or the head's HOST:PORT / ray://HOST:PORT"
+    "to), 'local' (a Ray instance of its own on this machine), or the head's HOST:PORT"
 )
 INSTALL_HINT = "pip install 'hybridnet-rl[ray]'"
 
@@ -92,7 +92,8 @@ def connect(address: str):
         ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING)
     except (ConnectionError, RuntimeError, ValueError) as err:
         cause = " ".join(str(err).split()) or type(err).__name__
-        raise RayError(f"--ray {address}: cannot connect to Ray ({cause})") from None
+        hint = "; start one with `ray start --head` or use --ray local" if address == "auto" else ""
+        raise RayError(f"--ray {address}: cannot connect to Ray ({cause}){hint}") from None
     return ray
 
 
