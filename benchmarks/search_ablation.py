@@ -40,6 +40,7 @@ from _tables import (
 
 from hybridnet_rl.checkpoints import default_checkpoint
 from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.paper.published import KNOWN_OPTIMUM
 from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.io import load_data
@@ -47,8 +48,8 @@ from hybridnet_rl.problem.spec import problem_batch
 
 #: The issue's targets for hybridnet-search within 1 s per problem (adjusted makespan).
 TARGETS = {"small": 208.0, "medium": 500.0}
-#: CP-SAT's optimal adjusted makespan on the whole sets (reference semantics; issue 14's table).
-WHOLE_SET_OPTIMUM = {"small": 206.05, "medium": 489.73}
+#: CP-SAT's optimal adjusted makespan on the whole sets (the one table of published optima).
+WHOLE_SET_OPTIMUM = {scale: optimum for scale, (_, optimum) in KNOWN_OPTIMUM.items()}
 HEADER = (
     "| scale | row | feasible % | adjusted makespan | feasible makespan | gap to opt. % "
     "| CPU s | wall s | note |"

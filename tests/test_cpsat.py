@@ -13,6 +13,7 @@ from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.metrics import adjusted_makespan
+from hybridnet_rl.paper.published import KNOWN_OPTIMUM
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.io import load_data
 from hybridnet_rl.problem.schedule import ScheduleError, evaluate_schedule, validate_action
@@ -136,12 +137,12 @@ def test_shared_problems_optimal_or_proven_infeasible():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name, optimal, infeasible, adjusted",
-    [("small", 175, 25, 206.05), ("medium", 154, 46, 489.73)],
-)
-def test_reproduces_shared_set_ceilings(name, optimal, infeasible, adjusted):
+@pytest.mark.parametrize("name", sorted(KNOWN_OPTIMUM))
+def test_reproduces_shared_set_ceilings(name):
+    ceiling, adjusted = KNOWN_OPTIMUM[name]
     td = problem_batch(load_data(f"paper:{name}"))
+    optimal = round(ceiling * td.batch_size[0] / 100)
+    infeasible = td.batch_size[0] - optimal
     out = get_solver("cpsat", time_limit=20.0)(td.clone())
     status = out["solver_status"]
     assert (status == SolverStatus.OPTIMAL).sum() == optimal

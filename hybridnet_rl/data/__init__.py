@@ -9,7 +9,6 @@ extracted into the user's tree unless :func:`extract_paper_set` is asked to.
 
 from __future__ import annotations
 
-import io
 import tarfile
 from collections.abc import Mapping
 from functools import cache
@@ -43,19 +42,3 @@ def extract_paper_set(name: str, folder: str | Path) -> Path:
     for file_name, data in paper_set_files(name).items():
         (folder / file_name).write_bytes(data)
     return folder
-
-
-def pack_set(folder: str | Path, archive: str | Path) -> Path:
-    """Pack a reference-format set folder as a reproducible ``.tar.xz`` (how the bundle is made).
-
-    Members are sorted by name under ``<folder name>/`` with zeroed times and owners, so packing
-    the same files twice gives the same member list and bytes.
-    """
-    folder, archive = Path(folder), Path(archive)
-    with tarfile.open(archive, mode="w:xz", preset=9) as tar:
-        for path in sorted(p for p in folder.iterdir() if p.is_file()):
-            data = path.read_bytes()
-            info = tarfile.TarInfo(f"{folder.name}/{path.name}")
-            info.size, info.mode, info.mtime = len(data), 0o644, 0
-            tar.addfile(info, io.BytesIO(data))
-    return archive

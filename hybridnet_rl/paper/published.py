@@ -146,7 +146,8 @@ TABLE_III_EVAL: dict[str, dict[str, Stat]] = {
 }
 
 #: The CP-SAT optimum of the shipped sets (docs/reference-semantics.md §1.6): feasibility ceiling
-#: and adjusted makespan. Used by the tests as a cross-check; the tables recompute it.
+#: and adjusted makespan. The one copy of these numbers: the tests and the benchmarks read them
+#: from here; the tables recompute them.
 KNOWN_OPTIMUM: dict[str, tuple[float, float]] = {
     "small": (87.5, 206.05),
     "medium": (77.0, 489.73),

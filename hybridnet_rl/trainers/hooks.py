@@ -44,7 +44,7 @@ class _StatelessHook(TrainerHookBase):
         """Nothing to restore."""
 
 
-class AdvantageHook(TrainerHookBase):
+class AdvantageHook(_StatelessHook):
     """Writes ``advantage [rows, R]`` into each batch: discounted returns minus the baseline.
 
     Args:
@@ -96,17 +96,10 @@ class AdvantageHook(TrainerHookBase):
             distributed.broadcast_parameters(model)
         self.trainer.step_log.update(metrics)
 
-    def state_dict(self) -> dict:
-        return {"name": self.baseline.name, "state": self.baseline.state_dict()}
-
-    def load_state_dict(self, state_dict: dict) -> None:
-        self.baseline.load_state_dict(state_dict["state"])
-
     def register(self, trainer, name: str = "advantage") -> None:
         self.trainer = trainer
         trainer.register_op("batch_process", self)
         trainer.register_op("post_steps", self.refresh)
-        trainer.register_module(name, self)
 
 
 class BatchMetrics(_StatelessHook):

@@ -393,8 +393,6 @@ class HybridNetTrainer(Trainer):
             return Path(path)
         return save_policy(self.policy, path, train_config=self.config, init=self.init)
 
-    _save_policy = save_policy
-
     def state(self) -> dict:
         """Everything :meth:`restore` needs (tensors and plain values only)."""
         return {
