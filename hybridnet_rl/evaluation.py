@@ -20,6 +20,8 @@ from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.solvers.base import GAVE_UP, SolverStatus, gave_up, no_schedule
 
+#: The results JSON's ``status`` per execution: :data:`~hybridnet_rl.metrics.OUTCOMES` with
+#: ``optimal`` folded into ``feasible`` (it has its own flag) and a stalled dispatcher named.
 STATUS_NAMES: tuple[str, ...] = ("feasible", "infeasible", "stalled", "unknown")
 
 
@@ -80,8 +82,7 @@ class RunResult:
     def optimum(self) -> torch.Tensor:
         """Per execution: the makespan where proven optimal, ``inf`` where infeasible, else nan."""
         value = torch.full_like(self.makespan, math.nan, dtype=torch.float64)
-        proven = (self.solver_status == SolverStatus.OPTIMAL) & self.feasible
-        value = torch.where(proven, self.makespan.double(), value)
+        value = torch.where(self.optimal, self.makespan.double(), value)
         return torch.where(self.solver_status == SolverStatus.INFEASIBLE, math.inf, value)
 
     def summary(self, optimum: torch.Tensor | None = None) -> dict[str, float]:

@@ -82,6 +82,8 @@ def gap_to_bound_pct(
 
 
 #: Outcome classes of executions, a partition counted by :func:`outcome_counts`.
+#: What one execution came to, the one vocabulary from a solver's status to the results JSON
+#: (``status``, with ``optimal`` as its own flag) and the summary's counts.
 OUTCOMES: tuple[str, ...] = ("optimal", "feasible", "infeasible", "unknown")
 
 

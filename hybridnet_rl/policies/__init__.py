@@ -9,7 +9,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from hybridnet_rl.policies.base import DECODE_STRATEGIES, SchedulingPolicy
+from hybridnet_rl.policies.base import SchedulingPolicy
+from hybridnet_rl.policies.decoding import DECODE_STRATEGIES, get_decode_strategy
 from hybridnet_rl.policies.hetgat_scheduler import HetGATScheduler
 from hybridnet_rl.policies.hybridnet import HybridNetPolicy
 
@@ -47,6 +48,7 @@ def current_config(config: Mapping[str, Any]) -> dict[str, Any]:
 __all__ = [
     "ADDED_CONFIG_KEYS",
     "DECODE_STRATEGIES",
+    "get_decode_strategy",
     "POLICIES",
     "RETIRED_CONFIG_KEYS",
     "HetGATScheduler",

@@ -34,12 +34,12 @@ from hybridnet_rl.policies.decoding import (
     choose,
     deadline_limit,
     decode_state,
+    get_decode_strategy,
 )
 from hybridnet_rl.policies.graph import OBS_KEYS
 from hybridnet_rl.policies.hetgat import HetGATEncoder
 from hybridnet_rl.problem.partial import PartialSchedule
 
-DECODE_STRATEGIES: tuple[str, ...] = ("sample", "greedy", "best_of_k")
 #: Samples per problem of ``best_of_k`` unless told otherwise (the paper evaluates 8 and 16).
 DEFAULT_NUM_SAMPLES = 16
 DEFAULT_MAX_ROWS = 4096
@@ -291,12 +291,11 @@ class SchedulingPolicy(nn.Module, abc.ABC):
                 of the estimator's noise (see :func:`~hybridnet_rl.policies.decoding.best_of`;
                 0: under the estimates alone), drawn from ``generator``.
         """
-        if decode not in DECODE_STRATEGIES:
-            raise ValueError(f"decode must be one of {DECODE_STRATEGIES}, got {decode!r}")
+        strategy = get_decode_strategy(decode)
         check_scenarios(scenarios, scenario_scale, decode)
-        if decode == "best_of_k":
+        if strategy.ranked:
             k = self.num_samples if num_samples is None else num_samples
-            obs, out = self._rollout(td, "sample", k, generator)
+            obs, out = self._rollout(td, strategy.mode, k, generator)
             file_durations = td.get("file_durations", None)
             if file_durations is not None:
                 file_durations = file_durations.repeat_interleave(k, 0)
@@ -305,7 +304,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             )
             out = out.index(pick)
         else:
-            out = self.rollout(td, decode, 1, generator)
+            out = self.rollout(td, strategy.mode, 1, generator)
         return out.write(td)
 
     def make_actor(self) -> ProbabilisticActor:

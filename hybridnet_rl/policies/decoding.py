@@ -19,6 +19,7 @@ lower bound and only certain misses are masked. A row where no pair passes keeps
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -31,6 +32,37 @@ from hybridnet_rl.problem.partial import PartialSchedule
 from hybridnet_rl.problem.schedule import evaluate_schedule
 
 MODES: tuple[str, ...] = ("sample", "greedy", "teacher")
+
+
+@dataclass(frozen=True)
+class DecodeStrategy:
+    """How a policy turns its step distributions into a run's schedule.
+
+    Args:
+        mode: the per-step decision rule of :data:`MODES` the decoder runs with.
+        ranked: draw ``K`` schedules per problem and keep the best by the evaluator
+            (:func:`best_of`); otherwise one schedule per problem.
+    """
+
+    mode: str
+    ranked: bool = False
+
+
+#: The one registry of decode strategies (``--decode``, ``trainer.validation.decodes``).
+DECODE_STRATEGIES: dict[str, DecodeStrategy] = {
+    "sample": DecodeStrategy("sample"),
+    "greedy": DecodeStrategy("greedy"),
+    "best_of_k": DecodeStrategy("sample", ranked=True),
+}
+
+
+def get_decode_strategy(name: str) -> DecodeStrategy:
+    """The strategy registered as ``name`` (``ValueError``, one line, for an unknown one)."""
+    if name not in DECODE_STRATEGIES:
+        raise ValueError(f"decode must be one of {tuple(DECODE_STRATEGIES)}, got {name!r}")
+    return DECODE_STRATEGIES[name]
+
+
 INF = float("inf")
 #: Key of the whole schedule's log-probability (torchrl's default ``log_prob_key``).
 LOG_PROB_KEY = "sample_log_prob"
@@ -151,14 +183,22 @@ def choose(
     """One categorical decision per row from masked log-probabilities ``logp`` ``[R, C]``: a
     sample (``multinomial``'s, given its ``noise``), the mode, or the ``forced`` choice; and
     the probabilities where sampling computed them."""
-    if mode == "sample":
-        probs = logp.exp()
-        return (probs / noise).argmax(-1), probs
-    if mode == "greedy":
-        return logp.argmax(-1), None
-    if mode == "teacher":
-        return forced, None
-    raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if mode not in _CHOICES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    return _CHOICES[mode](logp, noise, forced)
+
+
+def _sample(logp, noise, forced):
+    probs = logp.exp()
+    return (probs / noise).argmax(-1), probs
+
+
+#: Per-step decision rule of each of :data:`MODES`.
+_CHOICES: dict[str, Callable] = {
+    "sample": _sample,
+    "greedy": lambda logp, noise, forced: (logp.argmax(-1), None),
+    "teacher": lambda logp, noise, forced: (forced, None),
+}
 
 
 def _stack(tensors: tuple[torch.Tensor, ...]) -> torch.Tensor:

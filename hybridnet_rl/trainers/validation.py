@@ -60,7 +60,7 @@ class Validator:
         bad = [d for d in decodes if d not in DECODE_STRATEGIES]
         if bad or not decodes:
             raise ValueError(
-                f"decodes must be a non-empty subset of {DECODE_STRATEGIES}, got {bad}"
+                f"decodes must be a non-empty subset of {tuple(DECODE_STRATEGIES)}, got {bad}"
             )
         self.problems = problems
         settings = RunSettings(seed=0) if settings is None else settings
