@@ -20,6 +20,8 @@ from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.solvers.base import GAVE_UP, SolverStatus, gave_up, no_schedule
 
+#: The results JSON's ``status`` per execution: :data:`~hybridnet_rl.metrics.OUTCOMES` with
+#: ``optimal`` folded into ``feasible`` (it has its own flag) and a stalled dispatcher named.
 STATUS_NAMES: tuple[str, ...] = ("feasible", "infeasible", "stalled", "unknown")
 
 
@@ -80,8 +82,7 @@ class RunResult:
     def optimum(self) -> torch.Tensor:
         """Per execution: the makespan where proven optimal, ``inf`` where infeasible, else nan."""
         value = torch.full_like(self.makespan, math.nan, dtype=torch.float64)
-        proven = (self.solver_status == SolverStatus.OPTIMAL) & self.feasible
-        value = torch.where(proven, self.makespan.double(), value)
+        value = torch.where(self.optimal, self.makespan.double(), value)
         return torch.where(self.solver_status == SolverStatus.INFEASIBLE, math.inf, value)
 
     def summary(self, optimum: torch.Tensor | None = None) -> dict[str, float]:
@@ -143,6 +144,8 @@ class Method(Protocol):
     """What :func:`run_method` runs: solvers and :class:`~hybridnet_rl.methods.PolicyMethod`."""
 
     name: str
+    #: The run's settings the method was built for and plans under.
+    settings: RunSettings
     #: The execution rule the method's schedules are meant for (see ``Solver``).
     restrict_same_time: bool
 
@@ -184,6 +187,7 @@ def run_method(
             f"and a restrict_same_time rule, not a {type(method).__name__}"
         )
     settings = RunSettings() if settings is None else settings
+    check_planned_for(method, settings)
     name = name or method.name
     rule = settings.restrict_same_time or method.restrict_same_time
     settings = settings.replace(restrict_same_time=rule)
@@ -222,6 +226,22 @@ def solve_chunk(
     chunk_settings = settings.replace(seed=(settings.seed or 0) + lo)
     env = MultiRoundSchedulingEnv(problems=part, settings=chunk_settings, device=device)
     return _run_chunk(method, env, part, settings.rounds, bar)
+
+
+def check_planned_for(method: Method, settings: RunSettings) -> None:
+    """Refuse (``ValueError``, one line) a method built for other settings than ``settings``:
+    it would plan under one semantics or seed and be scored under another."""
+    if method.settings == settings:
+        return
+    differ = [
+        f"{f.name} {getattr(method.settings, f.name)!r} vs {getattr(settings, f.name)!r}"
+        for f in fields(settings)
+        if getattr(method.settings, f.name) != getattr(settings, f.name)
+    ]
+    raise ValueError(
+        f"{method.name} was built for other run settings than it is run under "
+        f"({', '.join(differ)}); build it from the run's RunSettings"
+    )
 
 
 def _run_chunk(method, env, part, rounds, bar) -> dict[str, torch.Tensor]:
