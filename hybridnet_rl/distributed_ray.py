@@ -1,40 +1,33 @@
 """Ray as the distributed engine of ``label``, ``solve`` and ``benchmark`` (the ``ray`` extra).
 
-This module owns connecting to a Ray cluster and mapping chunks of problems to its workers. The
-work of a chunk is the local code's own: a label chunk is labelled by
-``hybridnet_rl.labels._Labeller`` problem by problem, a run chunk is solved by
-:func:`~hybridnet_rl.evaluation.solve_chunk` with the seed the local run gives it. So a run on
-Ray writes what the local run writes for the same seeds (up to run times, and up to what a
+This module owns connecting to a Ray cluster and mapping chunks of problems to its workers
+(:func:`map_chunks`). What a chunk's task runs is the local code's own function: a label
+chunk's rows (:func:`hybridnet_rl.labels.label_rows`), a run chunk
+(:func:`hybridnet_rl.evaluation.solve_chunk`, with the seed the local run gives it). So a run
+on Ray writes what the local run writes for the same seeds (up to run times, and up to what a
 wall-clock time limit cuts short, which two local runs do not share either).
 
-* :func:`label_chunks` yields each label chunk's rows as its task finishes, and
-  :func:`~hybridnet_rl.labels.write_label_set` writes it at once: a driver that dies loses only
-  the chunks in flight, and the same command continues the set.
-* :func:`run_chunks` solves :func:`~hybridnet_rl.evaluation.run_method`'s chunks on the cluster.
-  A method that draws from one random stream across its calls (a policy's sampling, ``random``,
-  ``hybridnet-search``; :func:`carries_random_state`) would draw differently when its chunks are
-  spread, so it is refused here; the CLI runs such a method in its own process and says so.
+* :func:`~hybridnet_rl.labels.write_label_set` writes each label chunk as its task finishes: a
+  driver that dies loses only the chunks in flight, and the same command continues the set.
+* :func:`~hybridnet_rl.evaluation.run_method` puts its chunks back in problem order. A method
+  that draws from one random stream across its calls (a policy's sampling, ``random``,
+  ``hybridnet-search``; :func:`carries_random_state`) would draw differently when its chunks
+  are spread, so it is refused there (:func:`check_spreadable`); the CLI runs such a method in
+  its own process and says so (:func:`spread_or_note`).
 
 A task whose worker dies is retried by Ray (:data:`MAX_RETRIES` times). Ray is imported only
-when a function here needs it, so the default install never does.
+when a function here needs it, so the default install never does; nothing of the package is
+imported here beyond its errors, so the modules that use this one import it lazily, one way.
 """
 
 from __future__ import annotations
 
 import random
 import socket
-from collections.abc import Iterator, Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Hashable, Iterator
+from typing import Any
 
 from hybridnet_rl.errors import UserError
-
-if TYPE_CHECKING:
-    import numpy as np
-    import torch
-    from tensordict import TensorDict
-
-    from hybridnet_rl.envs import RunSettings
-    from hybridnet_rl.labels import LabelConfig
 
 #: Times Ray reruns a chunk's task whose worker died (the machine went away, out of memory).
 MAX_RETRIES = 3
@@ -141,10 +134,44 @@ def spread_or_note(method, name: str, address: str, device) -> str | None:
     return address
 
 
-def _wait_all(ray, refs: dict, what: str) -> Iterator[tuple[Any, Any]]:
-    """``(key, result)`` of each task of ``refs`` (``{ref: key}``) as it finishes; on leaving
-    early the tasks still pending are cancelled."""
-    pending = dict(refs)
+# -- mapping chunks to workers ----------------------------------------------------------------
+
+
+def check_spreadable(method) -> None:
+    """Refuse (``ValueError``, one line) a method that :func:`carries_random_state`: spread
+    over workers it would draw otherwise than the local run."""
+    if carries_random_state(method):
+        raise ValueError(
+            f"{method.name}: draws from one random stream across problem chunks, so its chunks "
+            "cannot be spread over Ray workers with the local run's results; run it without Ray"
+        )
+
+
+def _on_one_thread(fn: Callable, *args):
+    """On a worker: ``fn(*args)`` with one torch thread (Ray reserved one CPU for the task)."""
+    import torch
+
+    torch.set_num_threads(1)
+    return fn(*args)
+
+
+def map_chunks(
+    fn: Callable,
+    shared: tuple,
+    tasks: dict[Hashable, tuple],
+    address: str,
+    what: str,
+    done: Callable[[Any], None] | None = None,
+) -> Iterator[tuple[Hashable, Any]]:
+    """``(key, fn(*shared, *tasks[key]))`` for every key of ``tasks``, each a Ray task of one
+    CPU on the cluster at ``address``, in the order they finish. ``shared`` is sent to the
+    cluster once; ``fn`` must be importable by the workers (a module-level function of the
+    package); ``done(result)`` runs as each one comes back (a progress bar); ``what`` names a
+    task in the error of one lost after its retries."""
+    ray = connect(address)
+    remote = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_on_one_thread)
+    refs = [ray.put(value) for value in shared]
+    pending = {remote.remote(fn, *refs, *args): key for key, args in tasks.items()}
     try:
         while pending:
             (ref,), _ = ray.wait(list(pending), num_returns=1)
@@ -157,82 +184,9 @@ def _wait_all(ray, refs: dict, what: str) -> Iterator[tuple[Any, Any]]:
                     f"--ray: {what} {key} lost after {MAX_RETRIES} retries ({cause}); rerun the "
                     "same command to continue"
                 ) from None
+            if done is not None:
+                done(value)
             yield key, value
     finally:
-        for ref in pending:
+        for ref in pending:  # left early (an error, a closed generator)
             ray.cancel(ref, force=True)
-
-
-# -- labelling --------------------------------------------------------------------------------
-
-
-def _label_chunk(config: LabelConfig, indices: list[int]) -> list[dict[str, np.ndarray]]:
-    """On a worker: the rows of problems ``indices``, as the local labeller writes them."""
-    import torch
-
-    from hybridnet_rl.labels import _Labeller
-
-    torch.set_num_threads(1)  # one CPU per task, as Ray reserved it; CP-SAT runs one worker
-    labeller = _Labeller(config)
-    return [labeller(index) for index in indices]
-
-
-def label_chunks(
-    config: LabelConfig, chunks: Sequence[int], address: str, bar=None
-) -> Iterator[tuple[int, list[dict[str, np.ndarray]]]]:
-    """``(chunk, its rows)`` for each of ``chunks``, labelled on the Ray cluster at
-    ``address``, in the order they finish (one CPU per chunk task); ``bar`` counts problems."""
-    ray = connect(address)
-    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_label_chunk)
-    config_ref = ray.put(config)
-    refs = {task.remote(config_ref, list(config.chunk_indices(c))): c for c in chunks}
-    for chunk, rows in _wait_all(ray, refs, "label chunk"):
-        if bar is not None:
-            bar.update(len(rows))
-        yield chunk, rows
-
-
-# -- solving ----------------------------------------------------------------------------------
-
-
-def _solve_chunk(method, problems: TensorDict, settings: RunSettings, lo: int, size: int):
-    """On a worker: :func:`~hybridnet_rl.evaluation.solve_chunk` on the CPU, one thread."""
-    import torch
-
-    from hybridnet_rl.evaluation import solve_chunk
-
-    torch.set_num_threads(1)
-    return solve_chunk(method, problems, settings, lo, size, "cpu")
-
-
-def run_chunks(
-    method,
-    problems: TensorDict,
-    settings: RunSettings,
-    starts: Sequence[int],
-    chunk_size: int,
-    address: str,
-    bar=None,
-) -> list[dict[str, torch.Tensor]]:
-    """:func:`~hybridnet_rl.evaluation.solve_chunk` of each chunk start in ``starts`` on the
-    Ray cluster at ``address`` (one CPU per chunk), in the order of ``starts``; ``bar`` counts
-    runs (problems x rounds).
-
-    Raises:
-        ValueError: ``method`` :func:`carries_random_state` (spread, it would draw otherwise).
-    """
-    if carries_random_state(method):
-        raise ValueError(
-            f"{method.name}: draws from one random stream across problem chunks, so its chunks "
-            "cannot be spread over Ray workers with the local run's results; run it without Ray"
-        )
-    ray = connect(address)
-    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_solve_chunk)
-    method_ref, problems_ref = ray.put(method), ray.put(problems)
-    refs = {task.remote(method_ref, problems_ref, settings, lo, chunk_size): lo for lo in starts}
-    out = {}
-    for lo, chunk in _wait_all(ray, refs, "the chunk of problems from"):
-        if bar is not None:
-            bar.update(len(chunk["makespan"]) * settings.rounds)
-        out[lo] = chunk
-    return [out[lo] for lo in starts]

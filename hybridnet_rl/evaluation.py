@@ -203,9 +203,14 @@ def run_method(
             solve_chunk(method, problems, settings, lo, chunk_size, device, bar) for lo in starts
         ]
     else:
-        from hybridnet_rl.distributed_ray import run_chunks  # the optional ray extra
+        from hybridnet_rl.distributed_ray import check_spreadable, map_chunks  # the ray extra
 
-        chunks = run_chunks(method, problems, settings, starts, chunk_size, ray, bar)
+        check_spreadable(method)
+        tasks = {lo: (lo, chunk_size, "cpu") for lo in starts}
+        shared = (method, problems, settings)
+        runs = lambda chunk: bar.update(chunk["makespan"].numel())  # noqa: E731  (P x R runs)
+        out = dict(map_chunks(solve_chunk, shared, tasks, ray, "the chunk from problem", runs))
+        chunks = [out[lo] for lo in starts]
     bar.close()
     fields = {key: torch.cat([c[key] for c in chunks]) for key in chunks[0]}
     return RunResult(method=name, horizon=problems["horizon"].unsqueeze(-1), **fields)

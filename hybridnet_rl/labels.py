@@ -184,6 +184,11 @@ class _Labeller:
         return {key: value.numpy() for key, value in row.items()}
 
 
+def label_rows(config: LabelConfig, indices: list[int]) -> list[dict[str, np.ndarray]]:
+    """The rows of problems ``indices`` of ``config`` (a Ray task's chunk)."""
+    return list(map(_Labeller(config), indices))
+
+
 _WORKER: _Labeller | None = None
 
 
@@ -336,9 +341,12 @@ def write_label_set(
         disable=not progress,
     )
     if ray is not None:
-        from hybridnet_rl.distributed_ray import label_chunks  # the optional ray extra
+        from hybridnet_rl.distributed_ray import map_chunks  # the optional ray extra
 
-        labelled = label_chunks(config, todo, ray, bar)
+        tasks = {c: (list(config.chunk_indices(c)),) for c in todo}
+        labelled = map_chunks(
+            label_rows, (config,), tasks, ray, "label chunk", lambda rows: bar.update(len(rows))
+        )
     else:
         labelled = _by_chunk(config, todo, results, bar)
     written = 0

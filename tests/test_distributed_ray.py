@@ -18,8 +18,8 @@ import torch
 from hybridnet_rl.cli import main
 from hybridnet_rl.distributed_ray import carries_random_state
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import ProblemGenerator
 from hybridnet_rl.methods import build_method, method_names
+from hybridnet_rl.problem.generator import ProblemGenerator
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Tiny problems: CP-SAT proves each optimal in milliseconds, so its runs repeat exactly.
