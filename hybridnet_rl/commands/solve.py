@@ -46,11 +46,12 @@ def run(args: argparse.Namespace) -> int:
         )
     result = run_from_args(method, problems, settings, args, args.method)
     summary = result.summary()
-    # --ray is left out: where the problems ran changes no result
+    # --ray is left out: where the problems ran changes no result; --chunk-size where not given
+    unused = ("overrides", "command", "ray", *(("chunk_size",) if args.chunk_size is None else ()))
     recorded = {
         key: (str(v) if isinstance(v, Path) else v)
         for key, v in vars(args).items()
-        if not key.startswith("_") and key not in ("overrides", "command", "ray")
+        if not key.startswith("_") and key not in unused
     }
     recorded["rounds"] = settings.rounds
     payload = {
