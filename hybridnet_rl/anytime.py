@@ -84,6 +84,7 @@ class _Recorder:
     def __init__(self, method) -> None:
         self.method = method
         self.name = method.name
+        self.settings = method.settings
         self.restrict_same_time = method.restrict_same_time
         self.incumbents: list[torch.Tensor] = []
 
