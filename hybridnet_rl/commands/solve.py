@@ -21,6 +21,7 @@ from hybridnet_rl.commands.common import (
     run_settings,
     write_json,
 )
+from hybridnet_rl.distributed_ray import add_ray_argument
 from hybridnet_rl.solvers.cpsat_rounds import plan_records, plan_summary
 
 
@@ -28,6 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", required=True, help="solver or policy name")
     add_problem_arguments(parser)
     add_run_arguments(parser)
+    add_ray_argument(parser, chunk_size=True)
     parser.add_argument("--out", type=Path, required=True, help="results JSON file")
 
 
@@ -45,14 +47,16 @@ def run(args: argparse.Namespace) -> int:
         )
     result = run_from_args(method, problems, settings, args, args.method)
     summary = result.summary()
+    # --ray is left out: where the problems ran changes no result; --chunk-size and --horizon
+    # (only the learning-aware planners read it) where not given
+    unused = ("overrides", "command", "ray")
+    unused += tuple(key for key in ("chunk_size", "horizon") if getattr(args, key) is None)
     recorded = {
         key: (str(v) if isinstance(v, Path) else v)
         for key, v in vars(args).items()
-        if not key.startswith("_") and key not in ("overrides", "command")
+        if not key.startswith("_") and key not in unused
     }
     recorded["rounds"] = settings.rounds
-    if recorded.get("horizon") is None:  # only the learning-aware planners read it
-        recorded.pop("horizon", None)
     payload = {
         "method": args.method,
         "settings": recorded,
