@@ -31,6 +31,7 @@ from tensordict import TensorDict
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
+from hybridnet_rl.fileio import save_figure
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.policies import POLICIES
 from hybridnet_rl.solvers.base import SolverStatus
@@ -334,5 +335,5 @@ def plot(points: Sequence[Point], path, title: str) -> None:
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

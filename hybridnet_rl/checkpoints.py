@@ -20,16 +20,14 @@ moment leaves either the previous file or the new one, never a partial file.
 from __future__ import annotations
 
 import hashlib
-import os
 import pickle
-import tempfile
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from typing import BinaryIO
 
 import torch
 
+from hybridnet_rl.fileio import write_atomically
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy, current_config, get_policy
 from hybridnet_rl.policies.hybridnet import ASSIGNMENT_MODULE, DYNAMIC_MODULE
 
@@ -117,40 +115,6 @@ def checksum(state: Mapping) -> str:
     digest = hashlib.sha256()
     _feed(digest, {k: v for k, v in state.items() if k != "checksum"})
     return CHECKSUM_PREFIX + digest.hexdigest()
-
-
-def write_atomically(path: str | Path, write: Callable[[BinaryIO], object]) -> Path:
-    """Create ``path`` through ``write(handle)`` on a temporary file in the same folder,
-    flushed to disk and renamed over ``path``: a kill leaves the previous file or the new one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    for stale in path.parent.glob(f".{path.name}.*.tmp"):  # left by a write that was killed
-        stale.unlink(missing_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)  # make the rename itself durable
-    return path
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # platforms without directory handles (Windows)
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def write_checkpoint(state: Mapping, path: str | Path) -> Path:

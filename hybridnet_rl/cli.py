@@ -11,6 +11,7 @@ answers without loading torch.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 
@@ -27,11 +28,25 @@ COMMANDS: dict[str, str] = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (the usage block only with ``--help``)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
+
+
 def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser. Only the sub-commands in ``commands`` (default: all) get their arguments (and
     their module imported); the others are listed with their help line."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hybridnet-rl", description="Learn and benchmark schedules for human-robot teams."
+    )
+    parser.add_argument(
+        "--max-memory",
+        metavar="SIZE",
+        default=None,
+        help="refuse runs whose estimated memory exceeds SIZE (8G, 512M; default: this "
+        "machine's memory)",
     )
     parser.add_argument(
         "--threads",
@@ -62,13 +77,22 @@ def main(argv: list[str] | None = None) -> int:
     if extra and args.command != "train":
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.overrides = extra
+    from hybridnet_rl import limits
+
+    try:
+        limits.check_threads(args.threads)
+        limits.set_memory_limit(
+            None if args.max_memory is None else limits.parse_size(args.max_memory)
+        )
+    except UserError as err:
+        parser.exit(2, f"hybridnet-rl: error: {err}\n")
     import torch
 
     from hybridnet_rl.generator import GenerationError
     from hybridnet_rl.io import ReferenceFormatError
     from hybridnet_rl.problem import ProblemError
 
-    torch.set_num_threads(max(1, args.threads))
+    torch.set_num_threads(args.threads)
     try:
         return int(args._run(args) or 0)
     except (
@@ -78,7 +102,21 @@ def main(argv: list[str] | None = None) -> int:
         ReferenceFormatError,
         GenerationError,
     ) as err:
-        print(f"hybridnet-rl {args.command}: error: {err}", file=sys.stderr)
+        print(f"hybridnet-rl {args.command}: error: {' '.join(str(err).split())}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        if err.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES):
+            raise
+        # the writes are atomic (hybridnet_rl.fileio): earlier files are left as they were
+        where = f" ({err.filename})" if err.filename else ""
+        print(f"hybridnet-rl {args.command}: error: {err.strerror}{where}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(
+            f"hybridnet-rl {args.command}: error: out of memory; lower the problem count, "
+            "size, --samples or --scenarios (or --max-memory to be refused earlier)",
+            file=sys.stderr,
+        )
         return 2
     except KeyboardInterrupt:
         print(f"hybridnet-rl {args.command}: interrupted", file=sys.stderr)

@@ -17,6 +17,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.fileio import save_figure
 from hybridnet_rl.schedule import FAILURES
 
 ROBOT_COLOUR, HUMAN_COLOUR, LATE_COLOUR, WAIT_COLOUR = "#4c72b0", "#dd8452", "#c44e52", "0.4"
@@ -146,7 +147,7 @@ def draw_gantt(
     fig.tight_layout()
     if path is not None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, dpi=120)
     return fig
 
 

@@ -395,7 +395,8 @@ class ProblemGenerator:
         """Candidate absolute deadlines ``[P, N]`` (``inf``: none)."""
         rng = self.rng
         has = (rng.random(real.shape) <= self.deadline_prob) & real
-        last = np.round(10 * n / max(self.num_robots, 1)).astype(np.int64)
+        # at least 1: a team of many robots per task would round the deadline window to 0
+        last = np.maximum(np.round(10 * n / max(self.num_robots, 1)), 1).astype(np.int64)
         drawn = rng.integers(1, last[:, None] + 1, size=real.shape)
         return np.where(has, drawn, np.inf)
 

@@ -351,6 +351,8 @@ def load_data(spec: str | Path, limit: int | None = None) -> list[ProblemSpec]:
         ReferenceFormatError: a malformed file (``file:line: cause``).
     """
     text = str(spec)
+    if not text.strip():  # Path("") is the current folder, which nobody means
+        raise FileNotFoundError("an empty data spec names no folder or problem file")
     if text.startswith(PAPER_PREFIX):
         return _load_paper(text.removeprefix(PAPER_PREFIX), limit)
     path = Path(spec)

@@ -59,6 +59,7 @@ import torch
 from tensordict import TensorDict
 from tqdm.auto import tqdm
 
+from hybridnet_rl.fileio import LOCK_FILE, lock_folder, write_json
 from hybridnet_rl.generator import ProblemGenerator
 from hybridnet_rl.schedule import evaluate_schedule
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule
@@ -241,14 +242,11 @@ def prepare_folder(folder: Path, config: LabelConfig) -> list[int]:
                 f"{folder}: holds labels of another command ({'; '.join(changes)}); rerun the "
                 "same command to continue it, or label into another folder"
             )
-    elif folder.is_dir() and any(folder.iterdir()):
+    elif folder.is_dir() and any(p.name != LOCK_FILE for p in folder.iterdir()):
         raise LabelError(f"{folder}: not empty and not a label folder (no {MANIFEST})")
     else:
-        folder.mkdir(parents=True, exist_ok=True)
         payload = {"format": FORMAT, "version": VERSION, **config.to_dict()}
-        tmp = folder / f".{MANIFEST}.tmp"
-        tmp.write_text(json.dumps(payload, indent=1) + "\n")
-        os.replace(tmp, manifest)
+        write_json(manifest, payload)
     for stale in folder.glob(".chunk_*.tmp"):  # left by a run that was killed mid-chunk
         shutil.rmtree(stale, ignore_errors=True)
     done = set(done_chunks(folder, config))
@@ -309,6 +307,13 @@ def write_label_set(
         LabelError: ``folder`` holds something other than this label set.
     """
     folder = Path(folder)
+    with lock_folder(folder, "label folder"):  # a second labeller is refused, not interleaved
+        return _write_label_set(folder, config, workers, progress, max_chunks)
+
+
+def _write_label_set(
+    folder: Path, config: LabelConfig, workers: int, progress: bool, max_chunks: int | None
+) -> int:
     missing = prepare_folder(folder, config)
     todo = missing[:max_chunks]
     indices = [i for c in todo for i in config.chunk_indices(c)]

@@ -26,6 +26,7 @@ from hybridnet_rl.commands.common import (
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import Method, RunResult
+from hybridnet_rl.fileio import write_text
 from hybridnet_rl.paper.report import markdown_table, plot_summary
 from hybridnet_rl.paper.settings import QUICK_OUT_DIR
 from hybridnet_rl.policies import POLICIES
@@ -122,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     if gave_up:
         header += f"\n\n{'; '.join(gave_up)}: counted infeasible."
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "table.md").write_text(f"{header}\n\n{table}\n")
+    write_text(args.out / "table.md", f"{header}\n\n{table}\n")
     ceiling = optimum_makespan = None
     if not args.no_ceiling:
         ceiling = summaries[CEILING_METHOD].get("feasibility_pct")
@@ -166,7 +167,7 @@ def run_anytime(args: argparse.Namespace) -> int:
     )
     title = f"{source}: {len(names)} problems, 1 round, {settings.semantics} semantics"
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "anytime.md").write_text(markdown(points, title) + "\n")
+    write_text(args.out / "anytime.md", markdown(points, title) + "\n")
     plot(points, args.out / "anytime.png", title)
     write_json(args.out / "anytime.json", {"title": title, "points": [vars(p) for p in points]})
     print(f"{markdown(points, title)}\n\nwrote {args.out}/anytime.md, anytime.png, anytime.json")

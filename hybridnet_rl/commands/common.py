@@ -17,8 +17,10 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
+from hybridnet_rl.fileio import write_text
 from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
 from hybridnet_rl.io import load_data
+from hybridnet_rl.limits import check_evaluation, check_seed_range, most
 from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name, takes_checkpoint
 from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
 from hybridnet_rl.problem import ProblemSpec, problem_batch
@@ -160,9 +162,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def check_seed(seed: int, flag: str = "--seed") -> None:
-    # numpy's generators refuse negative seeds deep inside the run.
-    if seed < 0:
-        raise UserError(f"{flag} {seed}: a seed must be a non-negative integer")
+    # numpy's generators refuse negative seeds deep inside the run, torch's overflow above 2**64
+    check_seed_range(seed, flag)
 
 
 def check_time_limit(time_limit: float) -> None:
@@ -210,8 +211,10 @@ def check_run_arguments(args: argparse.Namespace) -> None:
         raise UserError(f"--samples must be at least 1, got {args.samples}")
     if args.scenarios is not None and args.scenarios < 0:
         raise UserError(f"--scenarios must be at least 0, got {args.scenarios}")
-    if args.scenario_scale is not None and not args.scenario_scale > 0:
-        raise UserError(f"--scenario-scale must be positive, got {args.scenario_scale}")
+    if args.scenario_scale is not None and not 0 < args.scenario_scale < math.inf:
+        raise UserError(
+            f"--scenario-scale must be a positive, finite number, got {args.scenario_scale}"
+        )
     check_seed(args.seed)
     if args.time_limit is not None:
         check_time_limit(args.time_limit)
@@ -277,6 +280,9 @@ def load_problems(args: argparse.Namespace) -> ProblemSet:
         raise UserError("--limit must be at least 1")
     if args.data is None:
         scale, count, seed = parse_generate(args.generate)
+        generator = generator_from_args(args, scale, seed)
+        agents = most(generator.num_robots) + most(generator.num_humans)
+        _check_size(args, count, most(generator.num_tasks), agents)
         return generated_problems(args, scale, count, seed, args.limit)
     given = [f"--{flag}" for flag in _TEAM_FLAGS if getattr(args, flag) is not None]
     if given:
@@ -285,7 +291,24 @@ def load_problems(args: argparse.Namespace) -> ProblemSet:
         specs = load_data(args.data, limit=args.limit)
     except FileNotFoundError as err:
         raise UserError(f"--data {err}") from None
+    tasks, agents = max(s.num_tasks for s in specs), max(s.num_agents for s in specs)
+    _check_size(args, len(specs), tasks, agents)
     return ProblemSet(problem_batch(specs), [s.name for s in specs], str(args.data))
+
+
+def _check_size(args: argparse.Namespace, count: int, tasks: int, agents: int) -> None:
+    """Refuse, before any work, a run whose problems, samples and rounds would not fit memory."""
+    count = min(count, args.limit or count)
+    rounds = rounds_of(args) if hasattr(args, "semantics") else 1
+    names = [
+        getattr(args, "method", None) or "",
+        *(getattr(args, "methods", None) or "").split(","),
+    ]
+    # K samples and scenarios weigh only on the methods that run a policy
+    sampled = any(takes_checkpoint(name.split(":")[0]) for name in names)
+    samples = getattr(args, "samples", 1) if sampled else 1
+    scenarios = (getattr(args, "scenarios", None) or 0) if sampled else 0
+    check_evaluation(count, tasks, agents, samples, scenarios, rounds)
 
 
 def run_settings(args: argparse.Namespace) -> RunSettings:
@@ -375,9 +398,9 @@ def run_from_args(
 
 def write_json(path: Path, payload: dict) -> None:
     """Write ``payload`` as JSON that stays readable at hundreds of problems: one key per line
-    down to the lists, and one line per list item (a per-problem record, a schedule)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(_json(payload, 0) + "\n")
+    down to the lists, and one line per list item (a per-problem record, a schedule). Strict
+    JSON (NaN and infinities as ``null``), written atomically: a failed write keeps the old file."""
+    write_text(path, _json(payload, 0) + "\n")
 
 
 def _json(value, depth: int, in_list: bool = False) -> str:
@@ -388,7 +411,7 @@ def _json(value, depth: int, in_list: bool = False) -> str:
     if isinstance(value, list) and value and any(isinstance(v, dict) for v in value):
         items = [f"{inner}{_json(v, depth + 1, in_list=True)}" for v in value]
         return "[\n" + ",\n".join(items) + f"\n{pad}]"
-    return json.dumps(_rounded(value))
+    return json.dumps(_rounded(value), allow_nan=False)
 
 
 def _one_line(value: dict, in_list: bool) -> bool:
@@ -405,9 +428,10 @@ def _has_dict(value) -> bool:
 
 
 def _rounded(value):
-    """Floats to 7 significant digits (float32 results print as 224.88, not 224.8800048...)."""
+    """Floats to 7 significant digits (float32 results print as 224.88, not 224.8800048...);
+    NaN and infinities become ``None`` (strict JSON has no such numbers)."""
     if isinstance(value, float):
-        return float(f"{value:.7g}")
+        return float(f"{value:.7g}") if math.isfinite(value) else None
     if isinstance(value, dict):
         return {k: _rounded(v) for k, v in value.items()}
     if isinstance(value, list | tuple):

@@ -20,6 +20,7 @@ from hybridnet_rl.commands.common import (
     run_settings,
 )
 from hybridnet_rl.errors import UserError
+from hybridnet_rl.fileio import write_text
 from hybridnet_rl.gantt import draw_gantt
 from hybridnet_rl.generator import PRESETS
 from hybridnet_rl.paper.report import markdown_table
@@ -55,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"\n{source}, {settings.rounds} round(s)\n")
     print(table)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "table.md").write_text(table + "\n")
+    write_text(args.out / "table.md", table + "\n")
     shown = methods[0]
     last = settings.rounds - 1
     feasible = results[shown].feasible[:, last].nonzero().flatten().tolist()

@@ -1,7 +1,8 @@
 """``hybridnet-rl generate``: write random problems in the reference file format.
 
-A folder that already holds problems is refused unless ``--overwrite`` is given; then its old
-problem files are removed first, so no problem of an earlier run is left beside the new ones.
+A folder that already holds problems is refused unless ``--overwrite`` is given; then the new
+set is written into a fresh folder that replaces the old one whole (its other files are kept), so
+no problem of an earlier run is left beside the new ones and a failed write changes nothing.
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ from hybridnet_rl.commands.common import (
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
+from hybridnet_rl.fileio import replace_folder
 from hybridnet_rl.generator import LEARNING_SETTINGS
 from hybridnet_rl.io import problem_set_files, save_folder
+from hybridnet_rl.limits import check_evaluation, most
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,11 +50,18 @@ def run(args: argparse.Namespace) -> int:
             f"--out {args.out}: already holds problems ({len(old)} files); pass --overwrite to "
             "replace them or choose another folder"
         )
+    odd = next((path for path in old if not path.is_file()), None)
+    if odd is not None:
+        raise UserError(f"--out {args.out}: {odd.name} is not a problem file; move it away first")
     generator = generator_from_args(args, args.scale, args.seed, learning=args.learning)
+    agents = most(generator.num_robots) + most(generator.num_humans)
+    check_evaluation(args.count, most(generator.num_tasks), agents)
     specs, what = draw_problems(generator, args.count)
-    for path in old:
-        path.unlink()
-    paths = save_folder(specs, args.out)
+    replaced = set(old)
+    # the new set is written beside the folder and swapped in whole: a failure (a full disk)
+    # leaves the old problems as they were; the folder's other files move across
+    with replace_folder(args.out, keep=lambda entry: entry not in replaced) as new:
+        paths = save_folder(specs, new)
     replaced = f" (replaced {len(old)} old problem files)" if old else ""
     print(f"wrote {len(paths)} {generator.label} problems ({what}) to {args.out}{replaced}")
     return 0

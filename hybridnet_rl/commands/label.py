@@ -29,6 +29,7 @@ from hybridnet_rl.labels import (
     LabelSet,
     write_label_set,
 )
+from hybridnet_rl.limits import check_label_size, most
 
 #: Defaults: CP-SAT's seconds per problem, problems per chunk.
 DEFAULT_TIME_LIMIT = 10.0
@@ -72,6 +73,12 @@ def label_config(args: argparse.Namespace) -> LabelConfig:
     if args.chunk_size < 1:
         raise UserError(f"--chunk-size {args.chunk_size}: must be at least 1")
     generator = generator_from_args(args, args.preset, args.seed, learning=args.learning)
+    check_label_size(
+        args.num,
+        args.chunk_size,
+        most(generator.num_tasks),
+        generator.num_robots + generator.num_humans,
+    )
     return LabelConfig.of(generator, args.seed, args.num, float(args.time_limit), args.chunk_size)
 
 

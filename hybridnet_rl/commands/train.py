@@ -15,6 +15,7 @@ validation adjusted makespan), both usable as ``solve --checkpoint``.
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -25,11 +26,15 @@ from omegaconf.errors import OmegaConfBaseException
 from hybridnet_rl.checkpoints import load_training_state, write_atomically
 from hybridnet_rl.configs import GROUPS
 from hybridnet_rl.errors import UserError
+from hybridnet_rl.fileio import acquire_lock
+from hybridnet_rl.limits import check_references
 from hybridnet_rl.trainers.build import compose_config, run_name
 from hybridnet_rl.trainers.config import entry_config
 from hybridnet_rl.trainers.schema import ConfigError, check_config, check_targets
 
 RUNS_DIR = Path("runs")
+#: Files whose presence means a folder already holds a run.
+RUN_FILES = ("last.pt", "config.yaml", "csv", "policy.pt")
 INTERRUPTED_EXIT = 130
 
 
@@ -165,8 +170,11 @@ def launch(
         print(OmegaConf.to_yaml(cfg), end="")
         return 0
     out_dir = Path(cfg.out_dir)
-    if resume is None and (out_dir / "last.pt").exists():
+    # held until this process ends: a second run on the folder is refused, not interleaved
+    lock = acquire_lock(out_dir, "run folder") if _is_rank_zero() else None
+    if resume is None and any((out_dir / name).exists() for name in RUN_FILES):
         raise UserError(f"{out_dir} already holds a run; pass --resume {out_dir} to continue it")
+    check_references(cfg)
     extra = {"resume": str(resume), "wandb_id": wandb_id} if resume is not None else {}
     try:
         trainer = instantiate_trainer(entry_config(cfg, **extra))
@@ -189,4 +197,10 @@ def launch(
         print(f"interrupted at step {result.step}; continue: {command} --resume {out_dir}")
         return INTERRUPTED_EXIT
     print(f"done: {out_dir / 'policy.pt'} (final), {out_dir / 'best.pt'} (best validation)")
+    del lock
     return 0
+
+
+def _is_rank_zero() -> bool:
+    """True outside torchrun and on its rank 0 (the rank that writes the run folder)."""
+    return os.environ.get("RANK", "0") == "0"

@@ -32,6 +32,7 @@ from hybridnet_rl.checkpoints import CHECKPOINT_DIR
 from hybridnet_rl.constants import EXACT
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult
+from hybridnet_rl.fileio import save_figure, write_text
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.humans import expected_durations, human_cells
 from hybridnet_rl.paper.experiments import status_counts
@@ -217,7 +218,7 @@ def run_learning_benchmark(
         fallback_label=policies[-1][1] if policies and not aware else None,
         timing=elapsed_note(elapsed, runner.cache_dir),
     )
-    (out / RESULTS_FILE).write_text(learning_markdown(report))
+    write_text(out / RESULTS_FILE, learning_markdown(report))
     log(f"wrote {out / RESULTS_FILE} ({elapsed / 60:.1f} min)")
     return {"rounds": summary}
 
@@ -269,7 +270,7 @@ def _plot(results, bound, durations, rounds, path: Path) -> None:
     right.legend(fontsize=7)
     fig.suptitle(f"Gradual human learning, R = {rounds}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

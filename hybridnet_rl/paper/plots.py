@@ -6,6 +6,7 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from hybridnet_rl.fileio import save_figure
 from hybridnet_rl.paper.settings import NOT_TRAINED
 from hybridnet_rl.paper.tables import Line, Stat
 
@@ -27,7 +28,7 @@ def _pyplot():
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     _pyplot().close(fig)
     return path
 

@@ -6,6 +6,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+from hybridnet_rl.fileio import save_figure
 from hybridnet_rl.paper.tables import simple_table, stat_cell
 
 #: (summary key, column title, decimals) of the benchmark table.
@@ -63,6 +64,6 @@ def plot_summary(
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path

@@ -8,6 +8,7 @@ from pathlib import Path
 import torch
 
 from hybridnet_rl.constants import SCALES
+from hybridnet_rl.fileio import write_text
 from hybridnet_rl.paper.document import PaperResults, markdown
 from hybridnet_rl.paper.experiments import table_i, table_ii
 from hybridnet_rl.paper.plots import plot_groups, plot_times
@@ -124,7 +125,7 @@ def reproduce(
         timing=elapsed_note(elapsed, cache_dir),
     )
     write_plots(results, out)
-    (out / TABLES_FILE).write_text(markdown(results))
+    write_text(out / TABLES_FILE, markdown(results))
     _log(f"wrote {out / TABLES_FILE} ({elapsed / 60:.1f} min)")
     if learning:
         from hybridnet_rl.paper.learning import run_learning_benchmark
