@@ -116,7 +116,8 @@ def sample_durations(
         td: problem batch with the learning-curve keys.
         repetitions: ``[B, N, M]`` earlier executions (default ``td["repetitions"]``).
         generator: source of randomness (default: torch's global generator).
-        clip: ``(low, high)`` duration range or ``None``.
+        clip: ``(low, high)`` duration range (numbers, or ``[B, 1, 1]`` tensors: one range per
+            problem, see :func:`problem_duration_range`) or ``None``.
 
     Returns:
         ``[B, N, M]`` durations; robot and padding cells equal ``td["durations"]``.
@@ -127,10 +128,34 @@ def sample_durations(
     beta = _normal(td["lc_beta"], td["lc_beta_std"], generator).clamp_min(0.0)
     drawn = learning_curve(c, k, beta, reps)
     low, high = clip if clip is not None else (1.0, float("inf"))
-    if not 0 < low <= high:
+    if not bool((0 < torch.as_tensor(low)).all() and (torch.as_tensor(low) <= high).all()):
         raise ValueError(f"clip must satisfy 0 < low <= high, got {clip}")
     drawn = drawn.clamp(low, high)
     return torch.where(human_cells(td), drawn, td["durations"])
+
+
+def problem_duration_range(
+    td: TensorDictBase, declared: tuple[float, float]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per problem, the range its stochastic draws are clipped to: the ``declared`` range (the
+    generator's, or the reference's 15..100) widened to cover the problem's own durations.
+
+    The own durations are every real cell's expected and file duration and, for humans, the
+    learning curve's floor ``c``. A problem inside the declared range keeps it exactly; one with
+    a 500-unit task or 5-unit tasks is not pulled to 100 or 15.
+
+    Returns:
+        ``low``, ``high``: ``[B, 1, 1]`` tensors.
+    """
+    real = td["task_mask"].unsqueeze(-1) & td["agent_mask"].unsqueeze(-2)
+    cells = [td["durations"], td["file_durations"]]
+    floor = torch.where(human_cells(td) & (td["lc_c"] > 0), td["lc_c"], td["durations"])
+    inf = torch.tensor(float("inf"), device=real.device)
+    own_low = torch.stack([*cells, floor]).amin(0).where(real, inf)
+    own_high = torch.stack(cells).amax(0).where(real, -inf)
+    low = own_low.flatten(1).amin(1).clamp(max=declared[0]).clamp(min=1.0)
+    high = own_high.flatten(1).amax(1).clamp(min=declared[1])
+    return low.view(-1, 1, 1), high.view(-1, 1, 1)
 
 
 def estimator_std(repetitions: torch.Tensor) -> torch.Tensor:

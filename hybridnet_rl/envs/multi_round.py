@@ -14,7 +14,12 @@ from hybridnet_rl.envs.actions import random_schedule
 from hybridnet_rl.envs.reward import schedule_reward
 from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.generator import ProblemGenerator, get_generator
-from hybridnet_rl.humans import estimate_durations, expected_durations, sample_durations
+from hybridnet_rl.humans import (
+    estimate_durations,
+    expected_durations,
+    problem_duration_range,
+    sample_durations,
+)
 from hybridnet_rl.schedule import evaluate_schedule
 
 #: Evaluation results written by every step (and their initial values at reset).
@@ -69,8 +74,9 @@ class MultiRoundSchedulingEnv(EnvBase):
         settings: the :class:`~hybridnet_rl.envs.RunSettings` (rounds, semantics, stochastic
             durations, estimator noise, execution rule, infeasible coefficient, seed); default
             ``RunSettings()``. Read them back as ``env.settings``.
-        duration_range: clip range of stochastic draws (default: the generator's range, or
-            ``MIN_DURATION..MAX_DURATION``).
+        duration_range: declared range of stochastic draws (default: the generator's range,
+            or ``MIN_DURATION..MAX_DURATION``); each problem's draws are clipped to it widened
+            to the problem's own durations (:func:`~hybridnet_rl.humans.problem_duration_range`).
         device: device of all tensors.
     """
 
@@ -212,7 +218,8 @@ class MultiRoundSchedulingEnv(EnvBase):
         durations = td["durations"]
         settings = self.settings
         if settings.stochastic:
-            durations = sample_durations(td, generator=self.rng, clip=self.duration_range)
+            clip = problem_duration_range(td, self.duration_range)
+            durations = sample_durations(td, generator=self.rng, clip=clip)
         result = evaluate_schedule(
             td,
             action,
