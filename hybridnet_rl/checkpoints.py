@@ -216,17 +216,57 @@ def load_policy(path: str | Path, policy: str | None = None) -> SchedulingPolicy
         raise CheckpointError(f"{path}: holds a {name!r} policy, not {policy!r}")
     if name not in POLICIES:
         raise CheckpointError(f"{path}: unknown policy {name!r}; choose from {sorted(POLICIES)}")
+    config = current_config(state["config"])
+    check_stored_config(config, path)
     try:
-        model = get_policy(name, **current_config(state["config"]))
+        model = get_policy(name, **config)
     except (TypeError, ValueError) as err:
         raise CheckpointError(f"{path}: config does not fit policy {name!r}: {err}") from err
+    _check_shapes(model.state_dict(), state["state_dict"], path)
     try:
         model.load_state_dict(state["state_dict"])
     except RuntimeError as err:
-        raise CheckpointError(
-            f"{path}: weights do not match a {name!r} policy with config {state['config']}: {err}"
-        ) from err
+        raise CheckpointError(f"{path}: weights do not fit a {name!r} policy") from err
     return model
+
+
+def check_stored_config(config: Mapping, path: str | Path) -> None:
+    """Check a stored policy config with training's rules (``policy.*`` of the schema) and its
+    model size against the memory limit, before anything is built.
+
+    Raises:
+        CheckpointError: the first value out of range, or a model too large.
+    """
+    from hybridnet_rl import limits
+    from hybridnet_rl.trainers.schema import RULES  # the schema imports this module
+
+    for key, value in config.items():
+        rule = RULES.get(f"policy.{key}")
+        cause = rule(value) if rule is not None else None
+        if cause is not None:
+            raise CheckpointError(f"{path}: stored policy.{key}={value!r}: {cause}")
+    need, limit = limits.policy_bytes(config), limits.memory_limit()
+    if need > limit:
+        raise CheckpointError(
+            f"{path}: its policy would need about {limits.human_size(need)} of memory (config "
+            f"{dict(config)}), above the limit of {limits.human_size(limit)}"
+        )
+
+
+def _check_shapes(expected: Mapping, stored: Mapping, path: str | Path) -> None:
+    """Name the first tensor that is missing, unexpected or of another shape (one line)."""
+    for key, tensor in expected.items():
+        if key not in stored:
+            raise CheckpointError(f"{path}: weights lack tensor {key!r}")
+        shape = getattr(stored[key], "shape", None)
+        if shape != tensor.shape:
+            raise CheckpointError(
+                f"{path}: tensor {key!r} has shape {list(shape or [])}, the policy's is "
+                f"{list(tensor.shape)}"
+            )
+    extra = next((key for key in stored if key not in expected), None)
+    if extra is not None:
+        raise CheckpointError(f"{path}: weights hold an unexpected tensor {extra!r}")
 
 
 #: Policy options a run may switch on over a checkpoint trained without them, with the module
@@ -316,6 +356,14 @@ def load_training_state(path: str | Path) -> dict:
     missing = [key for key in TRAINING_KEYS if key not in state]
     if missing:
         raise CheckpointError(f"{path}: training checkpoint lacks {missing}")
+    steps = ((state.get("train_config") or {}).get("trainer") or {}).get("steps")
+    step = state["step"]
+    if not isinstance(step, int) or step < 0 or (isinstance(steps, int) and step > steps):
+        raise CheckpointError(
+            f"{path}: step {step!r} is not a step of its run (0..{steps} steps); the file is "
+            "damaged or was edited"
+        )
+    check_stored_config(current_config(state["config"]), path)
     return state
 
 

@@ -114,6 +114,21 @@ def _task_id(path: str, lineno: int, value: float, n: int) -> int:
     return _integer(path, lineno, "task id", value, 1, n) - 1
 
 
+#: Bytes a file may spend per value it can hold (digits, sign, point, spaces, comments aside).
+BYTES_PER_VALUE = 64
+
+
+def _bounded(path: str, data: bytes | None, values: int) -> bytes | None:
+    """``data``, refused before parsing when it is far longer than ``values`` numbers need."""
+    most = BYTES_PER_VALUE * values + 4096
+    if data is not None and len(data) > most:
+        raise ReferenceFormatError(
+            f"{path}: {len(data)} bytes, more than the {values} values its header allows can "
+            f"take ({most} bytes at most)"
+        )
+    return data
+
+
 def _read_header(path: str, data: bytes | None) -> tuple[int, int, int]:
     header = _read_rows(path, data, 8)
     if len(header) != 1:
@@ -124,6 +139,18 @@ def _read_header(path: str, data: bytes | None) -> tuple[int, int, int]:
     h = _integer(path, lineno, "human count H", values[2], 0, EXACT_TIME_LIMIT)
     if r + h < 1:
         raise ReferenceFormatError(f"{path}:{lineno}: no agents (R = {r}, H = {h})")
+    width, low, high, p_deadline, p_wait = values[3:]
+    if width < 0:
+        raise ReferenceFormatError(f"{path}:{lineno}: map width {_show(width)} is negative")
+    if not 0 < low <= high:
+        raise ReferenceFormatError(
+            f"{path}:{lineno}: duration range {_show(low)}..{_show(high)} is not 0 < min <= max"
+        )
+    for what, p in (("deadline", p_deadline), ("wait", p_wait)):
+        if not 0 <= p <= 1:
+            raise ReferenceFormatError(
+                f"{path}:{lineno}: {what} probability {_show(p)} is not in [0, 1]"
+            )
     return n, r, h
 
 
@@ -203,17 +230,21 @@ def parse_problem(stem: str, read: DataReader) -> ProblemSpec:
     """
     header_path = f"{stem}.txt"
     n, r, h = _read_header(header_path, read(header_path))
+
+    def sized(path: str, values: int) -> bytes | None:
+        return _bounded(path, read(path), values)
+
     path = f"{stem}_dur.txt"
-    file_dur = _read_durations(path, read(path), n, r + h)
+    file_dur = _read_durations(path, sized(path, n * (r + h)), n, r + h)
     path = f"{stem}_ddl.txt"
-    deadline = _read_deadlines(path, read(path), n)
+    deadline = _read_deadlines(path, sized(path, 2 * n), n)
     path = f"{stem}_wait.txt"
-    waits = _read_waits(path, read(path), n)
+    waits = _read_waits(path, sized(path, 3 * n * (n - 1)), n)
 
     lc = {key: np.zeros((n, r + h)) for key in LC_KEYS}
     if h:
         path = f"{stem}_human.txt"
-        params = _read_humans(path, read(path), n, h)
+        params = _read_humans(path, sized(path, 6 * n * h), n, h)
         for col, key in enumerate(LC_KEYS):
             lc[key][:, r:] = params[:, :, col]
     durations = file_dur.copy()

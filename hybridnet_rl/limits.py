@@ -66,7 +66,8 @@ def memory_limit() -> int:
     return _LIMIT[0] if _LIMIT[0] is not None else machine_memory()
 
 
-def _human(size: float) -> str:
+def human_size(size: float) -> str:
+    """``size`` bytes as ``1.5 GiB``."""
     for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
         if size < 1024 or unit == "PiB":
             return f"{size:.3g} {unit}"
@@ -88,8 +89,8 @@ def check_memory(what: str, terms: Mapping[str, float], knobs: Mapping[str, obje
     heaviest = max(terms, key=terms.get)
     shown = ", ".join(f"{k} {v}" for k, v in knobs.items())
     raise UserError(
-        f"{what} would need about {_human(need)} of memory ({shown}), above the limit of "
-        f"{_human(limit)}; lower {heaviest} (or raise --max-memory)"
+        f"{what} would need about {human_size(need)} of memory ({shown}), above the limit of "
+        f"{human_size(limit)}; lower {heaviest} (or raise --max-memory)"
     )
 
 
@@ -150,7 +151,7 @@ def training_terms(config: Mapping) -> tuple[dict[str, float], dict[str, object]
     heads = int(policy.get("num_heads") or 1)
     width = hidden * layers * max(heads, 1) + lstm + embed
     # parameters, gradients and two Adam moments; activations of every decoding step are kept
-    params = 4 * F32 * (layers * (hidden + embed) ** 2 * 8 + 4 * (lstm + hidden) ** 2 + width)
+    params = 4 * policy_bytes(policy)
     steps = rounds * batch * samples * tasks
     activations = steps * (tasks + agents) * width * F32 * 2
     stn = steps * (2 * tasks + 2) ** 2 * F32 / max(tasks, 1) * 3
@@ -176,6 +177,18 @@ def _team(gen: Mapping) -> tuple[int, int]:
     tasks = max(most(p.get("num_tasks"), 11) for p in parts)
     agents = max(most(p.get("num_robots"), 2) + most(p.get("num_humans"), 2) for p in parts)
     return tasks, agents
+
+
+def policy_bytes(config: Mapping) -> float:
+    """Upper bound of a policy's parameter bytes from its config (width, depth, heads, LSTM)."""
+    hidden = int(config.get("hidden_dim") or 64)
+    layers = int(config.get("num_layers") or 1)
+    lstm = int(config.get("lstm_dim") or 0)
+    embed = int(config.get("embed_dim") or 0)
+    heads = max(int(config.get("num_heads") or 1), 1)
+    selector = int(config.get("selector_hidden") or 0)
+    width = hidden * heads + embed + selector
+    return F32 * (layers * (width + hidden) ** 2 * 8 + 8 * (lstm + hidden) ** 2 + 4 * width)
 
 
 def most(value, default: int = 1) -> int:

@@ -215,8 +215,9 @@ def test_registry_and_checkpoint_round_trip(policy, tmp_path):
         load_policy(path, policy="hetgat")
     raw["config"]["num_heads"] = 4
     write_checkpoint(raw, tmp_path / "bad.pt")
-    with pytest.raises(CheckpointError, match="weights do not match"):
+    with pytest.raises(CheckpointError, match=r"tensor '[^']+' has shape \[") as info:
         load_policy(tmp_path / "bad.pt")
+    assert "\n" not in str(info.value)  # the first mismatch, not torch's whole report
     write_checkpoint({"state_dict": {}}, tmp_path / "worse.pt")
     with pytest.raises(CheckpointError, match="needs the keys"):
         load_policy(tmp_path / "worse.pt")

@@ -25,6 +25,7 @@ from hybridnet_rl.envs import (
 )
 from hybridnet_rl.generator import ProblemGenerator, get_generator
 from hybridnet_rl.labels import LabelError
+from hybridnet_rl.limits import name_error
 from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.trainers.baselines import BASELINES
@@ -114,6 +115,7 @@ def _is_number(value) -> bool:
 
 #: Value rules of keys whose constructors would reject them late, unclearly or not at all.
 RULES: dict[str, Callable] = {
+    "name": name_error,  # the run folder runs/<name> stays inside runs/
     "seed": _at_least(0),
     "env.rounds": _at_least(1),
     "trainer.steps": _at_least(0),
