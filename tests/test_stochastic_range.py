@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl import humans
+from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 
 

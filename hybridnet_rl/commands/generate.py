@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
             f"--out {args.out}: already holds problems ({len(old)} files); pass --overwrite to "
             "replace them or choose another folder"
         )
-    odd = next((path for path in old if not path.is_file()), None)
+    entries = list(args.out.iterdir()) if args.out.is_dir() else []
+    odd = next((p for p in entries if p.name.startswith("problem_") and not p.is_file()), None)
     if odd is not None:
         raise UserError(f"--out {args.out}: {odd.name} is not a problem file; move it away first")
     generator = generator_from_args(args, args.scale, args.seed, learning=args.learning)
