@@ -88,9 +88,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"hybridnet-rl: error: {err}\n")
     import torch
 
-    from hybridnet_rl.generator import GenerationError
-    from hybridnet_rl.io import ReferenceFormatError
-    from hybridnet_rl.problem import ProblemError
+    from hybridnet_rl.problem.generator import GenerationError
+    from hybridnet_rl.problem.io import ReferenceFormatError
+    from hybridnet_rl.problem.spec import ProblemError
 
     torch.set_num_threads(args.threads)
     try:

@@ -260,7 +260,7 @@ def check_references(cfg) -> None:
     """
     from omegaconf import OmegaConf
 
-    from hybridnet_rl.io import load_data
+    from hybridnet_rl.problem.io import load_data
 
     config = OmegaConf.to_container(cfg, resolve=True)
     check_training(config)

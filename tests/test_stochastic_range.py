@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl import humans
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem import humans
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 
 def one_human(duration: float, tasks: int = 2) -> ProblemSpec:

@@ -20,9 +20,9 @@ from hybridnet_rl.commands.common import (
 )
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.fileio import replace_folder
-from hybridnet_rl.generator import LEARNING_SETTINGS
-from hybridnet_rl.io import problem_set_files, save_folder
 from hybridnet_rl.limits import check_evaluation, most
+from hybridnet_rl.problem.generator import LEARNING_SETTINGS
+from hybridnet_rl.problem.io import problem_set_files, save_folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
