@@ -236,9 +236,15 @@ OVERSIZED = [
 
 
 @pytest.mark.parametrize("argv", OVERSIZED, ids=lambda argv: " ".join(argv[1:]))
-def test_oversized_inputs_are_refused_at_once(tmp_path, argv, capsys):
+def test_oversized_inputs_are_refused_at_once(tmp_path, argv, capsys, monkeypatch):
     if argv[0] == "train":
         argv = [*argv, "logger=none", f"out_dir={tmp_path / 'run'}", "--no-progress"]
+        import torchrl.trainers.algorithms.configs as configs
+
+        def tripwire(*_, **__):
+            raise AssertionError("the trainer was built before the size check")
+
+        monkeypatch.setattr(configs, "instantiate_trainer", tripwire)
     else:
         argv = [*argv, "--out", str(tmp_path / "out")]
     main(["generate", "--count", "1", "--out", str(tmp_path / "warm")])  # imports done
@@ -248,7 +254,9 @@ def test_oversized_inputs_are_refused_at_once(tmp_path, argv, capsys):
     elapsed = time.perf_counter() - start
     line = one_line_error(capsys)
     assert "of memory" in line and "lower" in line
-    assert elapsed < (3.0 if argv[0] == "train" else 0.5)  # train: composing Hydra's config
+    # train: composing Hydra's config takes seconds on a busy machine; the tripwire shows that
+    # the refusal comes before the trainer is built
+    assert elapsed < (10.0 if argv[0] == "train" else 0.5)
     assert not (tmp_path / "out").exists()
 
 
