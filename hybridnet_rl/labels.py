@@ -317,11 +317,16 @@ def write_label_set(
     """
     folder = Path(folder)
     with lock_folder(folder, "label folder"):  # a second labeller is refused, not interleaved
-        return _write_label_set(folder, config, workers, progress, max_chunks)
+        return _write_label_set(folder, config, workers, progress, max_chunks, ray)
 
 
 def _write_label_set(
-    folder: Path, config: LabelConfig, workers: int, progress: bool, max_chunks: int | None
+    folder: Path,
+    config: LabelConfig,
+    workers: int,
+    progress: bool,
+    max_chunks: int | None,
+    ray: str | None,
 ) -> int:
     missing = prepare_folder(folder, config)
     todo = missing[:max_chunks]
