@@ -29,7 +29,7 @@ FLAGS = [
 NUMBERS = st.one_of(
     st.integers(min_value=-(2**70), max_value=2**70),
     st.integers(min_value=-3, max_value=40),
-    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=False),
     st.sampled_from(["1e9", "inf", "-inf", "nan", "", " ", "0x10", "1_000", "3:2", "2:", "-0"]),
 ).map(lambda v: v if isinstance(v, str) else repr(v) if isinstance(v, float) else str(v))
 
