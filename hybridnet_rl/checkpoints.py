@@ -30,6 +30,7 @@ import torch
 from hybridnet_rl.fileio import write_atomically
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy, current_config, get_policy
 from hybridnet_rl.policies.hybridnet import ASSIGNMENT_MODULE, DYNAMIC_MODULE
+from hybridnet_rl.value_rules import POLICY_RULES
 
 #: Checkpoints shipped with the package, loadable by name (``--checkpoint hybridnet-medium``).
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "data" / "checkpoints"
@@ -239,10 +240,9 @@ def check_stored_config(config: Mapping, path: str | Path) -> None:
         CheckpointError: the first value out of range, or a model too large.
     """
     from hybridnet_rl import limits
-    from hybridnet_rl.trainers.schema import RULES  # the schema imports this module
 
     for key, value in config.items():
-        rule = RULES.get(f"policy.{key}")
+        rule = POLICY_RULES.get(key)
         cause = rule(value) if rule is not None else None
         if cause is not None:
             raise CheckpointError(f"{path}: stored policy.{key}={value!r}: {cause}")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -34,6 +33,13 @@ from hybridnet_rl.trainers.objectives import LABELLED_OBJECTIVES, OBJECTIVES
 from hybridnet_rl.trainers.search_target import search_options_error
 from hybridnet_rl.trainers.trainer import HybridNetTrainer
 from hybridnet_rl.trainers.validation import Validator
+from hybridnet_rl.value_rules import POLICY_RULES
+from hybridnet_rl.value_rules import above as _above
+from hybridnet_rl.value_rules import at_least as _at_least
+from hybridnet_rl.value_rules import is_int as _is_int
+from hybridnet_rl.value_rules import is_number as _is_number
+from hybridnet_rl.value_rules import one_of as _one_of
+from hybridnet_rl.value_rules import within as _within
 
 
 class ConfigError(ValueError):
@@ -71,51 +77,6 @@ VALIDATION_KEYS += ("gantt",)
 LOGGER_KEYS = ("backends", "project", "offline")
 
 
-def _at_least(low: float, integer: bool = True) -> Callable:
-    def check(value) -> str | None:
-        if integer and not _is_int(value):
-            return "must be an integer"
-        if not integer and not _is_number(value):
-            return "must be a number"
-        if not value >= low or (not integer and math.isinf(value)):
-            return f"must be >= {low}" if integer else f"must be a finite number >= {low}"
-        return None
-
-    return check
-
-
-def _above(low: float) -> Callable:
-    def check(value) -> str | None:
-        if not _is_number(value):
-            return "must be a number"
-        if not low < value < math.inf:
-            return f"must be a finite number > {low}"
-        return None
-
-    return check
-
-
-def _within(low: float, high: float) -> Callable:
-    def check(value) -> str | None:
-        if not _is_number(value) or not low <= value <= high:
-            return f"must be a number in [{low}, {high}]"
-        return None
-
-    return check
-
-
-def _one_of(choices) -> Callable:
-    return lambda value: None if value in choices else f"must be one of {sorted(choices)}"
-
-
-def _is_int(value) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_number(value) -> bool:
-    return _is_int(value) or isinstance(value, float)
-
-
 #: Value rules of keys whose constructors would reject them late, unclearly or not at all.
 RULES: dict[str, Callable] = {
     "name": name_error,  # the run folder runs/<name> stays inside runs/
@@ -138,13 +99,7 @@ RULES: dict[str, Callable] = {
     "trainer.objective": _one_of(OBJECTIVES),
     "trainer.labels": lambda v: _label_folders_error(v),
     "trainer.search": lambda v: search_options_error(v),
-    "policy.hidden_dim": _at_least(1),
-    "policy.num_heads": _at_least(1),
-    "policy.num_layers": _at_least(1),
-    "policy.lstm_dim": _at_least(1),
-    "policy.embed_dim": _at_least(1),
-    "policy.selector_hidden": _at_least(0),  # 0: linear selectors
-    "policy.num_samples": _at_least(1),
+    **{f"policy.{key}": rule for key, rule in POLICY_RULES.items()},
     "trainer.validation.num_problems": _at_least(1),
     "trainer.validation.samples": _at_least(1),
     "trainer.validation.rounds": _at_least(1),
