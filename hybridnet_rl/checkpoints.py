@@ -31,7 +31,7 @@ from typing import BinaryIO
 import torch
 
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy, current_config, get_policy
-from hybridnet_rl.policies.hybridnet import ASSIGNMENT_MODULE, DYNAMIC_MODULE
+from hybridnet_rl.policies.hybridnet import ASSIGNMENT_MODULE, DYNAMIC_MODULE, LEARNING_MODULE
 
 #: Checkpoints shipped with the package, loadable by name (``--checkpoint hybridnet-medium``).
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "data" / "checkpoints"
@@ -270,6 +270,7 @@ def load_policy(path: str | Path, policy: str | None = None) -> SchedulingPolicy
 EXTENSIONS: dict[str, str] = {
     "dynamic_features": DYNAMIC_MODULE,
     "assignment_features": ASSIGNMENT_MODULE,
+    "learning_features": LEARNING_MODULE,
 }
 
 

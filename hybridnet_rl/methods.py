@@ -67,6 +67,8 @@ class PolicyMethod:
 
     @torch.no_grad()
     def __call__(self, td: TensorDict) -> TensorDict:
+        # a policy with learning features plans for the rounds of the run it is in
+        self.policy.plan_rounds = self.settings.rounds
         return self.policy(
             td,
             decode=self.decode,
@@ -138,6 +140,8 @@ def build_method(
     if ignored and warn_ignored:
         warnings.warn(f"{name}: ignoring options it does not take: {ignored}", stacklevel=2)
     kwargs = {k: v for k, v in given.items() if k in accepted}
+    if "rounds" in accepted:  # a solver that plans over rounds (hybridnet-learning)
+        kwargs.setdefault("rounds", settings.rounds)
     return get_solver(name, semantics=settings.semantics, seed=settings.seed or 0, **kwargs)
 
 

@@ -247,7 +247,7 @@ def test_config_records_every_constructor_argument(name, size, selector_default)
     own = {size: 8, "selector_hidden": selector_default}
     common = dict(hidden_dim=64, num_heads=2, num_layers=3, deadline_mask=False)
     common["scale_invariant"] = common["dynamic_features"] = False
-    common["assignment_features"] = False
+    common["assignment_features"] = common["learning_features"] = False
     assert policy.config == {**own, **common, "num_samples": 16}
     assert get_policy(name, **policy.config).config == policy.config
     with pytest.raises(TypeError, match="hiden_dim"):

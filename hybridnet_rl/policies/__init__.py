@@ -26,6 +26,7 @@ ADDED_CONFIG_KEYS: dict[str, Any] = {
     "scale_invariant": False,
     "dynamic_features": False,
     "assignment_features": False,
+    "learning_features": False,
 }
 
 

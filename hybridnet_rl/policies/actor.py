@@ -24,7 +24,6 @@ from torch import nn
 from torchrl.modules import ProbabilisticActor
 
 from hybridnet_rl.policies.decoding import LOG_PROB_KEY, Decoded
-from hybridnet_rl.policies.graph import OBS_KEYS
 
 
 def _flatten(tensors: dict[str, torch.Tensor], batch_dims: int) -> dict[str, torch.Tensor]:
@@ -39,7 +38,7 @@ class _Encoder(nn.Module):
         self.policy = policy
 
     def forward(self, *tensors: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        obs = dict(zip(OBS_KEYS, tensors, strict=True))
+        obs = dict(zip(self.policy.obs_keys, tensors, strict=True))
         batch = obs["task_mask"].shape[:-1]
         enc = self.policy.encode(_flatten(obs, len(batch)))
         return tuple(enc[k].reshape(*batch, *enc[k].shape[1:]) for k in self.policy.enc_keys)
@@ -61,7 +60,7 @@ class ScheduleDistribution(D.Distribution):
         mask = tensors["task_mask"]
         batch_shape = mask.shape[:-1]
         flat = _flatten(tensors, len(batch_shape))
-        self._obs = {k: flat[k] for k in OBS_KEYS}
+        self._obs = {k: flat[k] for k in policy.obs_keys}
         self._enc = {k: flat[k] for k in policy.enc_keys}
         self._last: Decoded | None = None
         super().__init__(batch_shape, torch.Size([mask.shape[-1], 2]), validate_args=False)
@@ -128,9 +127,9 @@ def make_actor(policy) -> ProbabilisticActor:
     samples by default (``set_interaction_type("deterministic")`` gives the greedy schedule).
     """
     encoder = TensorDictModule(
-        _Encoder(policy), in_keys=list(OBS_KEYS), out_keys=list(policy.enc_keys)
+        _Encoder(policy), in_keys=list(policy.obs_keys), out_keys=list(policy.enc_keys)
     )
-    keys = list(OBS_KEYS) + list(policy.enc_keys)
+    keys = list(policy.obs_keys) + list(policy.enc_keys)
     return ProbabilisticActor(
         module=encoder,
         in_keys={k: k for k in keys},

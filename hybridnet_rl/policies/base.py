@@ -37,6 +37,7 @@ from hybridnet_rl.policies.decoding import (
 )
 from hybridnet_rl.policies.graph import OBS_KEYS
 from hybridnet_rl.policies.hetgat import HetGATEncoder
+from hybridnet_rl.policies.learning import LEARNING_OBS_KEYS, learning_observation
 from hybridnet_rl.solvers.partial import PartialSchedule
 
 DECODE_STRATEGIES: tuple[str, ...] = ("sample", "greedy", "best_of_k")
@@ -118,6 +119,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         scale_invariant: bool = False,
         dynamic_features: bool = False,
         assignment_features: bool = False,
+        learning_features: bool = False,
     ) -> None:
         super().__init__()
         if num_samples < 1:
@@ -128,6 +130,10 @@ class SchedulingPolicy(nn.Module, abc.ABC):
         self.scale_invariant = bool(scale_invariant)
         self.dynamic_features = bool(dynamic_features)
         self.assignment_features = bool(assignment_features)
+        self.learning_features = bool(learning_features)
+        #: Rounds to plan for when an observation has no ``rounds_left`` (its ``round``
+        #: counts from 0); set by whoever runs the policy, not part of the config.
+        self.plan_rounds: int | None = None
 
     def make_encoder(self, out_dim: int) -> HetGATEncoder:
         """The HetGAT encoder with this policy's sizes and ``out_dim`` outputs per node."""
@@ -235,13 +241,22 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             raise RuntimeError("sampling from probabilities that hold nan or inf")
         return Decoded(state.action, lp_a, lp_t, ent)
 
-    @staticmethod
-    def observe(td: TensorDict) -> dict[str, torch.Tensor]:
-        """The observable tensors of a problem batch (never the true ``durations``)."""
+    @property
+    def obs_keys(self) -> tuple[str, ...]:
+        """The keys of :meth:`observe`'s output."""
+        return OBS_KEYS + (LEARNING_OBS_KEYS if self.learning_features else ())
+
+    def observe(self, td: TensorDict) -> dict[str, torch.Tensor]:
+        """The observable tensors of a problem batch (never the true ``durations``); with
+        ``learning_features`` also the learning curves and ``rounds_left`` (``td``'s own, else
+        ``plan_rounds - round``, at least 1)."""
         missing = [key for key in OBS_KEYS if key not in td.keys()]
         if missing:
             raise KeyError(f"problem batch lacks observation keys {missing}")
-        return {key: td[key] for key in OBS_KEYS}
+        obs = {key: td[key] for key in OBS_KEYS}
+        if self.learning_features:
+            obs.update(learning_observation(td, self.plan_rounds))
+        return obs
 
     def rollout(
         self,

@@ -34,7 +34,7 @@ class HetGATScheduler(SchedulingPolicy):
 
     def __init__(self, embed_dim: int = 32, selector_hidden: int = 32, **common) -> None:
         super().__init__(**common)
-        for option in ("dynamic_features", "assignment_features"):
+        for option in ("dynamic_features", "assignment_features", "learning_features"):
             if getattr(self, option):
                 raise ValueError(
                     f"{option} is a HybridNet option: the HetGAT scheduler re-encodes the "

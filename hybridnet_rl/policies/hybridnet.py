@@ -23,6 +23,12 @@ finish lies beyond the current makespan (the latest free time of a real agent). 
 embeddings and the features above see only the chosen agent; these compare it with the team.
 Their projection starts at zero too (module :data:`ASSIGNMENT_MODULE`).
 
+With ``learning_features`` the selectors also see what practice is worth
+(:mod:`~hybridnet_rl.policies.learning`): the task selector, each task's saving over the later
+rounds if the chosen agent executes it now, its gap to the learning curve's asymptote and the
+rounds left; the agent selector, each agent's largest such saving among the unscheduled tasks
+and the rounds left. Their projections start at zero too (module :data:`LEARNING_MODULE`).
+
 The selectors are one-hidden-layer MLPs by default. A single linear layer (``selector_hidden=0``,
 the reference) adds the same ``h_a* / h_s`` term to every task's logit, which cancels in the
 softmax: the task choice could then not depend on the agent, against the paper's
@@ -38,6 +44,12 @@ from torch import Tensor, nn
 from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.decoding import agent_durations, deadline_limit, earliest_finish
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances, time_scale
+from hybridnet_rl.policies.learning import (
+    LEARNING_AGENT_FEATURES,
+    LEARNING_TASK_FEATURES,
+    agent_features,
+    cell_features,
+)
 from hybridnet_rl.policies.products import parameter_products
 from hybridnet_rl.solvers.partial import PartialSchedule
 
@@ -99,6 +111,8 @@ DYNAMIC_MODULE = "dynamic"
 ASSIGNMENT_FEATURES = 2
 #: Parameters of the assignment features live under this module name (zero at initialization).
 ASSIGNMENT_MODULE = "assignment"
+#: Parameters of the learning features live under this module name (zero at initialization).
+LEARNING_MODULE = "learning"
 
 
 def _zero_linear(inputs: int, outputs: int) -> nn.Linear:
@@ -146,6 +160,14 @@ class HybridNetPolicy(SchedulingPolicy):
             )
         if self.assignment_features:
             self.assignment = _zero_linear(ASSIGNMENT_FEATURES, selector_hidden or 1)
+        if self.learning_features:
+            width = selector_hidden or 1
+            self.learning = nn.ModuleDict(
+                {
+                    "agent": _zero_linear(LEARNING_AGENT_FEATURES, width),
+                    "task": _zero_linear(LEARNING_TASK_FEATURES, width),
+                }
+            )
 
     def encode(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         h = self.encoder(
@@ -185,8 +207,13 @@ class HybridNetPolicy(SchedulingPolicy):
             state_cell=_cell_weights(self.state_lstm),
             agent_cell=_cell_weights(self.agent_lstm),
         )
-        if self.dynamic_features or self.assignment_features:
+        if self.dynamic_features or self.assignment_features or self.learning_features:
             carry["per_duration"] = 1.0 / time_scale(obs).unsqueeze(-1)  # [R, 1]
+        if self.learning_features:
+            cells, carry["later"] = cell_features(obs, carry["per_duration"], FEATURE_CLIP)
+            carry["learn_cells"] = cells.flatten(0, 1)  # [R * M, N, 3]
+            carry["learn_agent"] = self.learning["agent"].weight
+            carry["learn_task"] = self.learning["task"].weight.t().contiguous()
         if self.dynamic_features:
             carry["limit"] = deadline_limit(obs)
             carry["dynamic_agent"] = self.dynamic["agent"].weight
@@ -208,6 +235,12 @@ class HybridNetPolicy(SchedulingPolicy):
         pre = F.linear(carry["h_a"], *carry["agent_first"]) + for_agents.unsqueeze(1)
         if self.dynamic_features:
             pre = pre + F.linear(self._agent_features(carry, state), carry["dynamic_agent"])
+        if self.learning_features:
+            cells = carry["learn_cells"].view(
+                *state.agent_mask.shape, *carry["learn_cells"].shape[1:]
+            )
+            features = agent_features(cells, carry["later"], state.open)
+            pre = pre + F.linear(features, carry["learn_agent"])
         return score_with(carry["agent_head"], pre)
 
     @staticmethod
@@ -253,6 +286,11 @@ class HybridNetPolicy(SchedulingPolicy):
             features = self._assignment_features(carry, state, agent)
             pre.view(-1, pre.shape[-1]).addmm_(
                 features.view(-1, ASSIGNMENT_FEATURES), carry["assignment"]
+            )
+        if self.learning_features:
+            features = carry["learn_cells"].index_select(0, at)  # [R, N, 3]
+            pre.view(-1, pre.shape[-1]).addmm_(
+                features.view(-1, LEARNING_TASK_FEATURES), carry["learn_task"]
             )
         return score_with(carry["task_head"], pre)
 

@@ -2,7 +2,7 @@
 
 Every solver shares the interface of :class:`~hybridnet_rl.solvers.base.Solver` and is available
 by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"cpsat-edf"``,
-``"random"``, ``"edf-reference"``, ``"hybridnet-search"``).
+``"random"``, ``"edf-reference"``, ``"hybridnet-search"``, ``"hybridnet-learning"``).
 """
 
 from hybridnet_rl.solvers import (  # noqa: F401
@@ -11,6 +11,7 @@ from hybridnet_rl.solvers import (  # noqa: F401
     edf,
     edf_reference,
     genetic,
+    learning,
     local_search,
     random,
     search,

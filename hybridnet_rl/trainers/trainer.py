@@ -211,6 +211,8 @@ class HybridNetTrainer(Trainer):
         if not self.is_main:
             validator, logger, progress = None, None, False
         self.policy = policy.to(self.device)
+        # learning features read the rounds left of the training episodes
+        policy.plan_rounds = env.settings.rounds
         self.objective = objective
         self.num_problems, self.num_samples = int(num_problems), int(num_samples)
         self.steps = int(steps)

@@ -1,0 +1,51 @@
+# @package _global_
+# Recipe of the shipped hybridnet-learning checkpoint (its best.pt), the policy of
+# `--method hybridnet-learning` (hybridnet_rl/solvers/learning.py):
+#   hybridnet-rl train experiment=hybridnet-learning
+# The generalist `hybridnet` extended with policy.learning_features (zero-initialised, so step 0
+# decodes exactly as the generalist): each pick also sees what practising it saves over the
+# rounds left and how far the human is from the learning curve's asymptote. Humans who really
+# learn (learning="gradual"), exact semantics, 4-round episodes.
+# Objective: the trainer's REINFORCE is already episodic: the advantage of round t is the
+# undiscounted return-to-go G_t = r_t + ... + r_R (gamma 1) minus the mean G_t of the K episodes
+# of the same problem (batch_mean), so a schedule that gives a human practice is paid by the
+# faster rounds after it, and rounds before it get no credit for it. A critic (GAE) was not
+# added: its value of the multi-round state would have to be learned from scratch within the
+# budget, while the K-sample baseline is exact for the problem at hand.
+# Generated problems only (seed 1; the learning benchmark's set is seed 0).
+defaults:
+  - override /env: medium
+
+name: hybridnet-learning
+seed: 1
+env:
+  semantics: exact
+  rounds: 4
+  generator:
+    learning: gradual
+policy:
+  num_heads: 4
+  lstm_dim: 64
+  selector_hidden: 128
+  deadline_mask: true
+  dynamic_features: true
+  assignment_features: true
+  learning_features: true
+trainer:
+  init_checkpoint: hybridnet
+  objective: reinforce
+  baseline: batch_mean
+  gamma: 1.0
+  num_problems: 4
+  num_samples: 8
+  steps: 60
+  lr: 2.0e-4
+  lr_decay_every: 30
+  val_every: 10
+  checkpoint_every: 2
+  validation:
+    num_problems: 16
+    seed: 4321
+    decodes: [greedy]
+    optimum: false
+    gantt: false
