@@ -325,3 +325,22 @@ def test_plot_panels_share_one_row_set():
     assert values["small"][0][:2] == (80.0, 1.0) and values["small"][1][3] == "not trained"
     assert math.isnan(values["medium"][0][0]) and values["medium"][0][3] == "not run"
     assert values["medium"][1][0] == 70.0 and values["medium"][1][3] == ""
+
+
+def test_learning_benchmark_plans_hybridnet_learning_for_each_length(
+    tmp_path, no_shipped, untrained_checkpoint
+):
+    (no_shipped / "hybridnet.pt").write_bytes(untrained_checkpoint.read_bytes())
+    settings = LearningSettings(
+        preset="small", problems=2, rounds=(1, 2), samples=2, cpsat_time_limit=2.0
+    )
+    out = run_learning_benchmark(
+        out=tmp_path, settings=settings, checkpoints={}, log=lambda _: None
+    )
+    for rounds in (1, 2):
+        table = out["rounds"][rounds]
+        assert {learning_benchmark.GENERALIST, learning_benchmark.AWARE} <= set(table)
+        assert len(table[learning_benchmark.AWARE]["per_round_value"]) == rounds
+        assert table[learning_benchmark.AWARE]["seconds_per_round"] > 0
+    text = (tmp_path / "learning_rounds.md").read_text()
+    assert text.count(learning_benchmark.AWARE) >= 2

@@ -8,14 +8,18 @@ faster at that task in later rounds. Compared per round and over the episode:
 * **EDF**: the deadline-aware list scheduler, re-run each round;
 * **HybridNet**: the checkpoint trained on this setting when one exists, and beside it a shipped
   one trained without learning, each labelled with what it was trained on;
+* **HybridNet generalist** (``hybridnet``, myopic best-of-K) and **hybridnet-learning** (the
+  generalist's samples ranked by their value over the rounds left,
+  :mod:`hybridnet_rl.solvers.learning`), which plans for the episode's length: it is run once
+  per reported length ``R`` with ``horizon = R``;
 * **learning lower bound**: CP-SAT on the durations every human would have after practising
   every task in every earlier round (``r`` repetitions in round ``r``). Durations never grow
   with practice and the earliest-start makespan is monotone in the durations, so no method can
   do better in round ``r``: the gap between the myopic optimum and this bound is the most any
   learning-aware scheduler could gain.
 
-No method observes the episode length, so the ``R = 4`` episode is exactly the first 4 rounds
-of the ``R = 10`` one; both are reported from one 10-round run.
+No myopic method observes the episode length, so their ``R = 4`` episode is exactly the first 4
+rounds of the ``R = 10`` one; both are reported from one 10-round run.
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ RESULTS_FILE = "learning_rounds.md"
 SETTINGS = RunSettings(semantics=EXACT)
 BOUND = "learning lower bound"
 MYOPIC = "myopic CP-SAT"
+GENERALIST = "HybridNet `hybridnet` (the generalist, myopic)"
+AWARE = "hybridnet-learning (generalist samples ranked over the rounds left)"
 
 
 @dataclass(frozen=True)
@@ -75,6 +81,7 @@ class LearningResults:
         settings: sizes of the run.
         quick: whether this was the quick (CI) mode.
         results: per method (myopic CP-SAT, EDF, HybridNet rows) its ``max(rounds)``-round run.
+        planned: per episode length, the runs of the methods that plan for it (their horizon).
         bound: per round, the learning lower bound's CP-SAT run.
         summary: per episode length, per method (and the bound) the totals of
             :func:`_summaries`.
@@ -87,6 +94,7 @@ class LearningResults:
     settings: LearningSettings
     quick: bool
     results: dict[str, RunResult]
+    planned: dict[int, dict[str, RunResult]]
     bound: list[RunResult]
     summary: dict[int, dict[str, dict[str, float]]]
     durations: dict[str, torch.Tensor]
@@ -195,21 +203,41 @@ def run_learning_benchmark(
     }
     for path, label, _ in policies:
         specs[label] = RunSpec("hybridnet", rounds=horizon, samples=s.samples, checkpoint=str(path))
+    generalist = CHECKPOINT_DIR / "hybridnet.pt"
+    if generalist.is_file():
+        specs[GENERALIST] = RunSpec(
+            "hybridnet", rounds=horizon, samples=s.samples, checkpoint=str(generalist)
+        )
     results = {}
     for name, spec in specs.items():
         log(f"learning benchmark: {name}, {horizon} rounds")
         results[name] = runner.run(spec, problems, SETTINGS)[0]
+    planned: dict[int, dict[str, RunResult]] = {r: {} for r in s.rounds}
+    if generalist.is_file():
+        for rounds in s.rounds:
+            log(f"learning benchmark: {AWARE}, {rounds} rounds")
+            spec = RunSpec(
+                "hybridnet-learning",
+                rounds=rounds,
+                samples=s.samples,
+                checkpoint=str(generalist),
+                options=(("horizon", rounds),),
+            )
+            planned[rounds][AWARE] = runner.run(spec, problems, SETTINGS)[0]
     log("learning benchmark: learning lower bound")
     bound = learning_bound(problems, horizon, s.cpsat_time_limit, runner)
-    summary = _summaries(results, bound, s.rounds)
+    summary = _summaries(results, planned, bound, s.rounds)
     durations = {n: executed_human_duration(r, problems) for n, r in results.items()}
     for rounds in s.rounds:
-        _plot(results, bound, durations, rounds, out / f"learning_rounds_R{rounds}.png")
+        shown = {**results, **planned[rounds]}
+        shown_durations = {n: executed_human_duration(r, problems) for n, r in shown.items()}
+        _plot(shown, bound, shown_durations, rounds, out / f"learning_rounds_R{rounds}.png")
     elapsed = time.perf_counter() - start
     report = LearningResults(
         settings=s,
         quick=quick,
         results=results,
+        planned=planned,
         bound=bound,
         summary=summary,
         durations=durations,
@@ -222,18 +250,19 @@ def run_learning_benchmark(
     return {"rounds": summary}
 
 
-def _summaries(results, bound, lengths) -> dict[int, dict[str, dict[str, float]]]:
+def _summaries(results, planned, bound, lengths) -> dict[int, dict[str, dict[str, float]]]:
     bound_values = torch.cat([_round_values(b) for b in bound], dim=1)
     out = {}
     for rounds in lengths:
         table = {}
-        for name, res in results.items():
+        for name, res in {**results, **planned.get(rounds, {})}.items():
             values = _round_values(res)[:, :rounds]
             table[name] = {
                 "total": values.sum(1).mean().item(),
                 "feasibility_pct": metrics.feasibility_pct(res.feasible[:, :rounds]),
                 "per_round_feasibility": (100 * res.feasible[:, :rounds].double().mean(0)).tolist(),
                 "per_round_value": values.mean(0).tolist(),
+                "seconds_per_round": res.runtime_s[:, :rounds].double().mean().item(),
             }
         values = bound_values[:, :rounds]
         feas = torch.cat([b.feasible for b in bound], 1)[:, :rounds]
@@ -242,6 +271,7 @@ def _summaries(results, bound, lengths) -> dict[int, dict[str, dict[str, float]]
             "feasibility_pct": metrics.feasibility_pct(feas),
             "per_round_feasibility": (100 * feas.double().mean(0)).tolist(),
             "per_round_value": values.mean(0).tolist(),
+            "seconds_per_round": float("nan"),
         }
         out[rounds] = table
     return out
@@ -288,7 +318,9 @@ def learning_markdown(r: LearningResults) -> str:
         "length). Lower bound: CP-SAT with every human having practised every task in every "
         "earlier round; no schedule can beat it in that round. The bound is loose: it lets "
         "both humans practise every task in every round, which no schedule can do (a task runs "
-        "on one agent per round).",
+        "on one agent per round). hybridnet-learning plans for the episode's length, so its "
+        "rows are separate runs with that horizon. Seconds per problem-round are wall times on "
+        "one thread of this machine (runs in a batch share a round's time equally).",
         "",
     ]
     if not r.aware:
@@ -305,6 +337,7 @@ def learning_markdown(r: LearningResults) -> str:
     for rounds, table in r.summary.items():
         base = table[MYOPIC]["total"]
         head = ["method", "total adjusted makespan", "vs myopic CP-SAT %", "feasibility %"]
+        head.append("s / problem-round")
         head += [f"round {r + 1}: feas % / makespan" for r in range(rounds)]
         rows = []
         for name, row in table.items():
@@ -313,6 +346,7 @@ def learning_markdown(r: LearningResults) -> str:
                 stat_cell(row["total"]),
                 stat_cell(100 * (row["total"] - base) / base),
                 stat_cell(row["feasibility_pct"]),
+                f"{row['seconds_per_round']:.3f}",
             ]
             cells += [
                 f"{f:.0f} / {v:.1f}"

@@ -120,7 +120,7 @@ class LearningAwareSolver(Solver):
         checkpoint: str | Path | None = None,
         horizon: int | None = None,
         rounds: int | None = None,
-        lookahead: str = "repeat",
+        lookahead: str = "replan",
         depth: int | None = None,
         practice: tuple[int, ...] | list[int] = (),
         reorder: bool = True,
