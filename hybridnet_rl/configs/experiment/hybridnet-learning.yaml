@@ -1,7 +1,11 @@
 # @package _global_
-# Recipe of the shipped hybridnet-learning checkpoint (its best.pt), the policy of
-# `--method hybridnet-learning` (hybridnet_rl/solvers/learning.py):
-#   hybridnet-rl train experiment=hybridnet-learning
+# Trial recipe of a learning-aware HybridNet (NOT shipped: `--method hybridnet-learning` runs the
+# generalist's weights, hybridnet_rl/solvers/learning.py):
+#   hybridnet-rl train experiment=hybridnet-learning       (resume: --resume runs/hybridnet-learning)
+# Measured: 15 steps in 46 min on the shared 2-core CPU (load 12-16 from parallel runs; about
+# 3 min a step of 4 problems x 8 episodes x 4 rounds, every round re-encoded per episode), then
+# stopped. Greedy validation (16 generated problems, 4 rounds): 649.98 at step 0, 652.28 at
+# step 10, feasibility 59.4 % both: no gain at this budget, so no checkpoint was shipped.
 # The generalist `hybridnet` extended with policy.learning_features (zero-initialised, so step 0
 # decodes exactly as the generalist): each pick also sees what practising it saves over the
 # rounds left and how far the human is from the learning curve's asymptote. Humans who really
@@ -38,9 +42,9 @@ trainer:
   gamma: 1.0
   num_problems: 4
   num_samples: 8
-  steps: 60
+  steps: 20
   lr: 2.0e-4
-  lr_decay_every: 30
+  lr_decay_every: 10
   val_every: 10
   checkpoint_every: 2
   validation:

@@ -10,3 +10,4 @@ num_samples: 16
 scale_invariant: false          # distances / horizon, estimator std / its start (graph.py)
 dynamic_features: false         # HybridNet only (this scheduler re-encodes at every pick)
 assignment_features: false      # HybridNet only
+learning_features: false        # HybridNet only

@@ -10,3 +10,4 @@ num_samples: 16
 scale_invariant: false          # distances / horizon, estimator std / its start (graph.py)
 dynamic_features: false         # the partial schedule's times on each pick, / mean duration (hybridnet.py)
 assignment_features: false      # finish beyond the best agent and the makespan (hybridnet.py)
+learning_features: false        # what practice saves over the rounds left (policies/learning.py)
