@@ -14,11 +14,11 @@ from hybridnet_rl.checkpoints import (
     save_policy,
 )
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.humans import human_cells, learning_curve
 from hybridnet_rl.policies import get_policy
 from hybridnet_rl.policies.graph import time_scale
 from hybridnet_rl.policies.learning import cell_features
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.humans import human_cells, learning_curve
 from hybridnet_rl.trainers.objectives import teacher_forced
 
 TINY = dict(hidden_dim=8, num_heads=2, lstm_dim=8, selector_hidden=16)

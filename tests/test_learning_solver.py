@@ -7,13 +7,13 @@ import torch
 
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.humans import expected_durations
 from hybridnet_rl.methods import build_method
+from hybridnet_rl.methods.learning import practice_order, predicted_estimates
 from hybridnet_rl.metrics import execution_value
-from hybridnet_rl.problem import problem_batch
-from hybridnet_rl.schedule import evaluate_schedule
-from hybridnet_rl.solvers.learning import practice_order, predicted_estimates
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.humans import expected_durations
+from hybridnet_rl.problem.schedule import evaluate_schedule
+from hybridnet_rl.problem.spec import problem_batch
 
 SETTINGS = RunSettings(semantics="exact", rounds=3)
 

@@ -51,7 +51,7 @@ from hybridnet_rl.policies.learning import (
     cell_features,
 )
 from hybridnet_rl.policies.products import parameter_products
-from hybridnet_rl.solvers.partial import PartialSchedule
+from hybridnet_rl.problem.partial import PartialSchedule
 
 
 class Selector(nn.Module):

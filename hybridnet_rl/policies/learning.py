@@ -1,7 +1,7 @@
 """What practice is worth: the observation and features of HybridNet's ``learning_features``.
 
 A human's duration of a task follows ``y = c + k * exp(-beta * n)`` over its ``n`` earlier
-executions (:mod:`hybridnet_rl.humans`). A myopic policy sees only today's estimates (and
+executions (:mod:`hybridnet_rl.problem.humans`). A myopic policy sees only today's estimates (and
 ``log1p(n)`` on the graph's edges); to value practice it needs what one more execution gains and
 for how many rounds that gain pays. Per (task, agent) cell, in units of the row's mean estimated
 duration (the time scale of :func:`~hybridnet_rl.policies.graph.time_scale`) and clipped to
@@ -22,7 +22,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
-from hybridnet_rl.humans import learning_curve
+from hybridnet_rl.problem.humans import learning_curve
 
 #: Observation keys the learning features add.
 LEARNING_OBS_KEYS: tuple[str, ...] = ("lc_c", "lc_k", "lc_beta", "rounds_left")

@@ -23,10 +23,9 @@ from hybridnet_rl.envs import (
     RunSettings,
     settings_from_config,
 )
-from hybridnet_rl.generator import ProblemGenerator, get_generator
 from hybridnet_rl.labels import LabelError
-from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
+from hybridnet_rl.problem.generator import GENERATORS, ProblemGenerator, get_generator
 from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.imitation import LabelSampler
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
@@ -50,10 +49,14 @@ def _names(*objects: Callable) -> dict[str, Callable]:
     return out
 
 
+#: Targets recorded by older checkpoints (the module has moved since) -> today's name.
+RETIRED_TARGETS: dict[str, str] = {
+    "hybridnet_rl.generator.get_generator": "hybridnet_rl.problem.generator.get_generator",
+}
 #: Config node -> the ``_target_`` names it may hold -> what they build.
 TARGETS: dict[str, dict[str, Callable]] = {
     "env": _names(MultiRoundSchedulingEnv),
-    "env.generator": _names(get_generator),
+    "env.generator": {**_names(get_generator), **dict.fromkeys(RETIRED_TARGETS, get_generator)},
     "policy": _names(*POLICIES.values()),
 }
 #: Hydra's other instantiation keys: never accepted (they change what gets called and how).
@@ -303,15 +306,17 @@ def check_config(config: Mapping, files: bool = True) -> None:
 
 
 def _check_generator(node: Mapping) -> None:
-    """``env.generator``: a preset's keys, or a mixture's (:data:`MIXTURES` names), whose
-    ranges and components are checked here (``null``: the preset's value)."""
+    """``env.generator``: a preset's keys, or a mixture's, whose ranges and components are
+    checked here (``null``: the preset's value)."""
     keys = {"_target_": None, "name": None, **_parameters(ProblemGenerator)}
-    if node.get("name") not in MIXTURES:
+    cls = GENERATORS[node["name"]][0] if node.get("name") in GENERATORS else ProblemGenerator
+    if not cls.mixes:
         _check_keys(node, "env.generator.", keys, nullable=True)
         return
-    _check_keys(node, "env.generator.", {**keys, **_parameters(MixtureGenerator)}, nullable=True)
-    given = {k: node.get(k) for k in inspect.signature(mixture_errors).parameters if k in node}
-    for key, cause in mixture_errors(**given).items():
+    _check_keys(node, "env.generator.", {**keys, **_parameters(cls)}, nullable=True)
+    check = cls.team_errors
+    given = {k: node.get(k) for k in inspect.signature(check).parameters if k in node}
+    for key, cause in check(**given).items():
         key = "num_humans" if key == "team" else key
         raise _fail(f"env.generator.{key}", node.get(key), cause)
 

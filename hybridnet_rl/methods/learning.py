@@ -39,12 +39,13 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.checkpoints import default_checkpoint, load_policy, resolve_checkpoint
 from hybridnet_rl.envs.multi_round import executed_pairs
-from hybridnet_rl.humans import human_cells, learning_curve
 from hybridnet_rl.metrics import execution_value
 from hybridnet_rl.policies.graph import OBS_KEYS
-from hybridnet_rl.schedule import evaluate_schedule
-from hybridnet_rl.solvers.base import Solver, register_solver
+from hybridnet_rl.problem.humans import human_cells, learning_curve
+from hybridnet_rl.problem.schedule import evaluate_schedule
+from hybridnet_rl.solvers.base import Solver
 
 LOOKAHEADS: tuple[str, ...] = ("replan", "repeat")
 #: What a simulated round reads besides the observation: the learning curves.
@@ -98,28 +99,30 @@ def predicted_estimates(sim: TensorDict, reps: torch.Tensor) -> torch.Tensor:
     return torch.where(human_cells(sim), moved, est)
 
 
-@register_solver("hybridnet-learning")
 class LearningAwareSolver(Solver):
     """Best-of-K HybridNet samples ranked by their value over the rounds left (see the module).
 
     Args:
         samples: ``K`` schedules sampled per problem.
         checkpoint: HybridNet checkpoint path or shipped name (default: the generalist).
-        horizon: rounds to plan for (``None``: ``rounds``, the run's).
-        rounds: the run's rounds (``build_method`` passes them); used when ``horizon`` is
-            ``None``.
-        lookahead: ``policy`` (later rounds planned greedily by the policy) or ``repeat``
-            (the candidate's schedule run again).
+        horizon: rounds to plan for (``None``: the run's, ``settings.rounds``).
+        lookahead: ``replan`` (each simulated round runs the best of the ``K`` candidates
+            under that state) or ``repeat`` (the candidate's schedule run again).
         depth: later rounds simulated at most (``None``: all that are left).
-        **kwargs: see :class:`~hybridnet_rl.solvers.base.Solver`; ``seed`` seeds the sampling.
+        practice: also sample ``K / (len + 1)`` candidates on the estimates after each of these
+            numbers of extra repetitions of every human cell (``()``: today's estimates only).
+        reorder: list every schedule in its :func:`practice_order`.
+        **kwargs: see :class:`~hybridnet_rl.solvers.base.Solver`; the settings' seed seeds the
+            sampling, their rounds are the default horizon.
     """
+
+    name = "hybridnet-learning"
 
     def __init__(
         self,
         samples: int = 16,
         checkpoint: str | Path | None = None,
         horizon: int | None = None,
-        rounds: int | None = None,
         lookahead: str = "replan",
         depth: int | None = None,
         practice: tuple[int, ...] | list[int] = (),
@@ -127,15 +130,9 @@ class LearningAwareSolver(Solver):
         **kwargs,
     ) -> None:
         super().__init__(**kwargs)
-        from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
-        from hybridnet_rl.solvers.search import default_checkpoint
-
-        plan_for = horizon if horizon is not None else rounds
-        if plan_for is None or int(plan_for) < 1:
-            raise ValueError(
-                f"hybridnet-learning needs a horizon >= 1 (or the run's rounds), "
-                f"got horizon={horizon}, rounds={rounds}"
-            )
+        plan_for = horizon if horizon is not None else self.settings.rounds
+        if int(plan_for) < 1:
+            raise ValueError(f"hybridnet-learning needs a horizon >= 1, got {plan_for}")
         if samples < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
         if lookahead not in LOOKAHEADS:
@@ -152,7 +149,7 @@ class LearningAwareSolver(Solver):
         self.practice = tuple(int(r) for r in practice)
         if any(r < 1 for r in self.practice) or len(self.practice) >= samples:
             raise ValueError(f"practice levels must be >= 1 and fewer than samples, got {practice}")
-        self.checkpoint = str(checkpoint or default_checkpoint())
+        self.checkpoint = str(checkpoint or default_checkpoint(self.name) or "hybridnet")
         self.policy = load_policy(resolve_checkpoint(self.checkpoint), policy="hybridnet").eval()
         self.generator = torch.Generator().manual_seed(self.seed)
 
