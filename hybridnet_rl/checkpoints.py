@@ -29,7 +29,7 @@ import torch
 
 from hybridnet_rl.fileio import write_atomically
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy, current_config, get_policy
-from hybridnet_rl.policies.hybridnet import ASSIGNMENT_MODULE, DYNAMIC_MODULE
+from hybridnet_rl.policies.hybridnet import ASSIGNMENT_MODULE, DYNAMIC_MODULE, LEARNING_MODULE
 from hybridnet_rl.value_rules import POLICY_RULES
 
 #: Checkpoints shipped with the package, loadable by name (``--checkpoint hybridnet-medium``).
@@ -67,7 +67,11 @@ def shipped_checkpoints() -> list[str]:
 #: Method -> the shipped checkpoint it runs when no ``--checkpoint`` is given: the generalist,
 #: trained on 10-110 tasks and teams of 1-4 robots and 2-4 humans. The one table of defaults
 #: (a policy without an entry runs untrained weights, with a warning).
-METHOD_CHECKPOINTS: dict[str, str] = {"hybridnet": "hybridnet", "hybridnet-search": "hybridnet"}
+METHOD_CHECKPOINTS: dict[str, str] = {
+    "hybridnet": "hybridnet",
+    "hybridnet-search": "hybridnet",
+    "hybridnet-learning": "hybridnet",
+}
 
 
 def default_checkpoint(method: str) -> str | None:
@@ -275,6 +279,7 @@ def _check_shapes(expected: Mapping, stored: Mapping, path: str | Path) -> None:
 EXTENSIONS: dict[str, str] = {
     "dynamic_features": DYNAMIC_MODULE,
     "assignment_features": ASSIGNMENT_MODULE,
+    "learning_features": LEARNING_MODULE,
 }
 
 

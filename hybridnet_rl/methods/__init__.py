@@ -3,7 +3,9 @@
 * :mod:`~hybridnet_rl.methods.build`: the name -> method table, :func:`build_method`, and
   :class:`PolicyMethod` (a policy used as a scheduler);
 * :mod:`~hybridnet_rl.methods.search`: ``hybridnet-search``, a policy's samples improved by
-  local search and hinted CP-SAT.
+  local search and hinted CP-SAT;
+* :mod:`~hybridnet_rl.methods.learning`: ``hybridnet-learning``, a policy's samples ranked by
+  their value over the rounds left when humans learn.
 """
 
 from hybridnet_rl.methods.build import (

@@ -22,13 +22,16 @@ from tensordict import TensorDict
 from hybridnet_rl.checkpoints import default_checkpoint, load_policy, resolve_checkpoint
 from hybridnet_rl.constants import SCENARIO_SCALE
 from hybridnet_rl.envs.settings import RunSettings
+from hybridnet_rl.methods.learning import LearningAwareSolver
 from hybridnet_rl.methods.search import PolicySearchSolver
 from hybridnet_rl.policies import POLICIES, SchedulingPolicy
 from hybridnet_rl.policies.decoding import check_scenarios
 from hybridnet_rl.solvers.base import SOLVERS, Solver
 
 #: Methods that combine a policy with solvers (they live above both).
-COMBINED: dict[str, type[Solver]] = {PolicySearchSolver.name: PolicySearchSolver}
+COMBINED: dict[str, type[Solver]] = {
+    cls.name: cls for cls in (PolicySearchSolver, LearningAwareSolver)
+}
 
 
 class PolicyMethod:
@@ -76,6 +79,8 @@ class PolicyMethod:
 
     @torch.no_grad()
     def __call__(self, td: TensorDict) -> TensorDict:
+        # a policy with learning features plans for the rounds of the run it is in
+        self.policy.plan_rounds = self.settings.rounds
         return self.policy(
             td,
             decode=self.decode,
