@@ -6,18 +6,21 @@
 chunked and best-of-K decodes with the deadline-aware mask on and off, the gradient of a
 teacher-forced loss (per parameter its sum, absolute sum and norm), and one 100-task problem at
 K = 16 (the decode benchmark's case). The problems are stored with it, so a change of the
-generator does not move them. Every field, the gradient included, must match exactly. Run this
+generator does not move them. Every field, the gradient included, must match exactly, with the
+compiled step kernels and with their torch fallback. Run this
 file as a script to record it; rerecording is only right when the outputs are meant to change.
 """
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import pytest
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl import step_kernels
 from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
 from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies.graph import OBS_KEYS
@@ -76,6 +79,15 @@ def reference() -> dict:
     return torch.load(FIXTURE, weights_only=True)
 
 
+@pytest.fixture(params=["compiled", "torch"])
+def kernels(request):
+    """Decode with the compiled step kernels, and with their torch fallback."""
+    if request.param == "compiled" and step_kernels.numba is None:
+        pytest.skip("numba is not installed")
+    with step_kernels.torch_only() if request.param == "torch" else contextlib.nullcontext():
+        yield request.param
+
+
 def _stored(ref: dict) -> TensorDict:
     """The recorded problem batch, whatever the generator draws today."""
     problem = ref["problem"]
@@ -91,12 +103,12 @@ def _check(ref: dict, got: dict) -> None:
 
 
 @pytest.mark.parametrize("name", sorted(BATCHES))
-def test_generalist_matches_the_recorded_reference(reference, name):
+def test_generalist_matches_the_recorded_reference(reference, name, kernels):
     ref = reference[name]
     _check(ref, outputs(_policy(), _stored(ref), BATCHES[name][3]))
 
 
-def test_generalist_big_problem_matches(reference):
+def test_generalist_big_problem_matches(reference, kernels):
     ref = reference["big"]
     _check(ref, big_outputs(_policy(), _stored(ref)))
 

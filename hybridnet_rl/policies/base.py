@@ -211,8 +211,7 @@ class SchedulingPolicy(nn.Module, abc.ABC):
                 # some task is always eligible, so the agent mask is the real agents
                 agent_ok, closed = None, agent_closed
             else:
-                task_ok = deadline(eligible)  # [R, M, N]
-                agent_ok = task_ok.any(-1)
+                task_ok, agent_ok = deadline.pairs(eligible)  # [R, M, N], [R, M]
                 closed = ~agent_ok
             logits = self.agent_logits(carry, state)
             lpa = torch.log_softmax(logits.masked_fill(closed, float("-inf")), -1)

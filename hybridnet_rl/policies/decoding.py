@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl import step_kernels
 from hybridnet_rl.constants import SCENARIO_SCALE
 from hybridnet_rl.humans import estimate_durations
 from hybridnet_rl.metrics import execution_value
@@ -275,6 +276,28 @@ class DeadlineMask:
         self._limit = limit.unsqueeze(1)
         self._latest_end = self._limit - state.durations.transpose(1, 2)
         self._real = state.agent_mask.unsqueeze(-1)  # [R, M, 1]
+        self._kernel = step_kernels.available(limit)
+        if self._kernel:
+            # the compiled mask's inputs that do not change, and its scratch for the finish times
+            view = step_kernels.np_view
+            self._finish = torch.empty_like(self._duration)
+            fixed = (state.agent_mask, self._duration, limit, self._latest_end, self._finish)
+            self._fixed = tuple(view(t.contiguous()) for t in fixed)
+
+    def pairs(self, eligible: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``task_ok [R, M, N]`` (:meth:`__call__`) and ``agent_ok [R, M]``, its ``any`` over
+        the tasks."""
+        if not self._kernel:
+            task_ok = self(eligible)
+            return task_ok, task_ok.any(-1)
+        state, view = self.state, step_kernels.np_view
+        task_ok = torch.empty_like(self._duration, dtype=torch.bool)
+        agent_ok = torch.empty_like(state.agent_mask)
+        step_kernels.deadline_kernel(
+            view(eligible), view(state.open), view(state.release()), view(state.agent_free),
+            *self._fixed, view(task_ok), view(agent_ok),
+        )  # fmt: skip
+        return task_ok, agent_ok
 
     def __call__(self, eligible: torch.Tensor) -> torch.Tensor:
         """``task_ok [R, M, N]`` for the ``eligible`` tasks ``[R, N]``: the pairs that pass, or in

@@ -31,10 +31,12 @@ softmax: the task choice could then not depend on the agent, against the paper's
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from hybridnet_rl import step_kernels
 from hybridnet_rl.policies.base import SchedulingPolicy
 from hybridnet_rl.policies.decoding import agent_durations, deadline_limit, earliest_finish
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances, time_scale
@@ -118,6 +120,18 @@ def _cell_weights(cell: nn.LSTMCell) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     return cell.weight_ih, cell.weight_hh, cell.bias_ih, cell.bias_hh
 
 
+def _fused(x: Tensor) -> bool:
+    """Whether a step's selector hidden layers run as one compiled pass each (float32 on the
+    CPU with the kernels, and no graph to record: the passes are not differentiable)."""
+    return x.dtype == torch.float32 and not torch.is_grad_enabled() and step_kernels.available(x)
+
+
+def _after_relu(layers: list[tuple[Tensor, Tensor]], hidden: Tensor) -> Tensor:
+    """:func:`score_with` from a hidden layer whose ReLU is already applied."""
+    (weight, bias), *rest = layers
+    return score_with(rest, F.linear(hidden, weight, bias))
+
+
 class HybridNetPolicy(SchedulingPolicy):
     """The HybridNet scheduling policy.
 
@@ -195,9 +209,60 @@ class HybridNetPolicy(SchedulingPolicy):
         if self.assignment_features:
             carry["by_agent"] = agent_durations(state)
             carry["assignment"] = self.assignment.weight.t().contiguous()
+        if (self.dynamic_features or self.assignment_features) and step_kernels.available(h_t):
+            # what the compiled features read that does not change, typed placeholders for
+            # what is off (the kernel does not touch them)
+            none = state.agent_mask.new_zeros(1, 1, 1, dtype=carry["per_duration"].dtype)
+            fixed = (
+                state.durations if self.dynamic_features else none,
+                carry["limit"] if self.dynamic_features else none[0],
+                carry["by_agent"] if self.assignment_features else none,
+                state.agent_mask,
+                carry["per_duration"],
+            )
+            carry["kernel_fixed"] = tuple(step_kernels.np_view(t.contiguous()) for t in fixed)
+            carry["none"] = none
+        carry["clip"] = np.float32(FEATURE_CLIP)
+        if _fused(carry["pre"]) and carry["agent_head"] and carry["task_head"]:
+            self._start_fused(carry, state)
         # every agent's (h, c) side by side, so that one index picks both and one copy sets both
         self._set_agents(carry, enc["agent_embedding"].clone())
         return carry
+
+    def _start_fused(self, carry: dict, state: PartialSchedule) -> None:
+        """What the fused hidden layers read and write: the schedule's times (views that the
+        state updates in place; zeros when it keeps none, as nothing reads them then), buffers
+        of their own (nothing keeps them: no graph is recorded), typed placeholders for the
+        features that are off."""
+        view, pre = step_kernels.np_view, carry["pre"]
+        rows, tasks, width = pre.shape
+        none = pre.new_zeros(1, 1)
+        if state.durations is not None:
+            times = (state.release(), state.agent_free)
+        else:
+            times = (pre.new_zeros(rows, tasks), pre.new_zeros(state.agent_mask.shape))
+        dynamic = self.dynamic_features
+        per_duration = carry["per_duration"] if "per_duration" in carry else none
+        agent_weight = carry["dynamic_agent"].t().contiguous() if dynamic else none
+        carry["kernel_state"] = tuple(
+            view(t) for t in (*times, state.agent_mask, per_duration, agent_weight)
+        )
+        carry["kernel_weights"] = tuple(
+            view(w)
+            for w in (
+                carry["dynamic_task"] if dynamic else none,
+                carry["assignment"] if self.assignment_features else none,
+            )
+        )
+        if "kernel_fixed" not in carry:
+            fixed = (none.view(1, 1, 1), none, none.view(1, 1, 1), state.agent_mask, none)
+            carry["kernel_fixed"] = tuple(view(t) for t in fixed)
+        carry["kernel_pre"] = view(pre)
+        agents = state.agent_mask.shape[1]
+        carry["scratch"] = {
+            "agent": pre.new_empty(rows, agents, width),
+            "task": torch.empty_like(pre),
+        }
 
     def _set_agents(self, carry: dict, agents: Tensor) -> None:
         carry["agents"], carry["h_a"] = agents, agents[..., : self.lstm_dim]
@@ -205,9 +270,27 @@ class HybridNetPolicy(SchedulingPolicy):
 
     def agent_logits(self, carry: dict, state: PartialSchedule) -> Tensor:
         for_agents, carry["state_task"] = F.linear(carry["h_s"], carry["state_weight"]).chunk(2, -1)
-        pre = F.linear(carry["h_a"], *carry["agent_first"]) + for_agents.unsqueeze(1)
+        pre = F.linear(carry["h_a"], *carry["agent_first"])
+        if "scratch" in carry:
+            view, out = step_kernels.np_view, carry["scratch"]["agent"]
+            _, free, real, per_duration, weight = carry["kernel_state"]
+            step_kernels.agent_pre_kernel(
+                view(pre), view(for_agents), free, real, per_duration, carry["clip"],
+                self.dynamic_features, weight, view(out),
+            )  # fmt: skip
+            return _after_relu(carry["agent_head"], out)
+        pre = pre + for_agents.unsqueeze(1)
         if self.dynamic_features:
-            pre = pre + F.linear(self._agent_features(carry, state), carry["dynamic_agent"])
+            if "kernel_fixed" in carry:
+                features = pre.new_empty(*state.agent_free.shape, 1)
+                view = step_kernels.np_view
+                step_kernels.agent_features_kernel(
+                    view(state.agent_free), view(state.agent_mask), view(carry["per_duration"]),
+                    carry["clip"], view(features),
+                )  # fmt: skip
+            else:
+                features = self._agent_features(carry, state)
+            pre = pre + F.linear(features, carry["dynamic_agent"])
         return score_with(carry["agent_head"], pre)
 
     @staticmethod
@@ -243,18 +326,51 @@ class HybridNetPolicy(SchedulingPolicy):
         h_sel, c_sel = chosen.chunk(2, -1)
         carry["h_sel"], carry["c_sel"] = h_sel, c_sel
         pre = F.linear(h_sel, carry["task_agent"]) + carry["state_task"]
+        if "scratch" in carry:
+            view, out = step_kernels.np_view, carry["scratch"]["task"]
+            release, free, *_ = carry["kernel_state"]
+            step_kernels.task_pre_kernel(
+                carry["kernel_pre"], view(pre), view(agent), release, free,
+                *carry["kernel_fixed"], carry["clip"], self.dynamic_features,
+                self.assignment_features, *carry["kernel_weights"], view(out),
+            )  # fmt: skip
+            return _after_relu(carry["task_head"], out)
         pre = carry["pre"] + pre.unsqueeze(1)
+        if self.dynamic_features or self.assignment_features:
+            dynamic, assignment = self._all_task_features(carry, state, agent)
         if self.dynamic_features:
-            features = self._task_features(carry, state, agent)
             pre.view(-1, pre.shape[-1]).addmm_(
-                features.view(-1, TASK_FEATURES), carry["dynamic_task"]
+                dynamic.view(-1, TASK_FEATURES), carry["dynamic_task"]
             )
         if self.assignment_features:
-            features = self._assignment_features(carry, state, agent)
             pre.view(-1, pre.shape[-1]).addmm_(
-                features.view(-1, ASSIGNMENT_FEATURES), carry["assignment"]
+                assignment.view(-1, ASSIGNMENT_FEATURES), carry["assignment"]
             )
         return score_with(carry["task_head"], pre)
+
+    def _all_task_features(
+        self, carry: dict, state: PartialSchedule, agent: Tensor
+    ) -> tuple[Tensor | None, Tensor | None]:
+        """:meth:`_task_features` and :meth:`_assignment_features` where enabled (else
+        ``None``), both in one compiled pass where the kernels run."""
+        dynamic, assignment = self.dynamic_features, self.assignment_features
+        if "kernel_fixed" not in carry:
+            return (
+                self._task_features(carry, state, agent) if dynamic else None,
+                self._assignment_features(carry, state, agent) if assignment else None,
+            )
+        rows, tasks = state.task_mask.shape
+        release = state.release()
+        task_out = release.new_empty(rows, tasks, TASK_FEATURES) if dynamic else carry["none"]
+        assign_out = (
+            release.new_empty(rows, tasks, ASSIGNMENT_FEATURES) if assignment else carry["none"]
+        )
+        view = step_kernels.np_view
+        step_kernels.task_features_kernel(
+            view(agent), view(release), view(state.agent_free), *carry["kernel_fixed"],
+            carry["clip"], dynamic, assignment, view(task_out), view(assign_out),
+        )  # fmt: skip
+        return (task_out if dynamic else None, assign_out if assignment else None)
 
     def advance(self, carry: dict, state: PartialSchedule, task: Tensor, agent: Tensor) -> None:
         # rows that are done update their states too: nothing reads them any more

@@ -15,12 +15,17 @@ A placement is a handful of in-place updates of flat buffers (the decoders place
 ``N`` small steps, where the count of tensor operations is the cost): each buffer has one spare
 slot past its ``R`` rows where the rows that are not active write, so no update needs a mask,
 and a wait predecessor's finish raises its successors' release times once, when it is placed,
-instead of every task's release being recomputed from all its predecessors at every step.
+instead of every task's release being recomputed from all its predecessors at every step. On
+the CPU with numba, the placement, :meth:`~PartialSchedule.eligible` and the start and finish
+times are one compiled loop each (:mod:`~hybridnet_rl.step_kernels`), on the same buffers and
+with the same results.
 """
 
 from __future__ import annotations
 
 import torch
+
+from hybridnet_rl import step_kernels
 
 INF = float("inf")
 
@@ -102,6 +107,28 @@ class PartialSchedule:
             # (flat task, start, end) of each placement, for start and finish
             self._times: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
             self._planned: tuple[torch.Tensor, torch.Tensor] | None = None
+        # the compiled update writes the same buffers (and start and finish as it goes)
+        self._kernel = step_kernels.available(task_mask)
+        if self._kernel:
+            self._times_flat = None
+            if durations is not None:
+                self._times_flat = self._release.new_full((2, r * n + 1), float("nan"))
+            self._np = self._kernel_views()
+
+    def _kernel_views(self) -> tuple:
+        """The arguments of :func:`~hybridnet_rl.step_kernels.place_kernel` after the pair."""
+        n, m = self.task_mask.shape[1], self.agent_mask.shape[1]
+        views = [self._assigned, self._last_task, self._open, self._pending, self._waiting]
+        timed = self.durations is not None
+        if timed:
+            times = self._times_flat
+            views += [self._release, self._agent_free, self._durations, self._wait_after]
+            views += [times[0], times[1]]
+        else:  # typed placeholders the kernel does not touch
+            empty = torch.zeros(1)
+            views += [empty, empty, empty, torch.zeros(1, 1), empty, empty]
+        arrays = [step_kernels.np_view(t) for t in views]
+        return (n, m, *arrays[:5], timed, *arrays[5:])
 
     @property
     def action(self) -> torch.Tensor:
@@ -116,6 +143,9 @@ class PartialSchedule:
         return self._action
 
     def _start_finish(self) -> tuple[torch.Tensor, torch.Tensor]:
+        if self._kernel:
+            r, n = self.task_mask.shape
+            return tuple(t[:-1].view(r, n).clone() for t in self._times_flat)
         if self._planned is None:
             r, n = self.task_mask.shape
             start = self._release.new_full((r * n + 1,), float("nan"))
@@ -155,6 +185,17 @@ class PartialSchedule:
     def eligible(self, done: torch.Tensor) -> torch.Tensor:
         """:meth:`ready`, but every real task in the rows that are ``done`` (``[R, 1]`` bool):
         a list scheduler that keeps deciding for finished rows gets a valid, ignored choice."""
+        if self._kernel:
+            out = torch.empty_like(self.open)
+            view = step_kernels.np_view
+            step_kernels.eligible_kernel(
+                view(self.open),
+                view(self.pending),
+                view(self.task_mask),
+                view(done).ravel(),
+                view(out),
+            )
+            return out
         ready = self.open & (self.pending == 0)
         fallback = torch.where(done, self.task_mask, self.open)
         return torch.where(ready.any(-1, keepdim=True), ready, fallback)
@@ -186,6 +227,13 @@ class PartialSchedule:
     def place(self, task: torch.Tensor, agent: torch.Tensor, active: torch.Tensor) -> None:
         """Append ``(task[r], agent[r])`` to every ``active`` row. Other rows are left alone;
         their ids are not used, but must be ids or ``-1``. The tensors are kept, not copied."""
+        self._picks.append((task, agent, active))
+        self._action = None
+        self.step += 1
+        if self._kernel:
+            view = step_kernels.np_view
+            step_kernels.place_kernel(view(task), view(agent), view(active), *self._np)
+            return
         at = torch.where(active, self._task_base + task, self._spare_task)
         ag = torch.where(active, self._agent_base + agent, self._spare_agent)
         if self.durations is not None:
@@ -204,6 +252,3 @@ class PartialSchedule:
         self._last_task.index_copy_(0, ag, task)
         self._open.index_fill_(0, at, False)
         self.pending.sub_(self._waiting.index_select(0, at))  # one predecessor less
-        self._picks.append((task, agent, active))
-        self._action = None
-        self.step += 1
