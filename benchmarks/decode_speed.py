@@ -15,13 +15,15 @@ too). The exponent is the least-squares slope of
 log(time) against log(N) over the sizes. Times are process CPU time, robust to other jobs on a
 shared machine; the load average is printed with the table.
 
-``--baseline DIR`` also times the package found in ``DIR`` (a checkout of another commit), in
-the same way and the same run: every (policy, N) is measured in a fresh process per tree, the
-trees taking turns, so that both see the same load. ``--profile`` adds the operators that
-dominate one decode at the largest ``N``.
+``shipped`` is the shipped generalist's checkpoint itself (trained weights; ``--policies
+shipped`` for it alone). ``--baseline DIR`` also times the package found in ``DIR`` (a checkout
+of another commit) in the same way and the same run: every (policy, N) is measured in a fresh
+process per tree, the trees taking turns, so that both see the same load. ``--fallback`` also
+times this tree with its compiled step kernels off (``HYBRIDNET_RL_KERNELS=0``: the torch
+code). ``--profile`` adds the operators that dominate one decode at the largest ``N``.
 
-    python benchmarks/decode_speed.py [--sizes 25,50,100,200] [--k 16] [--repeats 7]
-        [--baseline DIR] [--profile] [--out FILE]
+    python benchmarks/decode_speed.py [--sizes 25,50,100,150,200] [--k 16] [--repeats 7]
+        [--policies plain,...,shipped] [--baseline DIR] [--fallback] [--profile] [--out FILE]
 """
 
 from __future__ import annotations
@@ -55,7 +57,11 @@ POLICIES: dict[str, dict] = {
     "generalist-mix": GENERALIST_NET,
     "generalist-dynamic": {**GENERALIST_NET, "dynamic_features": True},
     "generalist": {**GENERALIST_NET, "dynamic_features": True, "assignment_features": True},
+    # the shipped checkpoint itself: the generalist's network with its trained weights
+    "shipped": None,
 }
+#: The checkpoint of the ``shipped`` policy.
+SHIPPED = "hybridnet"
 PARTS = ("encode", "decode", "rank", "total")
 
 
@@ -77,7 +83,12 @@ def setup(name: str, n: int, k: int, heads: int):
 
     torch.manual_seed(0)
     with torch.inference_mode(False):  # as a loaded checkpoint's, parameters made outside
-        policy = get_policy("hybridnet", **{"num_heads": heads, **POLICIES[name]}).eval()
+        if POLICIES[name] is None:
+            from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
+
+            policy = load_policy(resolve_checkpoint(SHIPPED)).eval()
+        else:
+            policy = get_policy("hybridnet", **{"num_heads": heads, **POLICIES[name]}).eval()
     td = get_generator("large", num_tasks=(n, n), seed=0)(1)
     obs = policy.observe(td)
     enc = policy.encode(obs)
@@ -121,10 +132,18 @@ def profile_decode(name: str, n: int, k: int, heads: int) -> str:
     return prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15)
 
 
-def in_process(tree: Path, name: str, n: int, args: argparse.Namespace, profile: bool = False):
+def in_process(
+    tree: Path,
+    name: str,
+    n: int,
+    args: argparse.Namespace,
+    profile: bool = False,
+    kernels: bool = True,
+):
     """:func:`measure` (or :func:`profile_decode`) in a fresh Python whose ``hybridnet_rl`` is
-    the one in ``tree``."""
+    the one in ``tree``; ``kernels=False``: with its compiled step kernels turned off."""
     env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1"}
+    env["HYBRIDNET_RL_KERNELS"] = "1" if kernels else "0"
     cmd = [sys.executable, __file__, "--worker", name, str(n), "--k", str(args.k)]
     cmd += ["--heads", str(args.heads), "--repeats", str(args.repeats)]
     run = subprocess.run(
@@ -147,7 +166,11 @@ def exponent(sizes: list[int], times: list[float]) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="25,50,100,200")
+    parser.add_argument("--sizes", default="25,50,100,150,200")
+    parser.add_argument("--policies", default=",".join(POLICIES), help="which of POLICIES")
+    parser.add_argument(
+        "--fallback", action="store_true", help="also this tree with its step kernels off"
+    )
     parser.add_argument("--k", type=int, default=16)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--heads", type=int, default=8)
@@ -168,31 +191,41 @@ def main() -> None:
     k = args.k
     load = os.getloadavg()
     lines = [
-        f"Decode speed, HybridNet best-of-{k}, one problem, 1 torch thread, {args.heads} heads, "
-        f"untrained weights; median CPU ms of {args.repeats} runs, each (policy, N) in a fresh "
+        f"Decode speed, HybridNet best-of-{k}, one problem, 1 torch thread, {args.heads} heads "
+        f"and untrained weights but for `shipped` (the `{SHIPPED}` checkpoint); median CPU ms "
+        f"of {args.repeats} runs, each (policy, N) in a fresh "
         f"process. Load average at the start: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
         f"(1 / 5 / 15 min) on {os.cpu_count()} CPUs.",
     ]
-    trees = {"after": here} if args.baseline is None else {"before": args.baseline, "after": here}
+    # name -> (tree, kernels on); every (policy, N) runs each in turn
+    trees = {"after": (here, True)}
+    if args.baseline is not None:
+        trees = {"before": (args.baseline, True), **trees}
+    if args.fallback:
+        trees["torch"] = (here, False)
+    others = [t for t in trees if t != "after"]
     results: dict[tuple[str, str], dict[int, dict[str, float]]] = {}
-    for name in POLICIES:
+    for name in args.policies.split(","):
         head = "| N | " + " | ".join(PARTS) + " | decode / step |"
-        if args.baseline is not None:
-            head += " total before | after / before |"
-        lines += ["", f"Policy `{name}` {POLICIES[name] or '(defaults)'}:", "", head]
+        head += "".join(f" total {t} | after / {t} |" for t in others)
+        config = POLICIES[name]
+        described = "(trained)" if config is None else config or "(defaults)"
+        lines += ["", f"Policy `{name}` {described}:", "", head]
         lines.append("|" + "---|" * (head.count("|") - 1))
         for n in sizes:
-            for tree_name, tree in trees.items():
-                results.setdefault((name, tree_name), {})[n] = in_process(tree, name, n, args)
+            for tree_name, (tree, kernels) in trees.items():
+                results.setdefault((name, tree_name), {})[n] = in_process(
+                    tree, name, n, args, kernels=kernels
+                )
             t = results[name, "after"][n]
             row = (
                 f"| {n} | "
                 + " | ".join(f"{t[p]:.1f}" for p in PARTS)
                 + f" | {t['decode'] / n:.2f} |"
             )
-            if args.baseline is not None:
-                before = results[name, "before"][n]["total"]
-                row += f" {before:.1f} | {t['total'] / before:.2f} |"
+            for other in others:
+                total = results[name, other][n]["total"]
+                row += f" {total:.1f} | {t['total'] / total:.2f} |"
             add_row(lines, row)
         for tree_name in trees if len(sizes) > 1 else ():
             per = results[name, tree_name]
@@ -203,8 +236,9 @@ def main() -> None:
     load = os.getloadavg()
     lines += ["", f"Load average at the end: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}."]
     if args.profile:
-        lines += ["", f"Operators of one `plain` decode at N = {sizes[-1]}, K = {k}:", ""]
-        lines.append(in_process(here, "plain", sizes[-1], args, profile=True))
+        name = args.policies.split(",")[-1]
+        lines += ["", f"Operators of one `{name}` decode at N = {sizes[-1]}, K = {k}:", ""]
+        lines.append(in_process(here, name, sizes[-1], args, profile=True))
     emit(lines, args.out)
 
 

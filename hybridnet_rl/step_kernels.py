@@ -47,12 +47,19 @@ def torch_only() -> Iterator[None]:
 
 
 def np_view(t: torch.Tensor) -> np.ndarray:
-    """The numpy array sharing ``t``'s memory (``t`` contiguous, on the CPU, no grad)."""
-    return t.detach().numpy()
+    """The numpy array sharing ``t``'s memory (``t`` on the CPU). A view costs about as much as
+    a small tensor operation: the kernels' callers make those of their lasting buffers once."""
+    return (t.detach() if t.requires_grad else t).numpy()
 
 
 def _jit(fn):
     return numba.njit(cache=True, nogil=True)(fn) if numba is not None else fn
+
+
+def _inline(fn):
+    """A helper of the kernels, inlined into them (a call per row with array slices costs more
+    than the row's arithmetic)."""
+    return numba.njit(inline="always")(fn) if numba is not None else fn
 
 
 @_jit
@@ -168,12 +175,12 @@ else:  # pragma: no cover - the kernels are not used without numba
         return a * b + c
 
 
-@_jit
+@_inline
 def _clip(x, clip):
     return min(max(x, -clip), clip)
 
 
-@_jit
+@_inline
 def _agent_features(free, real, scale, clip, r, out):
     """``HybridNetPolicy._agent_features`` of row ``r`` into ``out`` ``[M]``."""
     m = free.shape[1]
@@ -195,62 +202,58 @@ def agent_features_kernel(free, real, per_duration, clip, out):
 @_jit
 def agent_pre_kernel(linear, v, free, real, per_duration, clip, dynamic, weight, out):
     """The agent selector's hidden layer after its ReLU into ``out`` ``[R, M, H]``:
-    ``relu(linear + v + features x weight)``, the features' product (one input) added as the
-    torch code adds ``F.linear``'s."""
+    ``relu(linear + v + features x weight)``, the features' product (one input, so one
+    rounding) added as the torch code adds ``F.linear``'s."""
     rows, m, width = linear.shape
     zero = np.float32(0.0)
     features = np.zeros(m, np.float32)
     for r in range(rows):
         if dynamic:
             _agent_features(free, real, per_duration[r, 0], clip, r, features)
+        row = v[r]
         for a in range(m):
-            f = features[a]
-            for h in range(width):
-                x = linear[r, a, h] + v[r, h]
-                if dynamic:
+            lin, o, f = linear[r, a], out[r, a], features[a]
+            if dynamic:
+                for h in range(width):
+                    x = lin[h] + row[h]
                     x = x + f * weight[0, h]
-                out[r, a, h] = zero if x < zero else x
+                    o[h] = zero if x < zero else x
+            else:
+                for h in range(width):
+                    x = lin[h] + row[h]
+                    o[h] = zero if x < zero else x
 
 
 @_jit
-def _task_features(
+def _row_features(
     agent, release, free, durations, limit, by_agent, real, per_duration, clip, dynamic,
-    assignment, r, makespan, i,
+    assignment, r, out,
 ):  # fmt: skip
-    """Task ``i`` of row ``r`` on its chosen agent: the three dynamic features and the two
-    assignment features (zero where off)."""
+    """Each task of row ``r`` on the row's chosen agent into ``out`` ``[N, 5]``: the three
+    dynamic features, then the two assignment features (each where asked). One call per row:
+    a call per task, with its array arguments, costs more than the task's arithmetic."""
     a = agent[r]
-    zero = np.float32(0.0)
-    f0 = f1 = f2 = g0 = g1 = zero
-    if dynamic or assignment:
-        scale, here = per_duration[r, 0], free[r, a]
-    if dynamic:
-        begin = max(release[r, i], here)
-        duration = durations[r, i, a]
-        f0 = _clip((begin - here) * scale, clip)
-        f1 = _clip(duration * scale, clip)
-        f2 = _clip((limit[r, i] - begin - duration) * scale, clip)
-    if assignment:
-        first = np.float32(np.inf)
-        own = first
-        for b in range(free.shape[1]):
-            f = max(release[r, i], free[r, b]) + by_agent[r, b, i]
-            first = min(first, f)
-            if b == a:
-                own = f
-        g0 = _clip((own - first) * scale, clip)
-        g1 = _clip((own - makespan) * scale, clip)
-    return f0, f1, f2, g0, g1
-
-
-@_jit
-def _makespan(free, real, r):
-    """The latest free time of a real agent of row ``r`` (0 if none)."""
+    scale, here = per_duration[r, 0], free[r, a]
     makespan = np.float32(0.0)
     for b in range(free.shape[1]):
-        x = free[r, b] if real[r, b] else np.float32(0.0)
-        makespan = max(makespan, x)
-    return makespan
+        makespan = max(makespan, free[r, b] if real[r, b] else np.float32(0.0))
+    for i in range(out.shape[0]):
+        if dynamic:
+            begin = max(release[r, i], here)
+            duration = durations[r, i, a]
+            out[i, 0] = _clip((begin - here) * scale, clip)
+            out[i, 1] = _clip(duration * scale, clip)
+            out[i, 2] = _clip((limit[r, i] - begin - duration) * scale, clip)
+        if assignment:
+            first = np.float32(np.inf)
+            own = first
+            for b in range(free.shape[1]):
+                f = max(release[r, i], free[r, b]) + by_agent[r, b, i]
+                first = min(first, f)
+                if b == a:
+                    own = f
+            out[i, 3] = _clip((own - first) * scale, clip)
+            out[i, 4] = _clip((own - makespan) * scale, clip)
 
 
 @_jit
@@ -261,17 +264,21 @@ def task_features_kernel(
     """``HybridNetPolicy._task_features`` into ``task_out`` ``[R, N, 3]`` and
     ``_assignment_features`` into ``assignment_out`` ``[R, N, 2]``, each if asked."""
     rows, n = release.shape
+    row = np.zeros((n, 5), np.float32)
     for r in range(rows):
-        makespan = _makespan(free, real, r)
+        _row_features(
+            agent, release, free, durations, limit, by_agent, real, per_duration, clip,
+            dynamic, assignment, r, row,
+        )  # fmt: skip
         for i in range(n):
-            f0, f1, f2, g0, g1 = _task_features(
-                agent, release, free, durations, limit, by_agent, real, per_duration, clip,
-                dynamic, assignment, r, makespan, i,
-            )  # fmt: skip
             if dynamic:
-                task_out[r, i, 0], task_out[r, i, 1], task_out[r, i, 2] = f0, f1, f2
+                task_out[r, i, 0], task_out[r, i, 1], task_out[r, i, 2] = (
+                    row[i, 0],
+                    row[i, 1],
+                    row[i, 2],
+                )
             if assignment:
-                assignment_out[r, i, 0], assignment_out[r, i, 1] = g0, g1
+                assignment_out[r, i, 0], assignment_out[r, i, 1] = row[i, 3], row[i, 4]
 
 
 @_jit
@@ -286,19 +293,45 @@ def task_pre_kernel(
     product, then added to the sum so far), so the bits are ``addmm_``'s."""
     rows, n, width = base.shape
     zero = np.float32(0.0)
+    # the weights' rows, sliced once (per-element 2-d indexing keeps the loops scalar)
+    d0, d1, d2 = dynamic_weight[0], dynamic_weight[-1], dynamic_weight[-1]
+    if dynamic:
+        d1, d2 = dynamic_weight[1], dynamic_weight[2]
+    a0, a1 = assignment_weight[0], assignment_weight[-1]
+    features = np.zeros((n, 5), np.float32)
     for r in range(rows):
-        makespan = _makespan(free, real, r)
-        for i in range(n):
-            f0, f1, f2, g0, g1 = _task_features(
+        if dynamic or assignment:
+            _row_features(
                 agent, release, free, durations, limit, by_agent, real, per_duration, clip,
-                dynamic, assignment, r, makespan, i,
+                dynamic, assignment, r, features,
             )  # fmt: skip
-            for h in range(width):
-                x = base[r, i, h] + v[r, h]
-                if dynamic:
-                    w = dynamic_weight
-                    x = x + fma(f2, w[2, h], fma(f1, w[1, h], f0 * w[0, h]))
-                if assignment:
-                    w = assignment_weight
-                    x = x + fma(g1, w[1, h], g0 * w[0, h])
-                out[r, i, h] = zero if x < zero else x
+        row = v[r]
+        for i in range(n):
+            f0, f1, f2, g0, g1 = (
+                features[i, 0],
+                features[i, 1],
+                features[i, 2],
+                features[i, 3],
+                features[i, 4],
+            )
+            b, o = base[r, i], out[r, i]
+            if dynamic and assignment:
+                for h in range(width):
+                    x = b[h] + row[h]
+                    x = x + fma(f2, d2[h], fma(f1, d1[h], f0 * d0[h]))
+                    x = x + fma(g1, a1[h], g0 * a0[h])
+                    o[h] = zero if x < zero else x
+            elif dynamic:
+                for h in range(width):
+                    x = b[h] + row[h]
+                    x = x + fma(f2, d2[h], fma(f1, d1[h], f0 * d0[h]))
+                    o[h] = zero if x < zero else x
+            elif assignment:
+                for h in range(width):
+                    x = b[h] + row[h]
+                    x = x + fma(g1, a1[h], g0 * a0[h])
+                    o[h] = zero if x < zero else x
+            else:
+                for h in range(width):
+                    x = b[h] + row[h]
+                    o[h] = zero if x < zero else x

@@ -283,6 +283,8 @@ class DeadlineMask:
             self._finish = torch.empty_like(self._duration)
             fixed = (state.agent_mask, self._duration, limit, self._latest_end, self._finish)
             self._fixed = tuple(view(t.contiguous()) for t in fixed)
+            # views of the state's buffers, which it updates in place
+            self._times = tuple(view(t) for t in (state.open, state.release(), state.agent_free))
 
     def pairs(self, eligible: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``task_ok [R, M, N]`` (:meth:`__call__`) and ``agent_ok [R, M]``, its ``any`` over
@@ -290,13 +292,12 @@ class DeadlineMask:
         if not self._kernel:
             task_ok = self(eligible)
             return task_ok, task_ok.any(-1)
-        state, view = self.state, step_kernels.np_view
+        view = step_kernels.np_view
         task_ok = torch.empty_like(self._duration, dtype=torch.bool)
-        agent_ok = torch.empty_like(state.agent_mask)
+        agent_ok = torch.empty_like(self.state.agent_mask)
         step_kernels.deadline_kernel(
-            view(eligible), view(state.open), view(state.release()), view(state.agent_free),
-            *self._fixed, view(task_ok), view(agent_ok),
-        )  # fmt: skip
+            view(eligible), *self._times, *self._fixed, view(task_ok), view(agent_ok)
+        )
         return task_ok, agent_ok
 
     def __call__(self, eligible: torch.Tensor) -> torch.Tensor:

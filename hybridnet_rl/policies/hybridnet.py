@@ -259,10 +259,8 @@ class HybridNetPolicy(SchedulingPolicy):
             carry["kernel_fixed"] = tuple(view(t) for t in fixed)
         carry["kernel_pre"] = view(pre)
         agents = state.agent_mask.shape[1]
-        carry["scratch"] = {
-            "agent": pre.new_empty(rows, agents, width),
-            "task": torch.empty_like(pre),
-        }
+        scratch = {"agent": pre.new_empty(rows, agents, width), "task": torch.empty_like(pre)}
+        carry["scratch"] = {key: (view(t), t) for key, t in scratch.items()}
 
     def _set_agents(self, carry: dict, agents: Tensor) -> None:
         carry["agents"], carry["h_a"] = agents, agents[..., : self.lstm_dim]
@@ -272,13 +270,13 @@ class HybridNetPolicy(SchedulingPolicy):
         for_agents, carry["state_task"] = F.linear(carry["h_s"], carry["state_weight"]).chunk(2, -1)
         pre = F.linear(carry["h_a"], *carry["agent_first"])
         if "scratch" in carry:
-            view, out = step_kernels.np_view, carry["scratch"]["agent"]
+            view, (out, hidden) = step_kernels.np_view, carry["scratch"]["agent"]
             _, free, real, per_duration, weight = carry["kernel_state"]
             step_kernels.agent_pre_kernel(
                 view(pre), view(for_agents), free, real, per_duration, carry["clip"],
-                self.dynamic_features, weight, view(out),
+                self.dynamic_features, weight, out,
             )  # fmt: skip
-            return _after_relu(carry["agent_head"], out)
+            return _after_relu(carry["agent_head"], hidden)
         pre = pre + for_agents.unsqueeze(1)
         if self.dynamic_features:
             if "kernel_fixed" in carry:
@@ -327,14 +325,14 @@ class HybridNetPolicy(SchedulingPolicy):
         carry["h_sel"], carry["c_sel"] = h_sel, c_sel
         pre = F.linear(h_sel, carry["task_agent"]) + carry["state_task"]
         if "scratch" in carry:
-            view, out = step_kernels.np_view, carry["scratch"]["task"]
+            view, (out, hidden) = step_kernels.np_view, carry["scratch"]["task"]
             release, free, *_ = carry["kernel_state"]
             step_kernels.task_pre_kernel(
                 carry["kernel_pre"], view(pre), view(agent), release, free,
                 *carry["kernel_fixed"], carry["clip"], self.dynamic_features,
-                self.assignment_features, *carry["kernel_weights"], view(out),
+                self.assignment_features, *carry["kernel_weights"], out,
             )  # fmt: skip
-            return _after_relu(carry["task_head"], out)
+            return _after_relu(carry["task_head"], hidden)
         pre = carry["pre"] + pre.unsqueeze(1)
         if self.dynamic_features or self.assignment_features:
             dynamic, assignment = self._all_task_features(carry, state, agent)

@@ -114,6 +114,9 @@ class PartialSchedule:
             if durations is not None:
                 self._times_flat = self._release.new_full((2, r * n + 1), float("nan"))
             self._np = self._kernel_views()
+            self._np_ready = tuple(
+                step_kernels.np_view(t) for t in (self.open, self.pending, self.task_mask)
+            )
 
     def _kernel_views(self) -> tuple:
         """The arguments of :func:`~hybridnet_rl.step_kernels.place_kernel` after the pair."""
@@ -188,13 +191,7 @@ class PartialSchedule:
         if self._kernel:
             out = torch.empty_like(self.open)
             view = step_kernels.np_view
-            step_kernels.eligible_kernel(
-                view(self.open),
-                view(self.pending),
-                view(self.task_mask),
-                view(done).ravel(),
-                view(out),
-            )
+            step_kernels.eligible_kernel(*self._np_ready, view(done).ravel(), view(out))
             return out
         ready = self.open & (self.pending == 0)
         fallback = torch.where(done, self.task_mask, self.open)
