@@ -38,17 +38,18 @@ from _tables import (
     write_results,
 )
 
+from hybridnet_rl.checkpoints import default_checkpoint
 from hybridnet_rl.envs import RunSettings
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_data
+from hybridnet_rl.paper.published import KNOWN_OPTIMUM
 from hybridnet_rl.paper.settings import PAPER_SETTINGS, PaperSettings
-from hybridnet_rl.problem import problem_batch
-from hybridnet_rl.solvers.search import default_checkpoint
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.spec import problem_batch
 
 #: The issue's targets for hybridnet-search within 1 s per problem (adjusted makespan).
 TARGETS = {"small": 208.0, "medium": 500.0}
-#: CP-SAT's optimal adjusted makespan on the whole sets (reference semantics; issue 14's table).
-WHOLE_SET_OPTIMUM = {"small": 206.05, "medium": 489.73}
+#: CP-SAT's optimal adjusted makespan on the whole sets (the one table of published optima).
+WHOLE_SET_OPTIMUM = {scale: optimum for scale, (_, optimum) in KNOWN_OPTIMUM.items()}
 HEADER = (
     "| scale | row | feasible % | adjusted makespan | feasible makespan | gap to opt. % "
     "| CPU s | wall s | note |"
@@ -88,7 +89,7 @@ def problem_sets(args) -> dict[str, tuple]:
 
 def rows(args, checkpoint: str | None) -> list[tuple[str, str, dict, bool]]:
     """(label, method, options, sampled) of every row."""
-    ck = checkpoint or default_checkpoint()
+    ck = checkpoint or default_checkpoint("hybridnet-search")
     search = {"samples": args.samples, "checkpoint": ck, "time_limit": args.time_limit}
     return [
         (

@@ -14,7 +14,7 @@ A label set is a folder:
 
 Problem ``i`` is drawn alone by the generator reseeded with :func:`problem_seed` ``(seed,
 i)``, so every problem is the same whichever chunks were labelled first, by how many workers,
-and in which run. Each chunk holds the problem keys of :func:`~hybridnet_rl.problem.
+and in which run. Each chunk holds the problem keys of :func:`~hybridnet_rl.problem.spec.
 problem_batch` (padded to the generator's largest task count; ``problem_index`` is the global
 index ``i``) and :data:`LABEL_KEYS`:
 
@@ -30,7 +30,7 @@ index ``i``) and :data:`LABEL_KEYS`:
 **Canonical order.** A schedule is a set of (task, agent) pairs with each agent's sequence;
 many list orders encode it. The labels list it by the earliest (left-justified) start time
 of each task under the ``exact`` evaluator, ties broken by finish time, then task id
-(:func:`~hybridnet_rl.schedule.earliest_start_order`, the order CP-SAT's solver already
+(:func:`~hybridnet_rl.problem.schedule.earliest_start_order`, the order CP-SAT's solver already
 returns). That order keeps every agent's sequence and puts a task after the tasks it waits
 on, so the evaluator gives it the times of the left-justified schedule: its makespan is at
 most CP-SAT's objective, and equal to it where CP-SAT proved optimality (the tests check
@@ -59,8 +59,8 @@ import torch
 from tensordict import TensorDict
 from tqdm.auto import tqdm
 
-from hybridnet_rl.generator import ProblemGenerator
-from hybridnet_rl.schedule import evaluate_schedule
+from hybridnet_rl.problem.generator import ProblemGenerator
+from hybridnet_rl.problem.schedule import evaluate_schedule
 from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 from hybridnet_rl.solvers.cpsat import CPSATSolver
 
@@ -92,7 +92,7 @@ class LabelConfig:
     """What a label set holds; two runs with equal configs write the same problems.
 
     Attributes:
-        generator: the :class:`~hybridnet_rl.generator.ProblemGenerator` arguments (without
+        generator: the :class:`~hybridnet_rl.problem.generator.ProblemGenerator` arguments (without
             ``seed``), as :func:`generator_arguments` reads them.
         label: the generator's name for run and problem names (``large``, ``n90-110-r4-h4``).
         seed: seed of the problems (problem ``i`` from :func:`problem_seed`).
@@ -182,6 +182,11 @@ class _Labeller:
         )
         # numpy, not tensors: torch would pass tensors between processes through shared memory
         return {key: value.numpy() for key, value in row.items()}
+
+
+def label_rows(config: LabelConfig, indices: list[int]) -> list[dict[str, np.ndarray]]:
+    """The rows of problems ``indices`` of ``config`` (a Ray task's chunk)."""
+    return list(map(_Labeller(config), indices))
 
 
 _WORKER: _Labeller | None = None
@@ -290,6 +295,7 @@ def write_label_set(
     workers: int = 1,
     progress: bool = True,
     max_chunks: int | None = None,
+    ray: str | None = None,
 ) -> int:
     """Label the problems of ``config`` into ``folder``, continuing what is there.
 
@@ -301,6 +307,9 @@ def write_label_set(
         progress: show a progress bar (problems).
         max_chunks: stop after writing this many chunks (``None``: all); a partial run that
             the next call continues.
+        ray: a Ray address (:func:`hybridnet_rl.distributed_ray.connect`; the ``ray`` extra):
+            label the chunks on that cluster instead, one task per chunk, each written as it
+            finishes (``workers`` unused).
 
     Returns:
         The number of chunks written by this call.
@@ -315,7 +324,7 @@ def write_label_set(
     if not indices:
         return 0
     pool = None
-    if workers > 1:
+    if workers > 1 and ray is None:
         methods = multiprocessing.get_all_start_methods()
         # fork starts the workers without re-importing torch (before any thread of this one)
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
@@ -331,9 +340,18 @@ def write_label_set(
         unit="problem",
         disable=not progress,
     )
+    if ray is not None:
+        from hybridnet_rl.distributed_ray import map_chunks  # the optional ray extra
+
+        tasks = {c: (list(config.chunk_indices(c)),) for c in todo}
+        labelled = map_chunks(
+            label_rows, (config,), tasks, ray, "label chunk", lambda rows: bar.update(len(rows))
+        )
+    else:
+        labelled = _by_chunk(config, todo, results, bar)
     written = 0
     try:
-        for chunk, rows in _by_chunk(config, todo, results, bar):
+        for chunk, rows in labelled:
             _write_chunk(folder, chunk, _assemble(rows))
             written += 1
     finally:

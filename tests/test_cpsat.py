@@ -12,11 +12,12 @@ import torch
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_data
 from hybridnet_rl.metrics import adjusted_makespan
-from hybridnet_rl.problem import ProblemError, ProblemSpec, problem_batch
-from hybridnet_rl.schedule import ScheduleError, evaluate_schedule, validate_action
+from hybridnet_rl.paper.published import KNOWN_OPTIMUM
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.schedule import ScheduleError, evaluate_schedule, validate_action
+from hybridnet_rl.problem.spec import ProblemError, ProblemSpec, problem_batch
 from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
 from tests.conftest import random_spec
 
@@ -136,12 +137,12 @@ def test_shared_problems_optimal_or_proven_infeasible():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name, optimal, infeasible, adjusted",
-    [("small", 175, 25, 206.05), ("medium", 154, 46, 489.73)],
-)
-def test_reproduces_shared_set_ceilings(name, optimal, infeasible, adjusted):
+@pytest.mark.parametrize("name", sorted(KNOWN_OPTIMUM))
+def test_reproduces_shared_set_ceilings(name):
+    ceiling, adjusted = KNOWN_OPTIMUM[name]
     td = problem_batch(load_data(f"paper:{name}"))
+    optimal = round(ceiling * td.batch_size[0] / 100)
+    infeasible = td.batch_size[0] - optimal
     out = get_solver("cpsat", time_limit=20.0)(td.clone())
     status = out["solver_status"]
     assert (status == SolverStatus.OPTIMAL).sum() == optimal
@@ -248,7 +249,7 @@ def test_no_schedule_is_never_another_methods(small_specs):
     """Out of time: status unknown, no makespan or schedule, counted infeasible."""
     td = problem_batch(small_specs[:3])
     result = run_method(
-        get_solver("cpsat", time_limit=1e-6), td, ONE_ROUND, progress=False, name="cpsat"
+        get_solver("cpsat", ONE_ROUND, time_limit=1e-6), td, ONE_ROUND, progress=False, name="cpsat"
     )
     assert (result.solver_status == SolverStatus.UNKNOWN).all()
     assert not result.feasible.any() and torch.isnan(result.makespan).all()
@@ -262,8 +263,8 @@ def test_no_schedule_is_never_another_methods(small_specs):
 
 def test_records_and_summary_carry_optimality_and_bound(small_specs):
     td = problem_batch(small_specs[:4])  # problem 2 is infeasible (reference §1.5)
-    cpsat = run_method(get_solver("cpsat"), td, ONE_ROUND, progress=False)
-    edf = run_method(get_solver("edf"), td, ONE_ROUND, progress=False)
+    cpsat = run_method(get_solver("cpsat", ONE_ROUND), td, ONE_ROUND, progress=False)
+    edf = run_method(get_solver("edf", ONE_ROUND), td, ONE_ROUND, progress=False)
     rec = cpsat.records(list("abcd"))
     assert [r["optimal"] for r in rec] == [True, False, True, True]
     assert rec[1]["bound"] is None and rec[1]["status"] == "infeasible"

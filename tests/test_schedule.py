@@ -8,8 +8,8 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybridnet_rl.problem import ProblemSpec, problem_batch
-from hybridnet_rl.schedule import FAILURES, ScheduleError, evaluate_schedule
+from hybridnet_rl.problem.schedule import FAILURES, ScheduleError, evaluate_schedule
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from tests.conftest import random_spec
 from tests.stn_oracle import check
 
@@ -206,7 +206,7 @@ def test_unknown_semantics_is_rejected(small_specs):
 @pytest.mark.parametrize("semantics", ["exact", "reference"])
 def test_agrees_with_oracle_on_good_schedules(medium_specs, semantics):
     """EDF schedules are mostly feasible on medium, where random ones almost never are."""
-    from hybridnet_rl.solvers.base import get_solver
+    from hybridnet_rl.solvers import get_solver
 
     specs = medium_specs[:100]
     td = problem_batch(specs)

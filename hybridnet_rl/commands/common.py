@@ -17,11 +17,17 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.evaluation import RunResult, run_method
-from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
-from hybridnet_rl.io import load_data
 from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name, takes_checkpoint
-from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.problem.generator import (
+    GENERATORS,
+    PRESETS,
+    Generator,
+    generator_entry,
+    get_generator,
+)
+from hybridnet_rl.problem.io import load_data
+from hybridnet_rl.problem.mixture import MIXTURES
+from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 
 
 def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
@@ -44,7 +50,7 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
 
 
 #: What ``--generate`` and ``generate --scale`` draw from: the presets and the mixtures.
-GENERATED: tuple[str, ...] = (*PRESETS, *MIXTURES)
+GENERATED: tuple[str, ...] = tuple(GENERATORS)
 #: The team flags and the generator argument each sets.
 _TEAM_FLAGS: dict[str, str] = {"tasks": "num_tasks", "robots": "num_robots", "humans": "num_humans"}
 
@@ -76,20 +82,16 @@ def _team_overrides(args: argparse.Namespace) -> dict[str, int | tuple[int, int]
     return out
 
 
-def generator_from_args(
-    args: argparse.Namespace, scale: str, seed: int, **options
-) -> ProblemGenerator | MixtureGenerator:
+def generator_from_args(args: argparse.Namespace, scale: str, seed: int, **options) -> Generator:
     """The generator of preset or mixture ``scale`` with the ``--tasks/--robots/--humans`` of
     ``args`` (for a mixture they replace its ranges: one count is a range of one).
 
     A bad task range or team ends in one line naming the flag; the rules are the generator's
-    (:func:`~hybridnet_rl.generator.team_errors`, :func:`~hybridnet_rl.mixture.mixture_errors`).
+    (:meth:`Generator.team_errors`).
     """
-    defaults, check = (
-        (MIXTURES[scale], mixture_errors) if scale in MIXTURES else (PRESETS[scale], team_errors)
-    )
+    cls, defaults = generator_entry(scale)
     team = {**defaults, **_team_overrides(args)}
-    errors = check(team["num_tasks"], team["num_robots"], team["num_humans"])
+    errors = cls.team_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
     if errors:
         key, reason = next(iter(errors.items()))
         flag = next((f for f, k in _TEAM_FLAGS.items() if k == key), None)
@@ -101,14 +103,10 @@ def generator_from_args(
     return get_generator(scale, seed=seed, **team, **options)
 
 
-def draw_problems(
-    generator: ProblemGenerator | MixtureGenerator, count: int
-) -> tuple[list[ProblemSpec], str]:
+def draw_problems(generator: Generator, count: int) -> tuple[list[ProblemSpec], str]:
     """``count`` problems of :func:`generator_from_args`'s generator and a line saying what it
-    draws (a mixture: one component per problem, :meth:`MixtureGenerator.mixed_specs`)."""
-    if isinstance(generator, MixtureGenerator):
-        return generator.mixed_specs(count), generator.describe_ranges()
-    return generator.sample(count), generator.describe()
+    draws (a mixture: one component per problem, :meth:`Generator.draw`)."""
+    return generator.draw(count), generator.describe_draw()
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -217,6 +215,8 @@ def check_run_arguments(args: argparse.Namespace) -> None:
         check_time_limit(args.time_limit)
     if args.workers is not None:
         check_workers(args.workers)
+    if getattr(args, "chunk_size", None) is not None and args.chunk_size < 1:
+        raise UserError(f"--chunk-size {args.chunk_size}: must be at least 1")
 
 
 def parse_generate(spec: str) -> tuple[str, int, int]:
@@ -366,10 +366,23 @@ def run_from_args(
     progress: bool = True,
 ) -> RunResult:
     """:func:`~hybridnet_rl.evaluation.run_method` with progress bars unless ``--no-progress``
-    or ``progress=False``."""
+    or ``progress=False``, on the Ray cluster of ``--ray`` where the method can be spread."""
     progress = progress and not args.no_progress
+    ray, chunk_size = getattr(args, "ray", None), getattr(args, "chunk_size", None)
+    if ray is not None:
+        from hybridnet_rl.distributed_ray import spread_or_note
+
+        ray = spread_or_note(method, name, ray, run_device(args))
+    options = {} if chunk_size is None else {"chunk_size": chunk_size}
     return run_method(
-        method, problems, settings, name=name, progress=progress, device=run_device(args)
+        method,
+        problems,
+        settings,
+        name=name,
+        progress=progress,
+        device=run_device(args),
+        ray=ray,
+        **options,
     )
 
 
