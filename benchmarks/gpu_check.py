@@ -37,7 +37,7 @@ from _tables import add_row, emit
 
 from hybridnet_rl import step_kernels
 from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
-from hybridnet_rl.generator import get_generator
+from hybridnet_rl.problem.generator import get_generator
 
 CHECKPOINT = "hybridnet"
 RECIPE = "experiment=hybridnet"

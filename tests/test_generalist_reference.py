@@ -22,8 +22,8 @@ from tensordict import TensorDict
 
 from hybridnet_rl import step_kernels
 from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies.graph import OBS_KEYS
+from hybridnet_rl.problem.generator import get_generator
 from tests.test_decode_reference import outputs
 
 FIXTURE = Path(__file__).parent / "data" / "generalist_reference.pt"

@@ -13,8 +13,8 @@ import torch
 
 from hybridnet_rl import step_kernels
 from hybridnet_rl.checkpoints import load_policy, resolve_checkpoint
-from hybridnet_rl.generator import get_generator
 from hybridnet_rl.policies.decoding import DeadlineMask, deadline_limit, decode_state
+from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.solvers import get_solver
 from tests.test_decode_reference import reference_batch
 
