@@ -143,7 +143,7 @@ def main() -> None:
         for limit, r in by_limit.items():
             c = r["counts"]
             lines.append(
-                f"| {preset} | {limit:g} | {c['optimal']} | {c['feasible']} | "
+                f"| {preset} | {limit:g} | {c['optimal']} | {c['feasible_unproven']} | "
                 f"{c['infeasible']} | {c['unknown']} | {fmt(r['gap_solved'])} | "
                 f"{fmt(r['gap_all'])} | {r['seconds']:.2f} |"
             )

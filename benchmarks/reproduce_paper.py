@@ -3,7 +3,7 @@
     python benchmarks/reproduce_paper.py [--quick] [--out DIR] [--cache DIR] [--no-learning]
         [--checkpoint KEY=NAME_OR_PATH ...]
 
-Same as ``hybridnet-rl benchmark --preset paper [--quick] --out DIR``. Uses the shipped
+Same as ``hybridnet-rl benchmark --paper [--quick] --out DIR``. Uses the shipped
 checkpoints (training is not part of it); rows without one are printed as not trained.
 Checkpoint keys: see ``hybridnet_rl.paper.DEFAULT_CHECKPOINTS``
 (e.g. ``--checkpoint hybridnet/small/batch_mean=hybridnet-small``).

@@ -2,19 +2,59 @@
 
 Importing the package registers the gymnasium id ``hybridnet_rl/MultiRoundScheduling-v0``
 (:class:`~hybridnet_rl.envs.gym_env.GymSchedulingEnv`). The registration names the entry point
-as a string, so it imports neither torch nor the environment until ``gymnasium.make``.
+as a string, so it imports neither torch nor the environment until ``gymnasium.make``; and where
+gymnasium is not imported yet, it waits until gymnasium is (importing gymnasium and numpy takes
+half a second, which ``hybridnet-rl SUBCOMMAND --help`` does not need).
+
+:func:`load_policy` loads a shipped checkpoint by name (``load_policy("hybridnet")``) or a file.
 """
 
 from __future__ import annotations
+
+import importlib.abc
+import importlib.machinery
+import sys
+
+from hybridnet_rl.constants import GYM_ENV_ID
 
 
 def _register_gym_env() -> None:
     import gymnasium
 
-    from hybridnet_rl.constants import GYM_ENV_ID
-
     if GYM_ENV_ID not in gymnasium.registry:
         gymnasium.register(id=GYM_ENV_ID, entry_point="hybridnet_rl.envs.gym_env:GymSchedulingEnv")
 
 
-_register_gym_env()
+class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):
+    """Finds nothing itself: when ``gymnasium`` is first imported, it lets the other finders
+    find it and registers the id as soon as the module has run."""
+
+    def find_spec(self, name, path, target=None):
+        if name != "gymnasium":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        if spec is None or spec.loader is None:
+            return spec
+        exec_module = spec.loader.exec_module
+
+        def exec_and_register(module) -> None:
+            exec_module(module)
+            _register_gym_env()
+
+        spec.loader.exec_module = exec_and_register
+        return spec
+
+
+def load_policy(name_or_path, **kwargs):
+    """A policy from a shipped checkpoint name or a file: see
+    :func:`hybridnet_rl.checkpoints.load_policy`."""
+    from hybridnet_rl.checkpoints import load_policy as load
+
+    return load(name_or_path, **kwargs)
+
+
+if "gymnasium" in sys.modules:
+    _register_gym_env()
+else:
+    sys.meta_path.insert(0, _RegisterAfterGymnasium())

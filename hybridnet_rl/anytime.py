@@ -210,7 +210,7 @@ def anytime_points(
     max_samples: int = 256,
     generations: Sequence[int] = GA_GENERATIONS,
     settings: RunSettings | None = None,
-    progress: bool = True,
+    progress: bool = False,
     log: Callable[[str], None] = print,
     cache_dir: str | Path | None = None,
 ) -> list[Point]:

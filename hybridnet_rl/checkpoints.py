@@ -245,7 +245,21 @@ def read_policy_state(path: str | Path) -> dict:
 
 
 def load_policy(path: str | Path, policy: str | None = None) -> SchedulingPolicy:
-    """Rebuild the policy stored at ``path`` (``policy``: the name it must have, if given)."""
+    """Rebuild the policy stored at ``path``: a checkpoint file or the name of a shipped one
+    (``load_policy("hybridnet")``, :func:`shipped_checkpoints`; a file of that name wins).
+
+    Args:
+        path: checkpoint file or shipped name, resolved by :func:`resolve_checkpoint`.
+        policy: the policy name the checkpoint must hold (``hybridnet``, ``hetgat``), if given.
+
+    Returns:
+        The policy with its weights, in train mode (``.eval()`` it for rollouts).
+
+    Raises:
+        FileNotFoundError: neither a file nor a shipped name.
+        CheckpointError: the file is not a valid checkpoint of ``policy``.
+    """
+    path = resolve_checkpoint(path)
     state = read_policy_state(path)
     name = state["policy"]
     if policy is not None and name != policy:

@@ -4,8 +4,9 @@ Each sub-command lives in ``hybridnet_rl/commands/<name>.py`` and exposes ``add_
 and ``run(args) -> int``. Errors a user can fix (bad arguments, missing folders, malformed data)
 end in a one-line message and exit code 2, not a traceback.
 
-Only the chosen sub-command's module is imported (and torch with it), so ``hybridnet-rl --help``
-answers without loading torch.
+Only the chosen sub-command's module is imported, and a command module imports torch, torchrl
+and the registries inside ``run``, so ``hybridnet-rl SUBCOMMAND --help`` answers without loading
+them.
 """
 
 from __future__ import annotations
@@ -24,7 +25,17 @@ COMMANDS: dict[str, str] = {
     "train": "train a policy (Hydra overrides, e.g. env=medium trainer.baseline=greedy_rollout)",
     "show": "draw the Gantt chart of one problem's schedule",
     "demo": "generate problems, solve them with every method, print the table, draw a Gantt",
+    "plot": "draw a training run's reward, validation and gap-to-CP-SAT curves (PNG + CSV)",
 }
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("hybridnet-rl")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
 
 
 def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
@@ -33,6 +44,7 @@ def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hybridnet-rl", description="Learn and benchmark schedules for human-robot teams."
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     parser.add_argument(
         "--threads",
         type=int,
@@ -45,7 +57,7 @@ def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
         if commands is None or name in commands:
             module = importlib.import_module(f"hybridnet_rl.commands.{name}")
             module.add_arguments(cmd)
-            cmd.set_defaults(_run=module.run)
+            cmd.set_defaults(_run=module.run, _torch=getattr(module, "USES_TORCH", True))
     return parser
 
 
@@ -55,6 +67,21 @@ def _chosen(argv: list[str]) -> list[str]:
     return [word for word in argv if word in COMMANDS][:1]
 
 
+#: Errors of bad input (module, class) beside UserError: one line and exit status 2.
+_INPUT_ERRORS: tuple[tuple[str, str], ...] = (
+    ("hybridnet_rl.problem", "ProblemError"),
+    ("hybridnet_rl.io", "ReferenceFormatError"),
+    ("hybridnet_rl.generator", "GenerationError"),
+)
+
+
+def _input_errors() -> tuple[type[BaseException], ...]:
+    """UserError, FileNotFoundError and the :data:`_INPUT_ERRORS` of the modules the command
+    loaded (a module it never imported raised none of its errors)."""
+    loaded = [getattr(sys.modules[m], name) for m, name in _INPUT_ERRORS if m in sys.modules]
+    return (UserError, FileNotFoundError, *loaded)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser(_chosen(argv))
@@ -62,22 +89,15 @@ def main(argv: list[str] | None = None) -> int:
     if extra and args.command != "train":
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     args.overrides = extra
-    import torch
+    if args._torch:  # plot draws from CSV files alone
+        import torch
 
-    from hybridnet_rl.generator import GenerationError
-    from hybridnet_rl.io import ReferenceFormatError
-    from hybridnet_rl.problem import ProblemError
-
-    torch.set_num_threads(max(1, args.threads))
+        torch.set_num_threads(max(1, args.threads))
     try:
         return int(args._run(args) or 0)
-    except (
-        UserError,
-        FileNotFoundError,
-        ProblemError,
-        ReferenceFormatError,
-        GenerationError,
-    ) as err:
+    except Exception as err:
+        if not isinstance(err, _input_errors()):
+            raise
         print(f"hybridnet-rl {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

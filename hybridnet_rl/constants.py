@@ -30,3 +30,6 @@ GYM_ENV_ID: str = "hybridnet_rl/MultiRoundScheduling-v0"
 #: sum of durations and waits along a path (so every start, finish and makespan) must stay within
 #: it, because times are float32, whose 24-bit significand holds every integer up to 2**24.
 EXACT_TIME_LIMIT: int = 2**24
+#: Where the quick reproduction of the paper writes (a scratch folder ignored by git, never the
+#: committed results).
+QUICK_OUT_DIR: str = "runs/paper-quick"

@@ -157,7 +157,7 @@ def run_method(
     *,
     name: str | None = None,
     chunk_size: int = 50,
-    progress: bool = True,
+    progress: bool = False,
     device: torch.device | str = "cpu",
 ) -> RunResult:
     """Solve every problem for ``settings.rounds`` rounds (learning between rounds as the env
@@ -170,7 +170,8 @@ def run_method(
     is executed under that reference rule, as the reference evaluated it. The runtime of a
     chunk is shared equally by its problems, unless the method reports its own per-problem
     ``solve_time``. Envs (and so the evaluator) run on ``device``; the results come back on
-    the CPU.
+    the CPU. ``progress=True`` shows a progress bar (library calls are quiet by default; the
+    command line turns it on).
     """
     if not isinstance(method, Method):
         raise TypeError(

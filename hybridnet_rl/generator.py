@@ -62,12 +62,12 @@ from hybridnet_rl.constants import (
     WAIT_PROB,
 )
 from hybridnet_rl.humans import learning_curve
+from hybridnet_rl.names import LEARNING_SETTINGS, PRESETS
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 
 if TYPE_CHECKING:
     from hybridnet_rl.mixture import MixtureGenerator
 
-LEARNING_SETTINGS: tuple[str, ...] = ("reference", "gradual")
 #: ``problem``: redraw all deadlines and waits of an inconsistent problem (reference);
 #: ``task``: redraw waits until consistent, then each deadline before its task's earliest finish.
 REJECTION_RULES: tuple[str, ...] = ("problem", "task")
@@ -101,6 +101,11 @@ def team_errors(
     if "num_robots" not in errors and "num_humans" not in errors and num_robots + num_humans < 1:
         errors["team"] = "a team needs at least one agent (robot or human), got none"
     return errors
+
+
+def counted(count: int | str, noun: str) -> str:
+    """``1 human``, ``2 humans``, ``0-8 humans``: ``count`` and ``noun`` in number."""
+    return f"{count} {noun}" + ("" if str(count) == "1" else "s")
 
 
 def team_label(num_tasks: tuple[int, int], num_robots: int, num_humans: int) -> str:
@@ -208,10 +213,11 @@ class ProblemGenerator:
         return team_label(self.num_tasks, self.num_robots, self.num_humans)
 
     def describe(self) -> str:
-        """``90-110 tasks, 4 robots + 4 humans``."""
+        """``90-110 tasks, 4 robots + 4 humans`` (``2 robots + 1 human``)."""
         lo, hi = self.num_tasks
         tasks = f"{lo}" if lo == hi else f"{lo}-{hi}"
-        return f"{tasks} tasks, {self.num_robots} robots + {self.num_humans} humans"
+        team = f"{counted(self.num_robots, 'robot')} + {counted(self.num_humans, 'human')}"
+        return f"{counted(tasks, 'task')}, {team}"
 
     @property
     def chunk(self) -> int:
@@ -472,17 +478,6 @@ def _earliest_finish(lo: np.ndarray, gap: np.ndarray) -> tuple[np.ndarray, np.nd
             break
     cyclic[active] = True
     return finish, cyclic
-
-
-#: Named task ranges and teams (reference distributions). small, medium and large are the paper's
-#: scales; xl and xxl the size of real cells and warehouses.
-PRESETS: dict[str, dict] = {
-    "small": {"num_tasks": (9, 11), "num_robots": 2, "num_humans": 2},
-    "medium": {"num_tasks": (18, 22), "num_robots": 2, "num_humans": 2},
-    "large": {"num_tasks": (36, 44), "num_robots": 2, "num_humans": 2},
-    "xl": {"num_tasks": (90, 110), "num_robots": 4, "num_humans": 4},
-    "xxl": {"num_tasks": (180, 220), "num_robots": 8, "num_humans": 8, "rejection": "task"},
-}
 
 
 def get_generator(name: str, **overrides) -> ProblemGenerator | MixtureGenerator:

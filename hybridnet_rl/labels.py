@@ -288,7 +288,7 @@ def write_label_set(
     folder: str | Path,
     config: LabelConfig,
     workers: int = 1,
-    progress: bool = True,
+    progress: bool = False,
     max_chunks: int | None = None,
 ) -> int:
     """Label the problems of ``config`` into ``folder``, continuing what is there.

@@ -82,15 +82,17 @@ def gap_to_bound_pct(
 
 
 #: Outcome classes of executions, a partition counted by :func:`outcome_counts`.
-OUTCOMES: tuple[str, ...] = ("optimal", "feasible", "infeasible", "unknown")
+#: ``feasible_unproven``: a schedule that ran, not proven optimal (so ``optimal`` + it is the
+#: number of feasible executions, never a second count of them).
+OUTCOMES: tuple[str, ...] = ("optimal", "feasible_unproven", "infeasible", "unknown")
 
 
 def outcome_counts(
     feasible: torch.Tensor, optimal: torch.Tensor, unknown: torch.Tensor
 ) -> dict[str, int]:
-    """Executions per outcome: proven ``optimal``; ``feasible`` otherwise; ``unknown`` where a
-    solver gave up without a schedule; ``infeasible`` for the rest (proven infeasible, or a
-    schedule that failed). The four counts add up to the number of executions.
+    """Executions per outcome: proven ``optimal``; ``feasible_unproven`` otherwise; ``unknown``
+    where a solver gave up without a schedule; ``infeasible`` for the rest (proven infeasible,
+    or a schedule that failed). The four counts add up to the number of executions.
     """
     optimal = optimal.expand_as(feasible) & feasible
     unknown = unknown.expand_as(feasible) & ~feasible
@@ -119,7 +121,7 @@ def summarize(
     """Every metric of one method on one problem set, under the keys the CLI writes.
 
     ``optimal`` / ``unknown`` (bool, where proven optimal / where a solver gave up) add the
-    outcome counts ``optimal``, ``feasible``, ``infeasible``, ``unknown``
+    outcome counts ``optimal``, ``feasible_unproven``, ``infeasible``, ``unknown``
     (:func:`outcome_counts`); ``bound`` (proven lower bounds, ``nan`` where none) adds
     ``gap_to_bound_pct`` where any positive bound is known.
     """

@@ -44,7 +44,8 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.generator import PRESETS, REJECTION_RULES, ProblemGenerator, team_errors
+from hybridnet_rl.generator import REJECTION_RULES, ProblemGenerator, counted, team_errors
+from hybridnet_rl.names import MIXTURES, PRESETS
 from hybridnet_rl.problem import ProblemSpec, problem_batch
 
 #: Second word of the component choice's seed, so it never shares a stream with the problems.
@@ -52,10 +53,6 @@ MIX_STREAM: int = 0x6D6978
 #: Teams with at most this many robots use ``rejection="problem"`` by default, larger ones
 #: ``"task"`` (see the module docstring for the measured acceptance).
 PROBLEM_REJECTION_MAX_ROBOTS: int = 2
-#: Named mixtures (``env.generator.name``), keyword arguments of :class:`MixtureGenerator`.
-MIXTURES: dict[str, dict] = {
-    "mix": {"num_tasks": (10, 220), "num_robots": (1, 8), "num_humans": (0, 8)},
-}
 _TEAM_KEYS: tuple[str, ...] = ("num_tasks", "num_robots", "num_humans")
 
 
@@ -335,11 +332,11 @@ class MixtureGenerator:
         if self.components is not None:
             return f"mixture {self.label}: one of {len(self.components)} components per problem"
         spans = (self.num_tasks, self.num_robots, self.num_humans)
-        tasks, robots, humans = (_span_text(span) for span in spans)
-        return (
-            f"mixture {self.label}: {tasks} tasks, {robots} robots, {humans} humans, "
-            "a component per problem"
+        tasks, robots, humans = (
+            counted(_span_text(span), noun)
+            for span, noun in zip(spans, ("task", "robot", "human"), strict=True)
         )
+        return f"mixture {self.label}: {tasks}, {robots}, {humans}, a component per problem"
 
 
 def get_mixture(name: str, **overrides) -> MixtureGenerator:

@@ -120,7 +120,7 @@ def test_generate_any_team(tmp_path, capsys):
     out = tmp_path / "p"
     argv = ["generate", "--count", "3", "--tasks", "5:6", "--robots", "3", "--humans", "1"]
     assert main([*argv, "--out", str(out)]) == 0
-    assert "3 n5-6-r3-h1 problems (5-6 tasks, 3 robots + 1 humans)" in capsys.readouterr().out
+    assert "3 n5-6-r3-h1 problems (5-6 tasks, 3 robots + 1 human)" in capsys.readouterr().out
     specs = load_folder(out)
     assert len(specs) == 3 and all(5 <= s.num_tasks <= 6 for s in specs)
     assert all(s.is_human.tolist() == [False, False, False, True] for s in specs)

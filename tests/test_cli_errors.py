@@ -20,7 +20,8 @@ from pathlib import Path
 
 import pytest
 
-import hybridnet_rl.commands.common as common
+import hybridnet_rl.evaluation as evaluation
+import hybridnet_rl.generator as generator
 from hybridnet_rl.cli import main
 from hybridnet_rl.data import paper_set_files
 from hybridnet_rl.io import problem_set_files
@@ -412,8 +413,9 @@ def _tripwire(*args, **kwargs):
 def test_bad_input_is_one_line_exit_2_before_work(case, tmp_path, capsys, monkeypatch):
     if case.setup is not None:
         case.setup(tmp_path)
-    monkeypatch.setattr(common, "run_method", _tripwire)
-    monkeypatch.setattr(common, "get_generator", _tripwire)
+    # the commands import these where they run, so patching the defining modules reaches them
+    monkeypatch.setattr(evaluation, "run_method", _tripwire)
+    monkeypatch.setattr(generator, "get_generator", _tripwire)
     out, err = _run(case, tmp_path, capsys)
     lines = err.strip().splitlines()
     assert len(lines) == 1, err

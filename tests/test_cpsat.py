@@ -253,7 +253,7 @@ def test_no_schedule_is_never_another_methods(small_specs):
     assert (result.solver_status == SolverStatus.UNKNOWN).all()
     assert not result.feasible.any() and torch.isnan(result.makespan).all()
     summary = result.summary()
-    assert (summary["unknown"], summary["optimal"], summary["feasible"]) == (3, 0, 0)
+    assert (summary["unknown"], summary["optimal"], summary["feasible_unproven"]) == (3, 0, 0)
     assert "cpsat gave up on 3 of 3 (3 no schedule within the time limit)" == result.gave_up_note()
     rec = result.records(["a", "b", "c"])
     assert [(r["status"], r["makespan"], r["schedule"]) for r in rec] == [("unknown", None, [])] * 3
@@ -269,12 +269,12 @@ def test_records_and_summary_carry_optimality_and_bound(small_specs):
     assert rec[1]["bound"] is None and rec[1]["status"] == "infeasible"
     assert all(r["bound"] == r["makespan"] for i, r in enumerate(rec) if i != 1)
     s = cpsat.summary()
-    assert (s["optimal"], s["feasible"], s["infeasible"], s["unknown"]) == (3, 0, 1, 0)
+    assert (s["optimal"], s["feasible_unproven"], s["infeasible"], s["unknown"]) == (3, 0, 1, 0)
     assert s["gap_to_bound_pct"] == 0.0 and cpsat.gave_up_note() == ""
     assert all(r["bound"] is None and not r["optimal"] for r in edf.records(list("abcd")))
     e = edf.summary()
     assert "gap_to_bound_pct" not in e and e["optimal"] == 0
-    assert e["feasible"] + e["infeasible"] == 4 and e["unknown"] == 0
+    assert e["feasible_unproven"] + e["infeasible"] == 4 and e["unknown"] == 0
 
 
 def test_gap_to_bound_and_outcome_counts():

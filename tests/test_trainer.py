@@ -54,7 +54,7 @@ def tiny_trainer(tmp_path, steps=4, baseline="batch_mean", validator=None, **opt
         val_every=2,
         checkpoint_every=2,
         out_dir=tmp_path,
-        progress=False,
+        progress=options.pop("progress", False),
         **options,
     )
 
@@ -429,3 +429,11 @@ def test_trainer_is_a_torchrl_trainer_that_runs_user_hooks(tmp_path):
     trainer.register_op("post_steps_log", log)
     trainer.fit()
     assert seen == [("batch", (12, 2)), ("log", 1, True), ("batch", (12, 2)), ("log", 2, True)]
+
+
+def test_progress_bar_counts_optimizer_steps(tmp_path):
+    """torchrl ticks its bar by frames (problems x samples); ours shows optimizer steps."""
+    trainer = tiny_trainer(tmp_path, steps=3, progress=True)
+    assert trainer.collector.frames_per_batch > 3  # frames and steps would read differently
+    trainer.fit()
+    assert (trainer._pbar.total, trainer._pbar.n, trainer._pbar.unit) == (3, 3, "step")

@@ -8,10 +8,8 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from tensordict import TensorDict
-
-from hybridnet_rl.checkpoints import resolve_checkpoint
 from hybridnet_rl.commands.common import (
     add_problem_arguments,
     add_run_arguments,
@@ -23,23 +21,33 @@ from hybridnet_rl.commands.common import (
     run_settings,
     write_json,
 )
-from hybridnet_rl.envs import RunSettings
+from hybridnet_rl.constants import QUICK_OUT_DIR
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.evaluation import Method, RunResult
-from hybridnet_rl.paper.report import markdown_table, plot_summary
-from hybridnet_rl.paper.settings import QUICK_OUT_DIR
-from hybridnet_rl.policies import POLICIES
+from hybridnet_rl.names import METHODS
+
+if TYPE_CHECKING:
+    from tensordict import TensorDict
+
+    from hybridnet_rl.envs import RunSettings
+    from hybridnet_rl.evaluation import Method, RunResult
 
 CEILING_METHOD = "cpsat"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--methods", help="comma-separated method names, e.g. edf,genetic,cpsat")
     parser.add_argument(
-        "--preset", choices=["paper"], default=None, help="reproduce the paper's tables instead"
+        "--methods",
+        help=f"comma-separated methods, e.g. edf,genetic,cpsat; of {{{','.join(METHODS)}}}",
     )
     parser.add_argument(
-        "--quick", action="store_true", help=f"with --preset: a few problems, into {QUICK_OUT_DIR}"
+        "--paper",
+        action="store_true",
+        help="reproduce the paper's Tables I-III and the learning benchmark instead",
+    )
+    # the older spelling of --paper (a preset elsewhere names a generator)
+    parser.add_argument("--preset", choices=["paper"], default=None, help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--quick", action="store_true", help=f"with --paper: a few problems, into {QUICK_OUT_DIR}"
     )
     add_problem_arguments(parser, required=False)
     add_run_arguments(parser)
@@ -89,7 +97,7 @@ def summarize(results: dict[str, RunResult], ceiling: bool) -> dict[str, dict[st
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.preset == "paper":
+    if args.paper or args.preset == "paper":
         from hybridnet_rl.paper import reproduce
 
         out = args.out or (Path(QUICK_OUT_DIR) if args.quick else None)
@@ -103,10 +111,12 @@ def run(args: argparse.Namespace) -> int:
     if args.anytime:
         return run_anytime(args)
     if not args.methods:
-        raise UserError("--methods is required (or --preset paper)")
+        raise UserError("--methods is required (or --paper)")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     if not methods:
         raise UserError(f"--methods {args.methods!r}: names no method")
+    from hybridnet_rl.paper.report import markdown_table, plot_summary
+
     settings = run_settings(args)
     check_methods(methods)  # before any problem is made or solved
     problems, names, source = load_problems(args)
@@ -142,6 +152,8 @@ def run(args: argparse.Namespace) -> int:
 def run_anytime(args: argparse.Namespace) -> int:
     """``--anytime``: one problem set, every method at a ladder of effort settings."""
     from hybridnet_rl.anytime import MethodSpec, anytime_points, markdown, plot
+    from hybridnet_rl.checkpoints import resolve_checkpoint
+    from hybridnet_rl.policies import POLICIES
 
     settings = run_settings(args)
     specs = [MethodSpec.parse(m.strip()) for m in (args.methods or "edf,genetic").split(",")]

@@ -8,20 +8,20 @@ import math
 import os
 import warnings
 from pathlib import Path
-from typing import NamedTuple
-
-from tensordict import TensorDict
+from typing import TYPE_CHECKING, NamedTuple
 
 from hybridnet_rl.constants import DEFAULT_ROUNDS, EXACT, REFERENCE, SCENARIO_SCALE, SEMANTICS
-from hybridnet_rl.device import resolve_device
-from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.evaluation import RunResult, run_method
-from hybridnet_rl.generator import PRESETS, ProblemGenerator, get_generator, team_errors
-from hybridnet_rl.io import load_data
-from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name, takes_checkpoint
-from hybridnet_rl.mixture import MIXTURES, MixtureGenerator, mixture_errors
-from hybridnet_rl.problem import ProblemSpec, problem_batch
+from hybridnet_rl.names import METHODS, MIXTURES, PRESETS
+
+if TYPE_CHECKING:  # the heavy modules are imported where they run, so --help stays fast
+    from tensordict import TensorDict
+
+    from hybridnet_rl.envs import RunSettings
+    from hybridnet_rl.evaluation import RunResult
+    from hybridnet_rl.generator import ProblemGenerator
+    from hybridnet_rl.mixture import MixtureGenerator
+    from hybridnet_rl.problem import ProblemSpec
 
 
 def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
@@ -85,6 +85,9 @@ def generator_from_args(
     A bad task range or team ends in one line naming the flag; the rules are the generator's
     (:func:`~hybridnet_rl.generator.team_errors`, :func:`~hybridnet_rl.mixture.mixture_errors`).
     """
+    from hybridnet_rl.generator import counted, get_generator, team_errors
+    from hybridnet_rl.mixture import mixture_errors
+
     defaults, check = (
         (MIXTURES[scale], mixture_errors) if scale in MIXTURES else (PRESETS[scale], team_errors)
     )
@@ -94,7 +97,8 @@ def generator_from_args(
         key, reason = next(iter(errors.items()))
         flag = next((f for f, k in _TEAM_FLAGS.items() if k == key), None)
         if flag is None:  # the team as a whole
-            shown = f"{team['num_robots']} robots + {team['num_humans']} humans"
+            robots, humans = team["num_robots"], team["num_humans"]
+            shown = f"{counted(robots, 'robot')} + {counted(humans, 'human')}"
         else:
             shown = f"--{flag} {getattr(args, flag)}"
         raise UserError(f"{shown}: {reason}")
@@ -106,26 +110,48 @@ def draw_problems(
 ) -> tuple[list[ProblemSpec], str]:
     """``count`` problems of :func:`generator_from_args`'s generator and a line saying what it
     draws (a mixture: one component per problem, :meth:`MixtureGenerator.mixed_specs`)."""
+    from hybridnet_rl.mixture import MixtureGenerator
+
     if isinstance(generator, MixtureGenerator):
         return generator.mixed_specs(count), generator.describe_ranges()
     return generator.sample(count), generator.describe()
 
 
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--semantics", choices=SEMANTICS, default=EXACT)
+def add_method_argument(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    """``--method NAME``, one of :data:`~hybridnet_rl.names.METHODS` (required without a
+    ``default``)."""
     parser.add_argument(
-        "--rounds",
-        type=int,
-        default=None,
-        help=f"rounds per problem (default {DEFAULT_ROUNDS}; 1 where every round is the same "
-        "problem: reference semantics without stochastic humans or estimator noise)",
+        "--method",
+        required=default is None,
+        default=default,
+        metavar="METHOD",
+        help=f"solver or policy: {{{','.join(METHODS)}}}"
+        + (f" (default {default})" if default else ""),
     )
+
+
+def add_run_arguments(
+    parser: argparse.ArgumentParser, rounds: int | None = None, time_limit: float | None = None
+) -> None:
+    """The arguments of a run. ``rounds`` and ``time_limit`` replace the defaults (and their
+    help) where a command fixes them (``show``, ``demo``)."""
+    parser.add_argument("--semantics", choices=SEMANTICS, default=EXACT, help="default exact")
+    rounds_help = (
+        f"rounds per problem (default {rounds})"
+        if rounds is not None
+        else f"rounds per problem (default {DEFAULT_ROUNDS}; 1 where every round is the same "
+        "problem: reference semantics without stochastic humans or estimator noise)"
+    )
+    parser.add_argument("--rounds", type=int, default=rounds, help=rounds_help)
     parser.add_argument("--stochastic", action="store_true", help="stochastic human durations")
     parser.add_argument(
         "--estimator-noise", action="store_true", help="noisy Learning Curve Estimator"
     )
     parser.add_argument(
-        "--samples", type=int, default=16, help="K of best-of-K for policies and hybridnet-search"
+        "--samples",
+        type=int,
+        default=16,
+        help="K of best-of-K for policies and hybridnet-search (default 16)",
     )
     parser.add_argument(
         "--scenarios",
@@ -143,18 +169,23 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--time-limit",
         type=float,
-        default=None,
-        help="seconds per problem of CP-SAT and hybridnet-search (default 20 and 1)",
+        default=time_limit,
+        help="seconds per problem of CP-SAT and hybridnet-search (default "
+        + (f"{time_limit:g})" if time_limit is not None else "20 and 1)"),
     )
-    parser.add_argument("--workers", type=int, default=None, help="CP-SAT search workers")
+    parser.add_argument(
+        "--workers", type=int, default=None, help="CP-SAT search workers (default 1)"
+    )
     parser.add_argument(
         "--checkpoint",
         default=None,
         help="policy checkpoint path or name (hybridnet: the shipped generalist by default)",
     )
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="default 0")
     parser.add_argument(
-        "--device", default="cpu", help="where policies and the evaluator run (cpu, cuda, ...)"
+        "--device",
+        default="cpu",
+        help="where policies and the evaluator run: cpu (default), cuda, ...",
     )
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
@@ -260,6 +291,8 @@ def generated_problems(
 ) -> ProblemSet:
     """``count`` problems of preset or mixture ``scale`` with the team flags of ``args``, named
     ``<generator label>_<seed>_NNNN`` (the first ``limit`` of them)."""
+    from hybridnet_rl.problem import problem_batch
+
     generator = generator_from_args(args, scale, seed)
     specs, what = draw_problems(generator, count)
     specs = specs[:limit]
@@ -271,6 +304,9 @@ def generated_problems(
 
 def load_problems(args: argparse.Namespace) -> ProblemSet:
     """The problems selected by ``--data`` / ``--generate`` (and ``--limit``)."""
+    from hybridnet_rl.io import load_data
+    from hybridnet_rl.problem import problem_batch
+
     if args.data is None and args.generate is None:
         raise UserError("one of --data or --generate is required")
     if args.limit is not None and args.limit < 1:
@@ -293,6 +329,8 @@ def run_settings(args: argparse.Namespace) -> RunSettings:
 
     The other run arguments are checked here too, so that a command refuses them before any work.
     """
+    from hybridnet_rl.envs import RunSettings
+
     check_run_arguments(args)
     rounds = rounds_of(args)
     if rounds < 1:
@@ -311,6 +349,8 @@ def run_settings(args: argparse.Namespace) -> RunSettings:
 
 def check_methods(names: list[str]) -> None:
     """Refuse unknown method names before any problem is made (building comes later)."""
+    from hybridnet_rl.methods import check_method_name
+
     for name in names:
         try:
             check_method_name(name)
@@ -327,6 +367,8 @@ def make_method(
 ):
     """The method ``name`` for runs under ``settings``, with the command line's options;
     ``checkpoint`` (for policies) replaces ``--checkpoint``."""
+    from hybridnet_rl.methods import PolicyMethod, build_method, takes_checkpoint
+
     checkpoint = checkpoint or args.checkpoint
     device = run_device(args)
     try:
@@ -351,6 +393,8 @@ def make_method(
 
 def run_device(args: argparse.Namespace):
     """The ``--device`` of a run (the CPU for commands without one)."""
+    from hybridnet_rl.device import resolve_device
+
     try:
         return resolve_device(getattr(args, "device", None))
     except ValueError as err:
@@ -367,6 +411,8 @@ def run_from_args(
 ) -> RunResult:
     """:func:`~hybridnet_rl.evaluation.run_method` with progress bars unless ``--no-progress``
     or ``progress=False``."""
+    from hybridnet_rl.evaluation import run_method
+
     progress = progress and not args.no_progress
     return run_method(
         method, problems, settings, name=name, progress=progress, device=run_device(args)

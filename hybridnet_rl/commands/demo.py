@@ -10,8 +10,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.checkpoints import POLICY_DEFAULT_CHECKPOINTS, default_policy_checkpoint
-from hybridnet_rl.commands.benchmark import build_methods, solve_all, summarize
 from hybridnet_rl.commands.common import (
     add_run_arguments,
     add_team_arguments,
@@ -20,23 +18,29 @@ from hybridnet_rl.commands.common import (
     run_settings,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.gantt import draw_gantt
-from hybridnet_rl.generator import PRESETS
-from hybridnet_rl.paper.report import markdown_table
+from hybridnet_rl.names import PRESETS
 
 BASELINES = ["edf", "genetic"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scale", choices=list(PRESETS), default="small")
-    parser.add_argument("--count", type=int, default=20, help="problems to generate")
+    parser.add_argument(
+        "--scale", choices=list(PRESETS), default="small", help="generator preset (default small)"
+    )
+    parser.add_argument("--count", type=int, default=20, help="problems to generate (default 20)")
     add_team_arguments(parser)
-    add_run_arguments(parser)
-    parser.set_defaults(rounds=1, time_limit=10.0)
-    parser.add_argument("--out", type=Path, default=Path("demo"), help="output folder")
+    add_run_arguments(parser, rounds=1, time_limit=10.0)
+    parser.add_argument(
+        "--out", type=Path, default=Path("demo"), help="output folder (default demo)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybridnet_rl.checkpoints import POLICY_DEFAULT_CHECKPOINTS, default_policy_checkpoint
+    from hybridnet_rl.commands.benchmark import build_methods, solve_all, summarize
+    from hybridnet_rl.gantt import draw_gantt
+    from hybridnet_rl.paper.report import markdown_table
+
     if args.count < 1:
         raise UserError("--count must be at least 1")
     check_out_folder(args.out)

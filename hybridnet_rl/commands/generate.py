@@ -18,15 +18,28 @@ from hybridnet_rl.commands.common import (
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.generator import LEARNING_SETTINGS
-from hybridnet_rl.io import problem_set_files, save_folder
+from hybridnet_rl.names import LEARNING_SETTINGS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scale", choices=list(GENERATED), default="small")
-    parser.add_argument("--count", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--learning", choices=LEARNING_SETTINGS, default="reference")
+    parser.add_argument(
+        "--scale",
+        "--preset",
+        dest="scale",
+        choices=list(GENERATED),
+        default="small",
+        help="generator preset or mixture (default small)",
+    )
+    parser.add_argument(
+        "--count", "--num", dest="count", type=int, default=200, help="problems (default 200)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="default 0")
+    parser.add_argument(
+        "--learning",
+        choices=LEARNING_SETTINGS,
+        default="reference",
+        help="how humans learn: never (reference, the default) or gradually",
+    )
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     add_team_arguments(parser)
     parser.add_argument(
@@ -37,6 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybridnet_rl.io import problem_set_files, save_folder
+
     if args.count < 1:
         raise UserError("--count must be at least 1")
     check_seed(args.seed)

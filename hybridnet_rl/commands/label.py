@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hybridnet_rl.commands.common import (
     add_team_arguments,
@@ -22,13 +23,10 @@ from hybridnet_rl.commands.common import (
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.generator import LEARNING_SETTINGS, PRESETS
-from hybridnet_rl.labels import (
-    LabelConfig,
-    LabelError,
-    LabelSet,
-    write_label_set,
-)
+from hybridnet_rl.names import LEARNING_SETTINGS, PRESETS
+
+if TYPE_CHECKING:
+    from hybridnet_rl.labels import LabelConfig
 
 #: Defaults: CP-SAT's seconds per problem, problems per chunk.
 DEFAULT_TIME_LIMIT = 10.0
@@ -36,12 +34,31 @@ DEFAULT_CHUNK_SIZE = 32
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    # --scale/--count as in generate; --preset/--num are the older names
     parser.add_argument(
-        "--preset", "--scale", dest="preset", choices=list(PRESETS), default="small"
+        "--scale",
+        "--preset",
+        dest="preset",
+        choices=list(PRESETS),
+        default="small",
+        help="generator preset (default small)",
     )
-    parser.add_argument("--num", "--count", dest="num", type=int, default=200, help="problems")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--learning", choices=LEARNING_SETTINGS, default="reference")
+    parser.add_argument(
+        "--count",
+        "--num",
+        dest="num",
+        type=int,
+        default=200,
+        metavar="COUNT",
+        help="problems (default 200)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="default 0")
+    parser.add_argument(
+        "--learning",
+        choices=LEARNING_SETTINGS,
+        default="reference",
+        help="how humans learn: never (reference, the default) or gradually",
+    )
     add_team_arguments(parser)
     parser.add_argument(
         "--time-limit",
@@ -50,7 +67,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"CP-SAT seconds per problem (default {DEFAULT_TIME_LIMIT:g})",
     )
     parser.add_argument(
-        "--workers", type=int, default=1, help="worker processes (each CP-SAT with 1 worker)"
+        "--workers",
+        type=int,
+        default=1,
+        help="worker processes, each CP-SAT with 1 search worker (default 1)",
     )
     parser.add_argument(
         "--chunk-size",
@@ -64,6 +84,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def label_config(args: argparse.Namespace) -> LabelConfig:
     """The :class:`LabelConfig` of the command line (every argument checked)."""
+    from hybridnet_rl.labels import LabelConfig
+
     if args.num < 1:
         raise UserError(f"--num {args.num}: must be at least 1")
     check_seed(args.seed)
@@ -76,6 +98,8 @@ def label_config(args: argparse.Namespace) -> LabelConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybridnet_rl.labels import LabelError, LabelSet, write_label_set
+
     config = label_config(args)
     check_out_folder(args.out)
     try:
@@ -85,8 +109,10 @@ def run(args: argparse.Namespace) -> int:
         summary = LabelSet(args.out).summary()
     except LabelError as err:
         raise UserError(f"--out {err}") from None
-    outcomes = ("optimal", "feasible", "infeasible", "unknown")
-    counts = ", ".join(f"{summary[k]} {k}" for k in outcomes if k in summary)
+    # CP-SAT's FEASIBLE status: a schedule not proven optimal
+    shown = {"optimal": "optimal", "feasible": "feasible_unproven"}
+    shown |= {"infeasible": "infeasible", "unknown": "unknown"}
+    counts = ", ".join(f"{summary[k]} {name}" for k, name in shown.items() if k in summary)
     what = f"{config.num} {config.label} problems ({config.make_generator().describe()})"
     verb = "labelled" if written else "already labelled"
     print(

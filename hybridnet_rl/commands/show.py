@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from hybridnet_rl.commands.common import (
+    add_method_argument,
     add_run_arguments,
     check_out_file,
     make_method,
@@ -13,9 +14,6 @@ from hybridnet_rl.commands.common import (
     run_settings,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.gantt import draw_gantt
-from hybridnet_rl.io import load_data
-from hybridnet_rl.problem import problem_batch
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,10 +21,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "problem",
         help="one problem: paper:small/problem_0001 (bundled) or a problem_NNNN.txt header file",
     )
-    parser.add_argument("--method", default="cpsat", help="solver or policy name")
-    add_run_arguments(parser)
-    parser.set_defaults(rounds=1)
-    parser.add_argument("--round", type=int, default=None, help="round to draw (default: last)")
+    add_method_argument(parser, default="cpsat")
+    add_run_arguments(parser, rounds=1)
+    parser.add_argument(
+        "--round", type=int, default=None, help="round to draw, 1..--rounds (default: the last)"
+    )
     parser.add_argument(
         "--out", type=Path, required=True, help="image file; its extension picks the format (.png)"
     )
@@ -46,11 +45,17 @@ def check_image_path(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybridnet_rl.gantt import draw_gantt
+    from hybridnet_rl.io import load_data
+    from hybridnet_rl.problem import problem_batch
+
     check_image_path(args.out)
     settings = run_settings(args)
-    r = settings.rounds - 1 if args.round is None else args.round
-    if not 0 <= r < settings.rounds:
-        raise UserError(f"--round must be in 0..{settings.rounds - 1}")
+    # rounds are numbered from 1 on the command line and in titles, as demo prints them
+    shown = settings.rounds if args.round is None else args.round
+    if not 1 <= shown <= settings.rounds:
+        raise UserError(f"--round must be in 1..{settings.rounds}")
+    r = shown - 1
     specs = load_data(args.problem)
     if len(specs) != 1:
         raise UserError(
@@ -61,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     problems = problem_batch([spec])
     method = make_method(args.method, args, settings)
     result = run_from_args(method, problems, settings, args, args.method, progress=False)
-    title = f"{spec.name}: {args.method}, round {r} ({settings.semantics} semantics)"
+    title = f"{spec.name}: {args.method}, round {shown} ({settings.semantics} semantics)"
     draw_gantt(problems, 0, result.action[0, r], result.round_result(r), path=args.out, title=title)
     print(f"wrote {args.out}")
     return 0

@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 
 from hybridnet_rl.commands.common import (
+    add_method_argument,
     add_problem_arguments,
     add_run_arguments,
     check_methods,
@@ -24,7 +25,7 @@ from hybridnet_rl.commands.common import (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--method", required=True, help="solver or policy name")
+    add_method_argument(parser)
     add_problem_arguments(parser)
     add_run_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="results JSON file")

@@ -16,18 +16,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra.errors import HydraException, InstantiationException
-from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
-
-from hybridnet_rl.checkpoints import load_training_state, write_atomically
 from hybridnet_rl.configs import GROUPS
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.trainers.build import compose_config, run_name
-from hybridnet_rl.trainers.config import entry_config
-from hybridnet_rl.trainers.schema import ConfigError, check_config, check_targets
+
+if TYPE_CHECKING:  # Hydra, torch and the trainer are imported where they run (fast --help)
+    from omegaconf import DictConfig
 
 RUNS_DIR = Path("runs")
 INTERRUPTED_EXIT = 130
@@ -72,6 +67,9 @@ def _one_line(text: str) -> str:
 
 
 def _check_syntax(overrides: list[str]) -> None:
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
     parser = OverridesParser.create()
     for item in overrides:
         if item.startswith("-"):
@@ -83,6 +81,11 @@ def _check_syntax(overrides: list[str]) -> None:
 
 
 def _resumed_config(path: Path, overrides: list[str]) -> tuple[DictConfig, str | None]:
+    from omegaconf import OmegaConf
+
+    from hybridnet_rl.checkpoints import load_training_state
+    from hybridnet_rl.trainers.schema import ConfigError, check_targets
+
     state = load_training_state(path)
     try:  # a checkpoint is data: refuse what it names before anything is built from it
         check_targets(state["train_config"])
@@ -100,6 +103,8 @@ def _resumed_config(path: Path, overrides: list[str]) -> tuple[DictConfig, str |
 
 
 def _compose(args: argparse.Namespace, overrides: list[str]) -> tuple[DictConfig, str | None]:
+    from hybridnet_rl.trainers.build import compose_config
+
     wandb_id = None
     if args.resume is not None:
         cfg, wandb_id = _resumed_config(args.resume, overrides)
@@ -116,11 +121,18 @@ def _compose(args: argparse.Namespace, overrides: list[str]) -> tuple[DictConfig
 
 def _save_yaml(cfg: DictConfig, path: Path) -> None:
     """Write ``config.yaml`` atomically (a kill leaves the previous one)."""
+    from omegaconf import OmegaConf
+
+    from hybridnet_rl.checkpoints import write_atomically
+
     text = OmegaConf.to_yaml(cfg, resolve=True).encode()
     write_atomically(path, lambda handle: handle.write(text))
 
 
 def run(args: argparse.Namespace) -> int:
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
     overrides = list(getattr(args, "overrides", []) or [])
     if args.seed is not None and args.seed < 0:
         raise UserError(f"--seed {args.seed}: must be >= 0")
@@ -149,7 +161,14 @@ def launch(
     Raises:
         UserError: ``cfg`` breaks the schema, or ``resume`` does not fit it (nothing written).
     """
+    from hydra.errors import HydraException, InstantiationException
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
     from torchrl.trainers.algorithms.configs import instantiate_trainer
+
+    from hybridnet_rl.trainers.build import run_name
+    from hybridnet_rl.trainers.config import entry_config
+    from hybridnet_rl.trainers.schema import check_config
 
     try:
         # --print-config shows a recipe whose init_checkpoint is not trained yet

@@ -16,6 +16,10 @@ increasing priority, task ``i`` on agent ``agent[i]``, padding tasks dropped
 (:func:`~hybridnet_rl.envs.actions.priority_schedule`). Observations are a ``Dict`` of ``Box``
 spaces, one per problem key (``problem_index`` left out); the round's results (makespan,
 feasibility, failure, start and finish times, ``-1`` for tasks that did not run) are in ``info``.
+
+``render_mode="rgb_array"`` makes :meth:`~GymSchedulingEnv.render` return the last round's
+Gantt chart as an image; ``"human"`` draws it into a matplotlib window at every step
+(:mod:`hybridnet_rl.envs.render`).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from gymnasium import spaces
 
 from hybridnet_rl.envs.actions import priority_schedule
 from hybridnet_rl.envs.multi_round import RESULT_KEYS, MultiRoundSchedulingEnv
+from hybridnet_rl.envs.render import RENDER_MODES, check_render_mode
 
 _HIDDEN = ("problem_index",)
 
@@ -47,17 +52,20 @@ class GymSchedulingEnv(gym.Env):
     """Single-instance gymnasium environment; keyword arguments go to the TorchRL env.
 
     Args:
+        render_mode: ``"rgb_array"``, ``"human"`` or ``None`` (see the module docstring).
         **kwargs: :class:`MultiRoundSchedulingEnv` arguments (``generator``, ``problems`` with
             one problem, ``settings``, ...); ``batch_size`` is always 1.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 2}
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if kwargs.get("batch_size", 1) not in (1, [1], (1,)):
             raise ValueError("the gymnasium adapter runs one problem at a time (batch_size=1)")
+        check_render_mode(render_mode)
         kwargs["batch_size"] = 1
-        self.env = MultiRoundSchedulingEnv(**kwargs)
+        self.render_mode = render_mode
+        self.env = MultiRoundSchedulingEnv(render_mode=render_mode, **kwargs)
         self._td = None
         template = self.env.observation_spec.zero()[0]
         self._obs_keys = tuple(
@@ -89,6 +97,8 @@ class GymSchedulingEnv(gym.Env):
         if seed is not None:
             self.env.set_seed(seed)
         self._td = self.env.reset()
+        if self.render_mode == "human":
+            self.env.render()
         return self._observation(self._td), self._info(self._td)
 
     def decode(self, action: dict[str, np.ndarray]) -> torch.Tensor:
@@ -108,4 +118,19 @@ class GymSchedulingEnv(gym.Env):
         self._td = out.exclude("reward", "done", "terminated")
         reward = float(out["reward"][0, 0])
         terminated = bool(out["terminated"][0, 0])
+        if self.render_mode == "human":
+            self.env.render()
         return self._observation(out), reward, terminated, False, self._info(out)
+
+    def render(self) -> np.ndarray | None:
+        """The last round's Gantt chart: an ``[H, W, 3]`` uint8 image under ``rgb_array``,
+        ``None`` under ``human`` (drawn into a window at every step) or without a mode."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: make the env with render_mode=...")
+            return None
+        if self._td is None:
+            raise RuntimeError("call reset() before render()")
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Binary, Bounded, Composite, Unbounded
@@ -11,6 +12,7 @@ from torchrl.envs import EnvBase
 
 from hybridnet_rl.constants import MAX_DURATION, MIN_DURATION
 from hybridnet_rl.envs.actions import random_schedule
+from hybridnet_rl.envs.render import RENDER_MODES, GanttWindow, check_render_mode, gantt_frame
 from hybridnet_rl.envs.reward import schedule_reward
 from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.generator import ProblemGenerator, get_generator
@@ -72,9 +74,14 @@ class MultiRoundSchedulingEnv(EnvBase):
         duration_range: clip range of stochastic draws (default: the generator's range, or
             ``MIN_DURATION..MAX_DURATION``).
         device: device of all tensors.
+        render_mode: ``"rgb_array"`` (:meth:`render` returns the Gantt chart of the last
+            round as an ``[H, W, 3]`` uint8 image), ``"human"`` (draws it into a matplotlib
+            window) or ``None`` (the default: ``rgb_array`` when :meth:`render` is called).
     """
 
     batch_locked = True
+    #: As gymnasium's ``metadata``: the modes :meth:`render` takes.
+    metadata = {"render_modes": list(RENDER_MODES)}
 
     def __init__(
         self,
@@ -84,7 +91,9 @@ class MultiRoundSchedulingEnv(EnvBase):
         settings: RunSettings | None = None,
         duration_range: tuple[float, float] | None = None,
         device: torch.device | str = "cpu",
+        render_mode: str | None = None,
     ) -> None:
+        check_render_mode(render_mode)
         if generator is not None and problems is not None:
             raise ValueError("pass either a generator or a fixed problems batch, not both")
         if settings is None:
@@ -97,6 +106,10 @@ class MultiRoundSchedulingEnv(EnvBase):
             generator = get_generator("small")
         size = self._batch_size(batch_size, problems)
         super().__init__(device=device, batch_size=size)
+        self.render_mode = render_mode
+        #: What :meth:`render` draws: the last reset's or step's output and its schedule.
+        self._shown: tuple[TensorDictBase, torch.Tensor | None] | None = None
+        self._window: GanttWindow | None = None
         self.generator = generator
         self.problems = None if problems is None else problems.clone().to(self.device)
         self.settings = settings
@@ -204,6 +217,7 @@ class MultiRoundSchedulingEnv(EnvBase):
                 old,
                 batch_size=out.batch_size,
             )
+        self._shown = (out, None)
         return out
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -238,7 +252,32 @@ class MultiRoundSchedulingEnv(EnvBase):
         out["reward"] = reward.unsqueeze(-1)
         out["done"] = done
         out["terminated"] = done.clone()
+        self._shown = (out, action)
         return out
+
+    def render(self, index: int = 0) -> np.ndarray | None:
+        """The Gantt chart of problem ``index``'s last round (of the last reset or step).
+
+        Returns:
+            ``[H, W, 3]`` uint8 under ``render_mode="rgb_array"`` (or ``None``); ``None``
+            under ``"human"``, which draws into a matplotlib window instead.
+        """
+        if self._shown is None:
+            raise RuntimeError("render() draws the last round: call reset() first")
+        state, action = self._shown
+        if not 0 <= index < state.batch_size[0]:
+            raise IndexError(f"index {index} is outside the batch of {state.batch_size[0]}")
+        if self.render_mode == "human":
+            self._window = self._window or GanttWindow()
+            self._window.show(state, action, index, self.settings.rounds)
+            return None
+        return gantt_frame(state, action, index, self.settings.rounds)
+
+    def close(self, *, raise_if_closed: bool = True):
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        return super().close(raise_if_closed=raise_if_closed)
 
     def rand_action(self, tensordict: TensorDictBase | None = None) -> TensorDictBase:
         """Write a uniformly random *valid* schedule into ``action``.

@@ -1,4 +1,4 @@
-"""Reproduction of the paper's Tables I-III (``hybridnet-rl benchmark --preset paper``).
+"""Reproduction of the paper's Tables I-III (``hybridnet-rl benchmark --paper``).
 
 :func:`reproduce` runs every row (baselines, trained checkpoints, CP-SAT) on the small, medium
 and large sets and writes ``paper_tables.md`` plus PNG plots; each column group holds our

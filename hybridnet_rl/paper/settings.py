@@ -18,7 +18,13 @@ from hybridnet_rl.checkpoints import (
     resolve_checkpoint,
     training_baseline,
 )
-from hybridnet_rl.constants import DEFAULT_ROUNDS, REFERENCE, SCALES, SCENARIO_SCALE
+from hybridnet_rl.constants import (
+    DEFAULT_ROUNDS,
+    QUICK_OUT_DIR,  # noqa: F401  (re-exported by hybridnet_rl.paper)
+    REFERENCE,
+    SCALES,
+    SCENARIO_SCALE,
+)
 from hybridnet_rl.envs import RunSettings
 
 #: The run setting of Tables I-III: the reference's prefix rule, as the paper's numbers were
@@ -41,9 +47,6 @@ DEFAULT_CHECKPOINTS: dict[str, str] = {
     "hybridnet/generalist-stochastic": "hybridnet-stochastic",
 }
 NOT_TRAINED = "not trained (no checkpoint)"
-#: Where quick (CI) runs write unless told otherwise: scratch, ignored by git, so that they
-#: never overwrite the committed full results in ``benchmarks/results``.
-QUICK_OUT_DIR = "runs/paper-quick"
 #: ``trainer.objective`` of a phase that fits the best of K samples (not in the paper).
 SELF_IMITATION = "self_imitation"
 

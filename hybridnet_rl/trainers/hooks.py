@@ -23,6 +23,7 @@ from collections.abc import Callable
 import torch
 from tensordict import TensorDictBase
 from torchrl.trainers import TrainerHookBase
+from tqdm.auto import tqdm
 
 from hybridnet_rl import metrics
 from hybridnet_rl.trainers import distributed
@@ -253,6 +254,44 @@ class StepLogger(_StatelessHook):
     def register(self, trainer, name: str = "step_logger") -> None:
         self.trainer = trainer
         trainer.register_op("post_steps_log", self)
+
+
+class StepProgress(_StatelessHook):
+    """Counts torchrl's progress bar in optimizer steps.
+
+    torchrl's ``Trainer`` ticks its bar by collected frames (problems x samples of a step), so a
+    6-step run read ``0/144 it``; at setup this swaps it for a bar of ``steps`` that advances by
+    one per batch of ``frames_per_batch`` frames.
+    """
+
+    def __call__(self) -> None:
+        trainer = self.trainer
+        old = getattr(trainer, "_pbar", None)
+        if old is None:
+            return
+        old.leave = False
+        old.close()
+        trainer._pbar = _StepBar(
+            trainer.collector.frames_per_batch,
+            total=trainer.steps,
+            initial=trainer.step,
+            unit="step",
+        )
+
+    def register(self, trainer, name: str = "step_progress") -> None:
+        self.trainer = trainer
+        trainer.register_op("setup", self)
+
+
+class _StepBar(tqdm):
+    """A bar in steps that torchrl's trainer updates in frames."""
+
+    def __init__(self, frames_per_step: int, **kwargs) -> None:
+        self.frames_per_step = max(1, int(frames_per_step))
+        super().__init__(**kwargs)
+
+    def update(self, n: float = 1) -> bool | None:
+        return super().update(round(n / self.frames_per_step))
 
 
 class CheckpointHook(_StatelessHook):

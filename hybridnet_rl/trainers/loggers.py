@@ -3,10 +3,16 @@
 W&B runs offline unless ``offline=False`` or the environment says ``WANDB_MODE=online``; a
 resumed run logs into the same W&B run (its id is kept in the training checkpoint) and appends
 to the same CSV files.
+
+Beside torchrl's CSV files (one headerless file per metric under ``csv/scalars``), the ``csv``
+backend writes the run's one table ``metrics.csv``: a header ``step,metric,value`` and one row
+per logged value, in the order logged (``hybridnet-rl plot`` reads it; in pandas,
+``read_csv(path).pivot(index="step", columns="metric", values="value")`` makes it wide).
 """
 
 from __future__ import annotations
 
+import csv
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -14,6 +20,7 @@ from pathlib import Path
 from torchrl.record.loggers import CSVLogger, Logger, WandbLogger
 
 from hybridnet_rl.checkpoints import write_atomically
+from hybridnet_rl.curves import METRICS_FILE, METRICS_HEADER
 
 LOGGER_BACKENDS: tuple[str, ...] = ("csv", "wandb")
 
@@ -45,8 +52,10 @@ class TrainingLogger:
         self.loggers: dict[str, Logger] = {}
         log_dir = Path(log_dir)
         self.csv_dir = log_dir / "csv"
+        self.table: Path | None = None
         if "csv" in backends:
             self.loggers["csv"] = CSVLogger(exp_name="csv", log_dir=str(log_dir))
+            self.table = log_dir / METRICS_FILE
         if "wandb" in backends:
             if offline is None:
                 offline = os.environ.get("WANDB_MODE", "offline") != "online"
@@ -67,6 +76,14 @@ class TrainingLogger:
         for logger in self.loggers.values():
             for name, value in values.items():
                 logger.log_scalar(name, float(value), step=step)
+        if self.table is not None and values:
+            new = not self.table.exists()
+            self.table.parent.mkdir(parents=True, exist_ok=True)
+            with self.table.open("a", newline="") as handle:
+                writer = csv.writer(handle)
+                if new:
+                    writer.writerow(METRICS_HEADER)
+                writer.writerows((step, name, repr(float(v))) for name, v in values.items())
 
     def rewind(self, step: int) -> None:
         """Drop the CSV rows logged after ``step``: a run killed between checkpoints replays
@@ -74,9 +91,12 @@ class TrainingLogger:
         ignores steps below its current one.)"""
         if "csv" not in self.loggers:
             return
-        for path in sorted(self.csv_dir.glob("scalars/**/*.csv")):
+        tables = sorted(self.csv_dir.glob("scalars/**/*.csv"))
+        if self.table is not None and self.table.exists():
+            tables.append(self.table)
+        for path in tables:
             lines = path.read_text().splitlines(keepends=True)
-            kept = [line for line in lines if int(line.split(",", 1)[0]) <= step]
+            kept = [line for line in lines if not _logged_after(line, step)]
             if len(kept) != len(lines):
                 text = "".join(kept).encode()
                 write_atomically(path, lambda handle, text=text: handle.write(text))
@@ -98,3 +118,9 @@ class TrainingLogger:
         wandb_logger = self.loggers.get("wandb")
         if wandb_logger is not None:
             wandb_logger.experiment.finish()
+
+
+def _logged_after(line: str, step: int) -> bool:
+    """Whether a CSV row was logged after ``step`` (a header row never is)."""
+    first = line.split(",", 1)[0]
+    return first.isdigit() and int(first) > step

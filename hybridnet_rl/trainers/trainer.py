@@ -61,6 +61,7 @@ from hybridnet_rl.trainers.hooks import (
     CheckpointHook,
     LossMetrics,
     StepLogger,
+    StepProgress,
     StepTiming,
     ValidationHook,
 )
@@ -324,6 +325,7 @@ class HybridNetTrainer(Trainer):
         #: ``fn(trainer, step, metrics)`` called after every step (append to add one).
         self.callbacks: list[Callable] = list(callbacks or [])
         StepLogger(self.callbacks).register(self)
+        StepProgress().register(self)
         if self.is_main:
             CheckpointHook(checkpoint_every).register(self)
 
