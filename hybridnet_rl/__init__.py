@@ -11,8 +11,6 @@ half a second, which ``hybridnet-rl SUBCOMMAND --help`` does not need).
 
 from __future__ import annotations
 
-import importlib.abc
-import importlib.machinery
 import sys
 
 from hybridnet_rl.constants import GYM_ENV_ID
@@ -25,15 +23,21 @@ def _register_gym_env() -> None:
         gymnasium.register(id=GYM_ENV_ID, entry_point="hybridnet_rl.envs.gym_env:GymSchedulingEnv")
 
 
-class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):
-    """Finds nothing itself: when ``gymnasium`` is first imported, it lets the other finders
+class _RegisterAfterGymnasium:
+    """A ``sys.meta_path`` finder (the protocol, without importlib.abc, whose import is slow)
+    that finds nothing itself: when ``gymnasium`` is first imported, it lets the other finders
     find it and registers the id as soon as the module has run."""
 
     def find_spec(self, name, path, target=None):
         if name != "gymnasium":
             return None
         sys.meta_path.remove(self)
-        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        spec = None
+        for finder in sys.meta_path:  # the finders after this one, as the import would
+            find = getattr(finder, "find_spec", None)
+            spec = find(name, path, target) if find is not None else None
+            if spec is not None:
+                break
         if spec is None or spec.loader is None:
             return spec
         exec_module = spec.loader.exec_module

@@ -29,13 +29,20 @@ COMMANDS: dict[str, str] = {
 }
 
 
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+class _Version(argparse.Action):
+    """``--version``: looks the version up only when asked (importlib.metadata is not free)."""
 
-    try:
-        return version("hybridnet-rl")
-    except PackageNotFoundError:  # run from a source tree that was never installed
-        return "unknown (not installed)"
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            text = version("hybridnet-rl")
+        except PackageNotFoundError:  # a source tree that was never installed
+            text = "unknown (not installed)"
+        parser.exit(message=f"{parser.prog} {text}\n")
 
 
 def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
@@ -44,7 +51,7 @@ def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hybridnet-rl", description="Learn and benchmark schedules for human-robot teams."
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_Version)
     parser.add_argument(
         "--threads",
         type=int,

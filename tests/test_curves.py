@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from hybridnet_rl.cli import main
-from hybridnet_rl.curves import METRICS_FILE, CurvesError, read_curves
+from hybridnet_rl.curves import METRICS_FILE, read_curves
 
 ROWS = {
     "train/reward": [(1, -300.0), (2, -250.0), (3, -200.0)],

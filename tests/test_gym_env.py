@@ -73,3 +73,19 @@ def test_import_hybridnet_rl_registers_the_id_without_torch():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_the_id_is_registered_when_gymnasium_comes_after_hybridnet_rl():
+    """``import hybridnet_rl`` does not import gymnasium (the CLI's help stays fast), yet the id
+    is there as soon as gymnasium is imported."""
+    code = (
+        "import sys\n"
+        "import hybridnet_rl\n"
+        "assert 'gymnasium' not in sys.modules, 'import hybridnet_rl pulled in gymnasium'\n"
+        "import gymnasium\n"
+        f"assert {GYM_ENV_ID!r} in gymnasium.registry\n"
+        f"gymnasium.make({GYM_ENV_ID!r}).reset(seed=0)\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
