@@ -42,7 +42,8 @@ class _Version(argparse.Action):
             text = version("hybridnet-rl")
         except PackageNotFoundError:  # a source tree that was never installed
             text = "unknown (not installed)"
-        parser.exit(message=f"{parser.prog} {text}\n")
+        print(f"{parser.prog} {text}")  # stdout, as argparse's own version action
+        parser.exit()
 
 
 def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
