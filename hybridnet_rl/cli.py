@@ -1,4 +1,4 @@
-"""``hybridnet-rl`` command line: generate | solve | benchmark | label | train | show | demo.
+"""``hybridnet-rl`` command line: generate | solve | benchmark | label | train | plot | show | demo.
 
 Each sub-command lives in ``hybridnet_rl/commands/<name>.py`` and exposes ``add_arguments(parser)``
 and ``run(args) -> int``. Errors a user can fix (bad arguments, missing folders, malformed data)

@@ -100,7 +100,8 @@ def plot_runs(run_dirs: list[str | Path], path: str | Path, labels: list[str] | 
     labels = labels or [Path(d).resolve().name for d in run_dirs]
     fig = Figure(figsize=(5.0 * len(PANELS), 4.0))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, len(PANELS))
+    # one step axis for all panels, so a validation at the last step sits under the reward's
+    axes = fig.subplots(1, len(PANELS), sharex=True)
     colours = [f"C{i % 10}" for i in range(len(runs))]
     for ax, (title, ylabel, metrics) in zip(axes, PANELS, strict=True):
         drawn = False
