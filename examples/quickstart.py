@@ -22,10 +22,10 @@ import torch
 from hybridnet_rl import load_policy
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.evaluation import run_method
-from hybridnet_rl.generator import get_generator
-from hybridnet_rl.io import load_data, save_folder
 from hybridnet_rl.methods import PolicyMethod
-from hybridnet_rl.problem import problem_batch
+from hybridnet_rl.problem.generator import get_generator
+from hybridnet_rl.problem.io import load_data, save_folder
+from hybridnet_rl.problem.spec import problem_batch
 
 
 def main(samples: int = 16, out: Path | None = None) -> dict[str, float]:

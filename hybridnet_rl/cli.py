@@ -77,9 +77,9 @@ def _chosen(argv: list[str]) -> list[str]:
 
 #: Errors of bad input (module, class) beside UserError: one line and exit status 2.
 _INPUT_ERRORS: tuple[tuple[str, str], ...] = (
-    ("hybridnet_rl.problem", "ProblemError"),
-    ("hybridnet_rl.io", "ReferenceFormatError"),
-    ("hybridnet_rl.generator", "GenerationError"),
+    ("hybridnet_rl.problem.spec", "ProblemError"),
+    ("hybridnet_rl.problem.io", "ReferenceFormatError"),
+    ("hybridnet_rl.problem.generator", "GenerationError"),
 )
 
 

@@ -82,8 +82,10 @@ def gap_to_bound_pct(
 
 
 #: Outcome classes of executions, a partition counted by :func:`outcome_counts`.
-#: ``feasible_unproven``: a schedule that ran, not proven optimal (so ``optimal`` + it is the
-#: number of feasible executions, never a second count of them).
+#: What executions came to, the summary's counts: ``feasible_unproven`` is a schedule that ran,
+#: not proven optimal (so ``optimal`` + it is the number of feasible executions, never a second
+#: count of them). A record's ``status`` in the results JSON says ``feasible`` for both, with
+#: ``optimal`` as its own flag (:data:`~hybridnet_rl.evaluation.STATUS_NAMES`).
 OUTCOMES: tuple[str, ...] = ("optimal", "feasible_unproven", "infeasible", "unknown")
 
 

@@ -1,9 +1,10 @@
 """The names the command line offers before torch is imported: presets, mixtures, methods.
 
 Plain data, so that ``hybridnet-rl SUBCOMMAND --help`` lists its choices without importing
-torch, torchrl or a registry. :mod:`hybridnet_rl.generator` and :mod:`hybridnet_rl.mixture` use
-:data:`PRESETS` and :data:`MIXTURES` from here; :data:`METHODS` must equal the registries'
-names (:func:`hybridnet_rl.methods.method_names`, checked by ``tests/test_cli_help.py``).
+torch, torchrl or a registry. :mod:`hybridnet_rl.problem.generator` and
+:mod:`hybridnet_rl.problem.mixture` register :data:`PRESETS` and :data:`MIXTURES` from here;
+:data:`METHODS` must equal the registries' names (:func:`hybridnet_rl.methods.method_names`,
+checked by ``tests/test_cli_help.py``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ PRESETS: dict[str, dict] = {
     "xxl": {"num_tasks": (180, 220), "num_robots": 8, "num_humans": 8, "rejection": "task"},
 }
 #: Named mixtures (``env.generator.name``), keyword arguments of
-#: :class:`~hybridnet_rl.mixture.MixtureGenerator`.
+#: :class:`~hybridnet_rl.problem.mixture.MixtureGenerator`.
 MIXTURES: dict[str, dict] = {
     "mix": {"num_tasks": (10, 220), "num_robots": (1, 8), "num_humans": (0, 8)},
 }

@@ -21,10 +21,10 @@ from pathlib import Path
 import pytest
 
 import hybridnet_rl.evaluation as evaluation
-import hybridnet_rl.generator as generator
+import hybridnet_rl.problem.generator as generator
 from hybridnet_rl.cli import main
 from hybridnet_rl.data import paper_set_files
-from hybridnet_rl.io import problem_set_files
+from hybridnet_rl.problem.io import problem_set_files
 
 STEM = "problem_0001"
 

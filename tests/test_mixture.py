@@ -8,16 +8,16 @@ import torch
 from omegaconf import OmegaConf
 
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.generator import ProblemGenerator, get_generator
-from hybridnet_rl.mixture import (
+from hybridnet_rl.policies import get_policy
+from hybridnet_rl.problem.generator import ProblemGenerator, get_generator
+from hybridnet_rl.problem.mixture import (
     MIXTURES,
     PROBLEM_REJECTION_MAX_ROBOTS,
     Component,
     MixtureGenerator,
     mixture_errors,
 )
-from hybridnet_rl.policies import get_policy
-from hybridnet_rl.problem import problem_spec
+from hybridnet_rl.problem.spec import problem_spec
 from hybridnet_rl.trainers.build import compose_config
 from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
 from hybridnet_rl.trainers.rollout import training_env
@@ -93,7 +93,7 @@ def test_a_list_of_components():
 
 def test_mixed_batch_pads_components_together():
     gen = MixtureGenerator(**SMALL, seed=3)
-    three, two = gen.mixed(3), gen.mixed(2)
+    three, two = gen.draw_batch(3), gen.draw_batch(2)
     assert (
         len({int(m) for m in three["agent_mask"].sum(-1)}) > 1
         or len({int(n) for n in three["task_mask"].sum(-1)}) > 1

@@ -9,7 +9,7 @@ import pytest
 
 from hybridnet_rl import load_policy
 from hybridnet_rl.checkpoints import resolve_checkpoint
-from hybridnet_rl.io import problem_set_files
+from hybridnet_rl.problem.io import problem_set_files
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "quickstart.py"
 

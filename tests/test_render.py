@@ -10,8 +10,8 @@ import pytest
 from hybridnet_rl.constants import GYM_ENV_ID
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.envs.render import RENDER_MODES
-from hybridnet_rl.generator import ProblemGenerator
-from hybridnet_rl.solvers.base import get_solver
+from hybridnet_rl.problem.generator import ProblemGenerator
+from hybridnet_rl.solvers import get_solver
 
 matplotlib.use("Agg")  # headless: human mode draws into an Agg figure
 

@@ -19,9 +19,8 @@ if TYPE_CHECKING:  # the heavy modules are imported where they run, so --help st
 
     from hybridnet_rl.envs import RunSettings
     from hybridnet_rl.evaluation import RunResult
-    from hybridnet_rl.generator import ProblemGenerator
-    from hybridnet_rl.mixture import MixtureGenerator
-    from hybridnet_rl.problem import ProblemSpec
+    from hybridnet_rl.problem.base import Generator
+    from hybridnet_rl.problem.spec import ProblemSpec
 
 
 def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
@@ -43,7 +42,8 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
     add_team_arguments(parser)
 
 
-#: What ``--generate`` and ``generate --scale`` draw from: the presets and the mixtures.
+#: What ``--generate`` and ``generate --scale`` draw from: the presets and the mixtures (the
+#: names of :data:`~hybridnet_rl.problem.generator.GENERATORS`, without importing it).
 GENERATED: tuple[str, ...] = (*PRESETS, *MIXTURES)
 #: The team flags and the generator argument each sets.
 _TEAM_FLAGS: dict[str, str] = {"tasks": "num_tasks", "robots": "num_robots", "humans": "num_humans"}
@@ -76,23 +76,18 @@ def _team_overrides(args: argparse.Namespace) -> dict[str, int | tuple[int, int]
     return out
 
 
-def generator_from_args(
-    args: argparse.Namespace, scale: str, seed: int, **options
-) -> ProblemGenerator | MixtureGenerator:
+def generator_from_args(args: argparse.Namespace, scale: str, seed: int, **options) -> Generator:
     """The generator of preset or mixture ``scale`` with the ``--tasks/--robots/--humans`` of
     ``args`` (for a mixture they replace its ranges: one count is a range of one).
 
     A bad task range or team ends in one line naming the flag; the rules are the generator's
-    (:func:`~hybridnet_rl.generator.team_errors`, :func:`~hybridnet_rl.mixture.mixture_errors`).
+    (:meth:`Generator.team_errors`).
     """
-    from hybridnet_rl.generator import counted, get_generator, team_errors
-    from hybridnet_rl.mixture import mixture_errors
+    from hybridnet_rl.problem.generator import counted, generator_entry, get_generator
 
-    defaults, check = (
-        (MIXTURES[scale], mixture_errors) if scale in MIXTURES else (PRESETS[scale], team_errors)
-    )
+    cls, defaults = generator_entry(scale)
     team = {**defaults, **_team_overrides(args)}
-    errors = check(team["num_tasks"], team["num_robots"], team["num_humans"])
+    errors = cls.team_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
     if errors:
         key, reason = next(iter(errors.items()))
         flag = next((f for f, k in _TEAM_FLAGS.items() if k == key), None)
@@ -105,16 +100,10 @@ def generator_from_args(
     return get_generator(scale, seed=seed, **team, **options)
 
 
-def draw_problems(
-    generator: ProblemGenerator | MixtureGenerator, count: int
-) -> tuple[list[ProblemSpec], str]:
+def draw_problems(generator: Generator, count: int) -> tuple[list[ProblemSpec], str]:
     """``count`` problems of :func:`generator_from_args`'s generator and a line saying what it
-    draws (a mixture: one component per problem, :meth:`MixtureGenerator.mixed_specs`)."""
-    from hybridnet_rl.mixture import MixtureGenerator
-
-    if isinstance(generator, MixtureGenerator):
-        return generator.mixed_specs(count), generator.describe_ranges()
-    return generator.sample(count), generator.describe()
+    draws (a mixture: one component per problem, :meth:`Generator.draw`)."""
+    return generator.draw(count), generator.describe_draw()
 
 
 def add_method_argument(parser: argparse.ArgumentParser, default: str | None = None) -> None:
@@ -291,7 +280,7 @@ def generated_problems(
 ) -> ProblemSet:
     """``count`` problems of preset or mixture ``scale`` with the team flags of ``args``, named
     ``<generator label>_<seed>_NNNN`` (the first ``limit`` of them)."""
-    from hybridnet_rl.problem import problem_batch
+    from hybridnet_rl.problem.spec import problem_batch
 
     generator = generator_from_args(args, scale, seed)
     specs, what = draw_problems(generator, count)
@@ -304,8 +293,8 @@ def generated_problems(
 
 def load_problems(args: argparse.Namespace) -> ProblemSet:
     """The problems selected by ``--data`` / ``--generate`` (and ``--limit``)."""
-    from hybridnet_rl.io import load_data
-    from hybridnet_rl.problem import problem_batch
+    from hybridnet_rl.problem.io import load_data
+    from hybridnet_rl.problem.spec import problem_batch
 
     if args.data is None and args.generate is None:
         raise UserError("one of --data or --generate is required")

@@ -50,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hybridnet_rl.io import problem_set_files, save_folder
+    from hybridnet_rl.problem.io import problem_set_files, save_folder
 
     if args.count < 1:
         raise UserError("--count must be at least 1")

@@ -45,9 +45,9 @@ def check_image_path(path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hybridnet_rl.gantt import draw_gantt
-    from hybridnet_rl.io import load_data
-    from hybridnet_rl.problem import problem_batch
+    from hybridnet_rl.problem.gantt import draw_gantt
+    from hybridnet_rl.problem.io import load_data
+    from hybridnet_rl.problem.spec import problem_batch
 
     check_image_path(args.out)
     settings = run_settings(args)

@@ -1,10 +1,10 @@
 """Rendering of the scheduling environments: the last round's schedule as a Gantt chart.
 
-Both environments render one problem of the batch with :func:`~hybridnet_rl.gantt.draw_gantt`
-(lanes per agent, deadlines, waits, failures). ``rgb_array`` draws on matplotlib's Agg canvas
-(no display needed) and returns ``[H, W, 3]`` uint8; ``human`` draws into one pyplot window,
-redrawn at every call. Before the first step the lanes are drawn empty. Rounds are numbered
-from 1, as the command line prints them.
+Both environments render one problem of the batch with
+:func:`~hybridnet_rl.problem.gantt.draw_gantt` (lanes per agent, deadlines, waits, failures).
+``rgb_array`` draws on matplotlib's Agg canvas (no display needed) and returns ``[H, W, 3]``
+uint8; ``human`` draws into one pyplot window, redrawn at every call. Before the first step
+the lanes are drawn empty. Rounds are numbered from 1, as the command line prints them.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ def check_render_mode(mode: str | None) -> None:
 
 
 def _draw(fig, state: TensorDictBase, action: torch.Tensor | None, index: int, rounds: int):
-    from hybridnet_rl.gantt import draw_gantt
+    from hybridnet_rl.problem.gantt import draw_gantt
 
     done = int(state["round"][index])
     ax = fig.add_subplot()
