@@ -25,16 +25,17 @@ def _register_gym_env() -> None:
 
 class _RegisterAfterGymnasium:
     """A ``sys.meta_path`` finder (the protocol, without importlib.abc, whose import is slow)
-    that finds nothing itself: when ``gymnasium`` is first imported, it lets the other finders
-    find it and registers the id as soon as the module has run."""
+    that finds nothing itself: for ``gymnasium`` it asks the finders after it and wraps the
+    loader of what they find, so that the id is registered as soon as the module has run. It
+    stays in place until then, since ``importlib.util.find_spec("gymnasium")`` (an
+    availability check, as torchrl makes) finds a spec that is never executed."""
 
     def find_spec(self, name, path, target=None):
         if name != "gymnasium":
             return None
-        sys.meta_path.remove(self)
         spec = None
         for finder in sys.meta_path:  # the finders after this one, as the import would
-            find = getattr(finder, "find_spec", None)
+            find = None if finder is self else getattr(finder, "find_spec", None)
             spec = find(name, path, target) if find is not None else None
             if spec is not None:
                 break
@@ -44,6 +45,8 @@ class _RegisterAfterGymnasium:
 
         def exec_and_register(module) -> None:
             exec_module(module)
+            if self in sys.meta_path:
+                sys.meta_path.remove(self)
             _register_gym_env()
 
         spec.loader.exec_module = exec_and_register

@@ -33,7 +33,14 @@ class _Version(argparse.Action):
     """``--version``: looks the version up only when asked (importlib.metadata is not free)."""
 
     def __init__(self, option_strings, dest, **kwargs) -> None:
-        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+        # no attribute on the namespace (solve records every argument in its results JSON)
+        super().__init__(
+            option_strings,
+            argparse.SUPPRESS,
+            default=argparse.SUPPRESS,
+            nargs=0,
+            help="print the version and exit",
+        )
 
     def __call__(self, parser, namespace, values, option_string=None) -> None:
         from importlib.metadata import PackageNotFoundError, version

@@ -14,8 +14,12 @@ from hybridnet_rl.names import METHODS
 HEAVY = ("torch", "torchrl", "tensordict", "hydra", "ortools", "matplotlib", "gymnasium")
 
 
-def test_the_light_method_list_is_the_registries():
+def test_the_light_name_lists_are_the_registries():
+    from hybridnet_rl.commands.common import GENERATED
+    from hybridnet_rl.problem.generator import GENERATORS
+
     assert list(METHODS) == method_names()
+    assert list(GENERATED) == list(GENERATORS)
 
 
 def test_no_subcommand_help_imports_a_heavy_module():

@@ -79,9 +79,10 @@ def test_the_id_is_registered_when_gymnasium_comes_after_hybridnet_rl():
     """``import hybridnet_rl`` does not import gymnasium (the CLI's help stays fast), yet the id
     is there as soon as gymnasium is imported."""
     code = (
-        "import sys\n"
+        "import importlib.util, sys\n"
         "import hybridnet_rl\n"
         "assert 'gymnasium' not in sys.modules, 'import hybridnet_rl pulled in gymnasium'\n"
+        "assert importlib.util.find_spec('gymnasium') is not None  # a check, as torchrl's\n"
         "import gymnasium\n"
         f"assert {GYM_ENV_ID!r} in gymnasium.registry\n"
         f"gymnasium.make({GYM_ENV_ID!r}).reset(seed=0)\n"
