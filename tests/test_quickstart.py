@@ -37,3 +37,13 @@ def test_load_policy_takes_shipped_names_and_files(tmp_path):
     assert first.equal(next(iter(by_file.state_dict().values())))
     with pytest.raises(FileNotFoundError, match="no shipped one; shipped:"):
         load_policy("no-such-checkpoint")
+
+
+def test_the_readme_rollout_snippet_runs_as_written(capsys):
+    """The README's first Python block (load by name, roll out in the env), copied verbatim."""
+    import re
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    first = re.findall(r"```python\n(.*?)```", readme, re.S)[0]
+    exec(compile(first, "README.md", "exec"), {})
+    assert "tensor(" in capsys.readouterr().out
