@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from hybridnet_rl.constants import DEFAULT_ROUNDS, EXACT, REFERENCE, SCENARIO_SCALE, SEMANTICS
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.names import METHODS, MIXTURES, PRESETS
+from hybridnet_rl.names import LEARNING_SETTINGS, METHODS, MIXTURES, PRESETS
 
 if TYPE_CHECKING:  # the heavy modules are imported where they run, so --help stays fast
     from tensordict import TensorDict
@@ -47,6 +47,43 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
 GENERATED: tuple[str, ...] = (*PRESETS, *MIXTURES)
 #: The team flags and the generator argument each sets.
 _TEAM_FLAGS: dict[str, str] = {"tasks": "num_tasks", "robots": "num_robots", "humans": "num_humans"}
+
+
+def add_draw_arguments(
+    parser: argparse.ArgumentParser,
+    scales: tuple[str, ...],
+    scale_dest: str = "scale",
+    count_dest: str = "count",
+) -> None:
+    """What ``generate`` and ``label`` draw: ``--scale`` (one of ``scales``), ``--count``,
+    ``--seed`` and ``--learning``, then the team flags. ``--preset`` and ``--num`` are the
+    older names of the first two."""
+    kind = "preset or mixture" if set(scales) - set(PRESETS) else "preset"
+    parser.add_argument(
+        "--scale",
+        "--preset",
+        dest=scale_dest,
+        choices=list(scales),
+        default="small",
+        help=f"generator {kind} (default small)",
+    )
+    parser.add_argument(
+        "--count",
+        "--num",
+        dest=count_dest,
+        type=int,
+        default=200,
+        metavar="COUNT",
+        help="problems (default 200)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="default 0")
+    parser.add_argument(
+        "--learning",
+        choices=LEARNING_SETTINGS,
+        default="reference",
+        help="how humans learn: never (reference, the default) or gradually",
+    )
+    add_team_arguments(parser)
 
 
 def add_team_arguments(parser: argparse.ArgumentParser) -> None:

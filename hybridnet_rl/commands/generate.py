@@ -11,37 +11,18 @@ from pathlib import Path
 
 from hybridnet_rl.commands.common import (
     GENERATED,
-    add_team_arguments,
+    add_draw_arguments,
     check_out_folder,
     check_seed,
     draw_problems,
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.names import LEARNING_SETTINGS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--scale",
-        "--preset",
-        dest="scale",
-        choices=list(GENERATED),
-        default="small",
-        help="generator preset or mixture (default small)",
-    )
-    parser.add_argument(
-        "--count", "--num", dest="count", type=int, default=200, help="problems (default 200)"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="default 0")
-    parser.add_argument(
-        "--learning",
-        choices=LEARNING_SETTINGS,
-        default="reference",
-        help="how humans learn: never (reference, the default) or gradually",
-    )
+    add_draw_arguments(parser, GENERATED)
     parser.add_argument("--out", type=Path, required=True, help="output folder")
-    add_team_arguments(parser)
     parser.add_argument(
         "--overwrite",
         action="store_true",

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hybridnet_rl.commands.common import (
-    add_team_arguments,
+    add_draw_arguments,
     check_out_folder,
     check_seed,
     check_time_limit,
@@ -23,7 +23,7 @@ from hybridnet_rl.commands.common import (
     generator_from_args,
 )
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.names import LEARNING_SETTINGS, PRESETS
+from hybridnet_rl.names import PRESETS
 
 if TYPE_CHECKING:
     from hybridnet_rl.labels import LabelConfig
@@ -34,32 +34,7 @@ DEFAULT_CHUNK_SIZE = 32
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    # --scale/--count as in generate; --preset/--num are the older names
-    parser.add_argument(
-        "--scale",
-        "--preset",
-        dest="preset",
-        choices=list(PRESETS),
-        default="small",
-        help="generator preset (default small)",
-    )
-    parser.add_argument(
-        "--count",
-        "--num",
-        dest="num",
-        type=int,
-        default=200,
-        metavar="COUNT",
-        help="problems (default 200)",
-    )
-    parser.add_argument("--seed", type=int, default=0, help="default 0")
-    parser.add_argument(
-        "--learning",
-        choices=LEARNING_SETTINGS,
-        default="reference",
-        help="how humans learn: never (reference, the default) or gradually",
-    )
-    add_team_arguments(parser)
+    add_draw_arguments(parser, tuple(PRESETS), scale_dest="preset", count_dest="num")
     parser.add_argument(
         "--time-limit",
         type=float,
