@@ -22,6 +22,7 @@ from hybridnet_rl.commands.common import (
     write_json,
 )
 from hybridnet_rl.constants import QUICK_OUT_DIR
+from hybridnet_rl.distributed_ray import add_ray_argument
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.names import METHODS
 
@@ -51,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_problem_arguments(parser, required=False)
     add_run_arguments(parser)
+    add_ray_argument(parser, chunk_size=True)
     parser.add_argument("--no-ceiling", action="store_true", help="do not run CP-SAT")
     parser.add_argument(
         "--anytime",
@@ -97,6 +99,8 @@ def summarize(results: dict[str, RunResult], ceiling: bool) -> dict[str, dict[st
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.ray is not None and (args.paper or args.preset or args.anytime):
+        raise UserError("--ray: not with --paper or --anytime (they run here)")
     if args.paper or args.preset == "paper":
         from hybridnet_rl.paper import reproduce
 
