@@ -288,7 +288,7 @@ def test_gap_to_bound_and_outcome_counts():
     optimal = torch.tensor([False, True, True, False])
     unknown = torch.tensor([False, False, False, True])
     counts = metrics.outcome_counts(feasible, optimal, unknown)
-    assert counts == {"optimal": 1, "feasible": 1, "infeasible": 1, "unknown": 1}
+    assert counts == {"optimal": 1, "feasible_unproven": 1, "infeasible": 1, "unknown": 1}
 
 
 def test_deterministic_limit_stops_the_same_way_every_run():
