@@ -1,11 +1,12 @@
-"""``hybridnet-rl`` command line: generate | solve | benchmark | label | train | show | demo.
+"""``hybridnet-rl`` command line: generate | solve | benchmark | label | train | plot | show | demo.
 
 Each sub-command lives in ``hybridnet_rl/commands/<name>.py`` and exposes ``add_arguments(parser)``
 and ``run(args) -> int``. Errors a user can fix (bad arguments, missing folders, malformed data)
 end in a one-line message and exit code 2, not a traceback.
 
-Only the chosen sub-command's module is imported (and torch with it), so ``hybridnet-rl --help``
-answers without loading torch.
+Only the chosen sub-command's module is imported, and a command module imports torch, torchrl
+and the registries inside ``run``, so ``hybridnet-rl SUBCOMMAND --help`` answers without loading
+them.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "train": "train a policy (Hydra overrides, e.g. env=medium trainer.baseline=greedy_rollout)",
     "show": "draw the Gantt chart of one problem's schedule",
     "demo": "generate problems, solve them with every method, print the table, draw a Gantt",
+    "plot": "draw a training run's reward, validation and gap-to-CP-SAT curves (PNG + CSV)",
 }
 
 
@@ -35,12 +37,37 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
 
 
+class _Version(argparse.Action):
+    """``--version``: looks the version up only when asked (importlib.metadata is not free)."""
+
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        # no attribute on the namespace (solve records every argument in its results JSON)
+        super().__init__(
+            option_strings,
+            argparse.SUPPRESS,
+            default=argparse.SUPPRESS,
+            nargs=0,
+            help="print the version and exit",
+        )
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            text = version("hybridnet-rl")
+        except PackageNotFoundError:  # a source tree that was never installed
+            text = "unknown (not installed)"
+        print(f"{parser.prog} {text}")  # stdout, as argparse's own version action
+        parser.exit()
+
+
 def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser. Only the sub-commands in ``commands`` (default: all) get their arguments (and
     their module imported); the others are listed with their help line."""
     parser = _Parser(
         prog="hybridnet-rl", description="Learn and benchmark schedules for human-robot teams."
     )
+    parser.add_argument("--version", action=_Version)
     parser.add_argument(
         "--max-memory",
         metavar="SIZE",
@@ -60,7 +87,7 @@ def build_parser(commands: list[str] | None = None) -> argparse.ArgumentParser:
         if commands is None or name in commands:
             module = importlib.import_module(f"hybridnet_rl.commands.{name}")
             module.add_arguments(cmd)
-            cmd.set_defaults(_run=module.run)
+            cmd.set_defaults(_run=module.run, _torch=getattr(module, "USES_TORCH", True))
     return parser
 
 
@@ -68,6 +95,21 @@ def _chosen(argv: list[str]) -> list[str]:
     """The sub-command named in ``argv`` (the first word that is one; options before it take
     numbers, never a command name), as a list: empty when there is none (``--help``)."""
     return [word for word in argv if word in COMMANDS][:1]
+
+
+#: Errors of bad input (module, class) beside UserError: one line and exit status 2.
+_INPUT_ERRORS: tuple[tuple[str, str], ...] = (
+    ("hybridnet_rl.problem.spec", "ProblemError"),
+    ("hybridnet_rl.problem.io", "ReferenceFormatError"),
+    ("hybridnet_rl.problem.generator", "GenerationError"),
+)
+
+
+def _input_errors() -> tuple[type[BaseException], ...]:
+    """UserError, FileNotFoundError and the :data:`_INPUT_ERRORS` of the modules the command
+    loaded (a module it never imported raised none of its errors)."""
+    loaded = [getattr(sys.modules[m], name) for m, name in _INPUT_ERRORS if m in sys.modules]
+    return (UserError, FileNotFoundError, *loaded)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,41 +128,38 @@ def main(argv: list[str] | None = None) -> int:
         )
     except UserError as err:
         parser.exit(2, f"hybridnet-rl: error: {err}\n")
-    import torch
+    if args._torch:  # plot draws from CSV files alone
+        import torch
 
-    from hybridnet_rl.problem.generator import GenerationError
-    from hybridnet_rl.problem.io import ReferenceFormatError
-    from hybridnet_rl.problem.spec import ProblemError
-
-    torch.set_num_threads(args.threads)
+        torch.set_num_threads(args.threads)
     try:
         return int(args._run(args) or 0)
-    except (
-        UserError,
-        FileNotFoundError,
-        ProblemError,
-        ReferenceFormatError,
-        GenerationError,
-    ) as err:
-        print(f"hybridnet-rl {args.command}: error: {' '.join(str(err).split())}", file=sys.stderr)
-        return 2
     except OSError as err:
+        if isinstance(err, FileNotFoundError):
+            return _refuse(args, str(err))
         if err.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES):
             raise
         # the writes are atomic (hybridnet_rl.fileio): earlier files are left as they were
         where = f" ({err.filename})" if err.filename else ""
-        print(f"hybridnet-rl {args.command}: error: {err.strerror}{where}", file=sys.stderr)
-        return 2
+        return _refuse(args, f"{err.strerror}{where}")
     except MemoryError:
-        print(
-            f"hybridnet-rl {args.command}: error: out of memory; lower the problem count, "
-            "size, --samples or --scenarios (or --max-memory to be refused earlier)",
-            file=sys.stderr,
+        return _refuse(
+            args,
+            "out of memory; lower the problem count, size, --samples or --scenarios (or "
+            "--max-memory to be refused earlier)",
         )
-        return 2
+    except Exception as err:
+        if not isinstance(err, _input_errors()):
+            raise
+        return _refuse(args, " ".join(str(err).split()))
     except KeyboardInterrupt:
         print(f"hybridnet-rl {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _refuse(args: argparse.Namespace, message: str) -> int:
+    print(f"hybridnet-rl {args.command}: error: {message}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

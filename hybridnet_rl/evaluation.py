@@ -160,7 +160,7 @@ def run_method(
     *,
     name: str | None = None,
     chunk_size: int = 50,
-    progress: bool = True,
+    progress: bool = False,
     device: torch.device | str = "cpu",
     ray: str | None = None,
 ) -> RunResult:
@@ -174,7 +174,8 @@ def run_method(
     is executed under that reference rule, as the reference evaluated it. The runtime of a
     chunk is shared equally by its problems, unless the method reports its own per-problem
     ``solve_time``. Envs (and so the evaluator) run on ``device``; the results come back on
-    the CPU.
+    the CPU. ``progress=True`` shows a progress bar (library calls are quiet by default; the
+    command line turns it on).
 
     With ``ray`` (a Ray address, see :func:`hybridnet_rl.distributed_ray.connect`; the ``ray``
     extra) the same chunks run on the cluster's CPUs with the same seeds, so the results are

@@ -291,7 +291,7 @@ def write_label_set(
     folder: str | Path,
     config: LabelConfig,
     workers: int = 1,
-    progress: bool = True,
+    progress: bool = False,
     max_chunks: int | None = None,
     ray: str | None = None,
 ) -> int:

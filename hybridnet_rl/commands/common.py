@@ -8,28 +8,21 @@ import math
 import os
 import warnings
 from pathlib import Path
-from typing import NamedTuple
-
-from tensordict import TensorDict
+from typing import TYPE_CHECKING, NamedTuple
 
 from hybridnet_rl.constants import DEFAULT_ROUNDS, EXACT, REFERENCE, SCENARIO_SCALE, SEMANTICS
-from hybridnet_rl.device import resolve_device
-from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.fileio import write_text
 from hybridnet_rl.limits import check_evaluation, check_seed_range, most
-from hybridnet_rl.methods import PolicyMethod, build_method, check_method_name, takes_checkpoint
-from hybridnet_rl.problem.generator import (
-    GENERATORS,
-    PRESETS,
-    Generator,
-    generator_entry,
-    get_generator,
-)
-from hybridnet_rl.problem.io import load_data
-from hybridnet_rl.problem.mixture import MIXTURES
-from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
+from hybridnet_rl.names import LEARNING_SETTINGS, METHODS, MIXTURES, PRESETS
+
+if TYPE_CHECKING:  # the heavy modules are imported where they run, so --help stays fast
+    from tensordict import TensorDict
+
+    from hybridnet_rl.envs import RunSettings
+    from hybridnet_rl.evaluation import RunResult
+    from hybridnet_rl.problem.base import Generator
+    from hybridnet_rl.problem.spec import ProblemSpec
 
 
 def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
@@ -51,10 +44,48 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
     add_team_arguments(parser)
 
 
-#: What ``--generate`` and ``generate --scale`` draw from: the presets and the mixtures.
-GENERATED: tuple[str, ...] = tuple(GENERATORS)
+#: What ``--generate`` and ``generate --scale`` draw from: the presets and the mixtures (the
+#: names of :data:`~hybridnet_rl.problem.generator.GENERATORS`, without importing it).
+GENERATED: tuple[str, ...] = (*PRESETS, *MIXTURES)
 #: The team flags and the generator argument each sets.
 _TEAM_FLAGS: dict[str, str] = {"tasks": "num_tasks", "robots": "num_robots", "humans": "num_humans"}
+
+
+def add_draw_arguments(
+    parser: argparse.ArgumentParser,
+    scales: tuple[str, ...],
+    scale_dest: str = "scale",
+    count_dest: str = "count",
+) -> None:
+    """What ``generate`` and ``label`` draw: ``--scale`` (one of ``scales``), ``--count``,
+    ``--seed`` and ``--learning``, then the team flags. ``--preset`` and ``--num`` are the
+    older names of the first two."""
+    kind = "preset or mixture" if set(scales) - set(PRESETS) else "preset"
+    parser.add_argument(
+        "--scale",
+        "--preset",
+        dest=scale_dest,
+        choices=list(scales),
+        default="small",
+        help=f"generator {kind} (default small)",
+    )
+    parser.add_argument(
+        "--count",
+        "--num",
+        dest=count_dest,
+        type=int,
+        default=200,
+        metavar="COUNT",
+        help="problems (default 200)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="default 0")
+    parser.add_argument(
+        "--learning",
+        choices=LEARNING_SETTINGS,
+        default="reference",
+        help="how humans learn: never (reference, the default) or gradually",
+    )
+    add_team_arguments(parser)
 
 
 def add_team_arguments(parser: argparse.ArgumentParser) -> None:
@@ -91,6 +122,8 @@ def generator_from_args(args: argparse.Namespace, scale: str, seed: int, **optio
     A bad task range or team ends in one line naming the flag; the rules are the generator's
     (:meth:`Generator.team_errors`).
     """
+    from hybridnet_rl.problem.generator import counted, generator_entry, get_generator
+
     cls, defaults = generator_entry(scale)
     team = {**defaults, **_team_overrides(args)}
     errors = cls.team_errors(team["num_tasks"], team["num_robots"], team["num_humans"])
@@ -98,7 +131,8 @@ def generator_from_args(args: argparse.Namespace, scale: str, seed: int, **optio
         key, reason = next(iter(errors.items()))
         flag = next((f for f, k in _TEAM_FLAGS.items() if k == key), None)
         if flag is None:  # the team as a whole
-            shown = f"{team['num_robots']} robots + {team['num_humans']} humans"
+            robots, humans = team["num_robots"], team["num_humans"]
+            shown = f"{counted(robots, 'robot')} + {counted(humans, 'human')}"
         else:
             shown = f"--{flag} {getattr(args, flag)}"
         raise UserError(f"{shown}: {reason}")
@@ -111,21 +145,41 @@ def draw_problems(generator: Generator, count: int) -> tuple[list[ProblemSpec], 
     return generator.draw(count), generator.describe_draw()
 
 
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--semantics", choices=SEMANTICS, default=EXACT)
+def add_method_argument(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    """``--method NAME``, one of :data:`~hybridnet_rl.names.METHODS` (required without a
+    ``default``)."""
     parser.add_argument(
-        "--rounds",
-        type=int,
-        default=None,
-        help=f"rounds per problem (default {DEFAULT_ROUNDS}; 1 where every round is the same "
-        "problem: reference semantics without stochastic humans or estimator noise)",
+        "--method",
+        required=default is None,
+        default=default,
+        metavar="METHOD",
+        help=f"solver or policy: {{{','.join(METHODS)}}}"
+        + (f" (default {default})" if default else ""),
     )
+
+
+def add_run_arguments(
+    parser: argparse.ArgumentParser, rounds: int | None = None, time_limit: float | None = None
+) -> None:
+    """The arguments of a run. ``rounds`` and ``time_limit`` replace the defaults (and their
+    help) where a command fixes them (``show``, ``demo``)."""
+    parser.add_argument("--semantics", choices=SEMANTICS, default=EXACT, help="default exact")
+    rounds_help = (
+        f"rounds per problem (default {rounds})"
+        if rounds is not None
+        else f"rounds per problem (default {DEFAULT_ROUNDS}; 1 where every round is the same "
+        "problem: reference semantics without stochastic humans or estimator noise)"
+    )
+    parser.add_argument("--rounds", type=int, default=rounds, help=rounds_help)
     parser.add_argument("--stochastic", action="store_true", help="stochastic human durations")
     parser.add_argument(
         "--estimator-noise", action="store_true", help="noisy Learning Curve Estimator"
     )
     parser.add_argument(
-        "--samples", type=int, default=16, help="K of best-of-K for policies and hybridnet-search"
+        "--samples",
+        type=int,
+        default=16,
+        help="K of best-of-K for policies and hybridnet-search (default 16)",
     )
     parser.add_argument(
         "--scenarios",
@@ -143,10 +197,13 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--time-limit",
         type=float,
-        default=None,
-        help="seconds per problem of CP-SAT and hybridnet-search (default 20 and 1)",
+        default=time_limit,
+        help="seconds per problem of CP-SAT and hybridnet-search (default "
+        + (f"{time_limit:g})" if time_limit is not None else "20 and 1)"),
     )
-    parser.add_argument("--workers", type=int, default=None, help="CP-SAT search workers")
+    parser.add_argument(
+        "--workers", type=int, default=None, help="CP-SAT search workers (default 1)"
+    )
     parser.add_argument(
         "--horizon",
         type=int,
@@ -159,9 +216,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="policy checkpoint path or name (hybridnet: the shipped generalist by default)",
     )
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="default 0")
     parser.add_argument(
-        "--device", default="cpu", help="where policies and the evaluator run (cpu, cuda, ...)"
+        "--device",
+        default="cpu",
+        help="where policies and the evaluator run: cpu (default), cuda, ...",
     )
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
@@ -272,6 +331,8 @@ def generated_problems(
 ) -> ProblemSet:
     """``count`` problems of preset or mixture ``scale`` with the team flags of ``args``, named
     ``<generator label>_<seed>_NNNN`` (the first ``limit`` of them)."""
+    from hybridnet_rl.problem.spec import problem_batch
+
     generator = generator_from_args(args, scale, seed)
     specs, what = draw_problems(generator, count)
     specs = specs[:limit]
@@ -283,6 +344,9 @@ def generated_problems(
 
 def load_problems(args: argparse.Namespace) -> ProblemSet:
     """The problems selected by ``--data`` / ``--generate`` (and ``--limit``)."""
+    from hybridnet_rl.problem.io import load_data
+    from hybridnet_rl.problem.spec import problem_batch
+
     if args.data is None and args.generate is None:
         raise UserError("one of --data or --generate is required")
     if args.limit is not None and args.limit < 1:
@@ -307,6 +371,8 @@ def load_problems(args: argparse.Namespace) -> ProblemSet:
 
 def _check_size(args: argparse.Namespace, count: int, tasks: int, agents: int) -> None:
     """Refuse, before any work, a run whose problems, samples and rounds would not fit memory."""
+    from hybridnet_rl.methods import takes_checkpoint
+
     count = min(count, args.limit or count)
     rounds = rounds_of(args) if hasattr(args, "semantics") else 1
     names = [
@@ -325,6 +391,8 @@ def run_settings(args: argparse.Namespace) -> RunSettings:
 
     The other run arguments are checked here too, so that a command refuses them before any work.
     """
+    from hybridnet_rl.envs import RunSettings
+
     check_run_arguments(args)
     rounds = rounds_of(args)
     if rounds < 1:
@@ -343,6 +411,8 @@ def run_settings(args: argparse.Namespace) -> RunSettings:
 
 def check_methods(names: list[str]) -> None:
     """Refuse unknown method names before any problem is made (building comes later)."""
+    from hybridnet_rl.methods import check_method_name
+
     for name in names:
         try:
             check_method_name(name)
@@ -359,6 +429,8 @@ def make_method(
 ):
     """The method ``name`` for runs under ``settings``, with the command line's options;
     ``checkpoint`` (for policies) replaces ``--checkpoint``."""
+    from hybridnet_rl.methods import PolicyMethod, build_method, takes_checkpoint
+
     checkpoint = checkpoint or args.checkpoint
     device = run_device(args)
     try:
@@ -384,6 +456,8 @@ def make_method(
 
 def run_device(args: argparse.Namespace):
     """The ``--device`` of a run (the CPU for commands without one)."""
+    from hybridnet_rl.device import resolve_device
+
     try:
         return resolve_device(getattr(args, "device", None))
     except ValueError as err:
@@ -400,6 +474,8 @@ def run_from_args(
 ) -> RunResult:
     """:func:`~hybridnet_rl.evaluation.run_method` with progress bars unless ``--no-progress``
     or ``progress=False``, on the Ray cluster of ``--ray`` where the method can be spread."""
+    from hybridnet_rl.evaluation import run_method
+
     progress = progress and not args.no_progress
     ray, chunk_size = getattr(args, "ray", None), getattr(args, "chunk_size", None)
     if ray is not None:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from hybridnet_rl.commands.common import (
     GENERATED,
-    add_team_arguments,
+    add_draw_arguments,
     check_out_folder,
     check_seed,
     draw_problems,
@@ -21,17 +21,11 @@ from hybridnet_rl.commands.common import (
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.fileio import replace_folder
 from hybridnet_rl.limits import check_evaluation, most
-from hybridnet_rl.problem.generator import LEARNING_SETTINGS
-from hybridnet_rl.problem.io import problem_set_files, save_folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scale", choices=list(GENERATED), default="small")
-    parser.add_argument("--count", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--learning", choices=LEARNING_SETTINGS, default="reference")
+    add_draw_arguments(parser, GENERATED)
     parser.add_argument("--out", type=Path, required=True, help="output folder")
-    add_team_arguments(parser)
     parser.add_argument(
         "--overwrite",
         action="store_true",
@@ -40,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybridnet_rl.problem.io import problem_set_files, save_folder
+
     if args.count < 1:
         raise UserError("--count must be at least 1")
     check_seed(args.seed)

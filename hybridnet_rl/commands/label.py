@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hybridnet_rl.commands.common import (
-    add_team_arguments,
+    add_draw_arguments,
     check_out_folder,
     check_seed,
     check_time_limit,
@@ -25,14 +26,11 @@ from hybridnet_rl.commands.common import (
 )
 from hybridnet_rl.distributed_ray import add_ray_argument, connect
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.labels import (
-    LabelConfig,
-    LabelError,
-    LabelSet,
-    write_label_set,
-)
 from hybridnet_rl.limits import check_label_size, most
-from hybridnet_rl.problem.generator import LEARNING_SETTINGS, PRESETS
+from hybridnet_rl.names import PRESETS
+
+if TYPE_CHECKING:
+    from hybridnet_rl.labels import LabelConfig
 
 #: Defaults: CP-SAT's seconds per problem, problems per chunk.
 DEFAULT_TIME_LIMIT = 10.0
@@ -40,13 +38,7 @@ DEFAULT_CHUNK_SIZE = 32
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--preset", "--scale", dest="preset", choices=list(PRESETS), default="small"
-    )
-    parser.add_argument("--num", "--count", dest="num", type=int, default=200, help="problems")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--learning", choices=LEARNING_SETTINGS, default="reference")
-    add_team_arguments(parser)
+    add_draw_arguments(parser, tuple(PRESETS), scale_dest="preset", count_dest="num")
     parser.add_argument(
         "--time-limit",
         type=float,
@@ -54,7 +46,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"CP-SAT seconds per problem (default {DEFAULT_TIME_LIMIT:g})",
     )
     parser.add_argument(
-        "--workers", type=int, default=1, help="worker processes (each CP-SAT with 1 worker)"
+        "--workers",
+        type=int,
+        default=1,
+        help="worker processes, each CP-SAT with 1 search worker (default 1)",
     )
     parser.add_argument(
         "--chunk-size",
@@ -69,6 +64,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def label_config(args: argparse.Namespace) -> LabelConfig:
     """The :class:`LabelConfig` of the command line (every argument checked)."""
+    from hybridnet_rl.labels import LabelConfig
+
     if args.num < 1:
         raise UserError(f"--num {args.num}: must be at least 1")
     check_seed(args.seed)
@@ -87,6 +84,8 @@ def label_config(args: argparse.Namespace) -> LabelConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybridnet_rl.labels import LabelError, LabelSet, write_label_set
+
     config = label_config(args)
     check_out_folder(args.out)
     if args.ray is not None:
@@ -100,8 +99,10 @@ def run(args: argparse.Namespace) -> int:
         summary = LabelSet(args.out).summary()
     except LabelError as err:
         raise UserError(f"--out {err}") from None
-    outcomes = ("optimal", "feasible", "infeasible", "unknown")
-    counts = ", ".join(f"{summary[k]} {k}" for k in outcomes if k in summary)
+    # CP-SAT's FEASIBLE status: a schedule not proven optimal
+    shown = {"optimal": "optimal", "feasible": "feasible_unproven"}
+    shown |= {"infeasible": "infeasible", "unknown": "unknown"}
+    counts = ", ".join(f"{summary[k]} {name}" for k, name in shown.items() if k in summary)
     what = f"{config.num} {config.label} problems ({config.make_generator().describe()})"
     verb = "labelled" if written else "already labelled"
     print(

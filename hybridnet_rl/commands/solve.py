@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 
 from hybridnet_rl.commands.common import (
+    add_method_argument,
     add_problem_arguments,
     add_run_arguments,
     check_methods,
@@ -26,7 +27,7 @@ from hybridnet_rl.solvers.cpsat_rounds import plan_records, plan_summary
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--method", required=True, help="solver or policy name")
+    add_method_argument(parser)
     add_problem_arguments(parser)
     add_run_arguments(parser)
     add_ray_argument(parser, chunk_size=True)
