@@ -29,9 +29,12 @@ LEARNING_SETTINGS: tuple[str, ...] = ("reference", "gradual")
 METHODS: tuple[str, ...] = (
     "cpsat",
     "cpsat-edf",
+    "cpsat-rolling",
+    "cpsat-rounds",
     "edf",
     "edf-reference",
     "genetic",
+    "hybridnet-learning",
     "hybridnet-search",
     "random",
     "hetgat",
