@@ -339,3 +339,42 @@ def test_bad_values_end_in_one_line(tmp_path, argv, needle, capsys, monkeypatch)
     line = one_line_error(capsys)
     assert needle in line
     assert not (tmp_path / "x").exists() and not (tmp_path.parent / "x").exists()
+
+
+@pytest.mark.parametrize(
+    "key, value, needle",
+    [("num_layers", 10**7, "memory"), ("lstm_dim", 10**6, "memory"), ("hidden_dim", 0, ">= 1")],
+)
+def test_a_stored_policy_config_is_checked_before_anything_is_built(tmp_path, key, value, needle):
+    """A checkpoint whose config was edited and its checksum recomputed is refused at once."""
+    from hybridnet_rl.checkpoints import (
+        CheckpointError,
+        load_policy,
+        read_policy_state,
+        resolve_checkpoint,
+        write_checkpoint,
+    )
+
+    state = read_policy_state(resolve_checkpoint("hybridnet-small"))
+    state["config"] = {**state["config"], key: value}
+    path = write_checkpoint(state, tmp_path / "evil.pt")
+    start = time.perf_counter()
+    with pytest.raises(CheckpointError, match=needle) as err:
+        load_policy(path)
+    assert time.perf_counter() - start < 5.0
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("step", [10**12, -1, 2.5])
+def test_a_resume_state_with_a_step_outside_its_run_is_refused(tmp_path, step):
+    from hybridnet_rl import checkpoints as ck
+
+    policy = ck.read_policy_state(ck.resolve_checkpoint("hybridnet-small"))
+    state = {key: {} for key in ck.TRAINING_KEYS}
+    state.update(policy, format=ck.TRAINING_FORMAT, version=ck.TRAINING_VERSION, step=step)
+    state["train_config"] = {"trainer": {"steps": 100}}
+    path = ck.write_checkpoint(state, tmp_path / "last.pt")
+    with pytest.raises(ck.CheckpointError, match="is not a step of its run"):
+        ck.load_training_state(path)
+    state["step"] = 100
+    ck.load_training_state(ck.write_checkpoint(state, tmp_path / "last.pt"))  # a real step loads
