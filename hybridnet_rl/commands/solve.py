@@ -23,7 +23,6 @@ from hybridnet_rl.commands.common import (
     write_json,
 )
 from hybridnet_rl.distributed_ray import add_ray_argument
-from hybridnet_rl.solvers.cpsat_rounds import plan_records, plan_summary
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybridnet_rl.solvers.cpsat_rounds import plan_records, plan_summary
+
     check_out_file(args.out)
     settings = run_settings(args)
     check_methods([args.method])
