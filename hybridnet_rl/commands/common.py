@@ -208,8 +208,8 @@ def add_run_arguments(
         "--horizon",
         type=int,
         default=None,
-        help="learning-aware methods (cpsat-rounds, cpsat-rolling): rounds planned jointly "
-        "(default: the run's rounds)",
+        help="learning-aware methods (cpsat-rounds, cpsat-rolling, hybridnet-learning): rounds "
+        "planned for (default: the run's rounds)",
     )
     parser.add_argument(
         "--checkpoint",
