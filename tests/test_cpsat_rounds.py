@@ -3,6 +3,7 @@ sequence of schedules, each scored by the environment itself."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -17,7 +18,9 @@ from hybridnet_rl.methods import build_method
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.humans import human_cells
 from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
+from hybridnet_rl.solvers import cpsat_rounds
 from hybridnet_rl.solvers.base import SolverStatus
+from hybridnet_rl.solvers.rounds_model import RoundsPlan
 
 
 def practice_problem() -> ProblemSpec:
@@ -171,3 +174,42 @@ def test_bad_options_are_refused(settings, options, message):
 
     with pytest.raises(ValueError, match=message):
         get_solver("cpsat-rounds", settings, **options)
+
+
+def _no_plan(tables, *args, **kwargs):
+    """A joint search that ends without any plan (not even the myopic hint's)."""
+    rounds = tables.shape[0]
+    return RoundsPlan(
+        SolverStatus.UNKNOWN,
+        [[] for _ in range(rounds)],
+        np.zeros(rounds, bool),
+        math.nan,
+        math.nan,
+        0.0,
+    )
+
+
+@pytest.mark.parametrize("method", ["cpsat-rounds", "cpsat-rolling"])
+def test_no_plan_plays_edf_not_an_infeasible_stand_in(monkeypatch, method):
+    gen = get_generator("small", learning="gradual", seed=0)
+    problems = problem_batch(gen.sample(3))
+    settings = RunSettings(rounds=3, seed=0)
+    edf = run_method(build_method("edf", settings), problems, settings, progress=False)
+    assert edf.feasible.any()  # the check below means something only where EDF is feasible
+    monkeypatch.setattr(cpsat_rounds, "solve_rounds", _no_plan)
+    solver = build_method(method, settings, time_limit=1.0)
+    result = run_method(solver, problems, settings, progress=False)
+    assert torch.equal(result.feasible, edf.feasible)
+    assert torch.allclose(result.makespan, edf.makespan, equal_nan=True)
+    assert all(p["fallback"] and p["played"] == "edf" for p in solver.plan_log)
+
+
+def test_a_failed_joint_search_plays_the_myopic_plan(monkeypatch):
+    spec = tiny_problem(3)
+    stopped = functools.partial(cpsat_rounds.solve_rounds, deterministic_limit=1e-9)
+    monkeypatch.setattr(cpsat_rounds, "solve_rounds", stopped)
+    solver, result, total = play(spec, "cpsat-rounds", 3)
+    (plan,) = solver.plan_log
+    assert plan["fallback"] and plan["played"] == "myopic-cpsat"
+    assert result.feasible.all()
+    assert total <= plan["objective"] + 1e-9  # it plays the myopic plan it reports

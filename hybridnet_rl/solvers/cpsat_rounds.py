@@ -19,6 +19,7 @@ from hybridnet_rl.problem.spec import ProblemError
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
 from hybridnet_rl.solvers.cpsat import _real, _stand_in, problem_arrays
+from hybridnet_rl.solvers.edf import edf_schedule
 from hybridnet_rl.solvers.rounds_model import RoundsPlan, solve_rounds
 
 __all__ = ["CPSATRoundsSolver", "RoundsPlan", "planning_tables", "solve_rounds"]
@@ -112,18 +113,27 @@ class _RoundsPlanner(Solver):
                     "objective": plan.objective,
                     "bound": plan.bound,
                     "planned_feasible_rounds": int(plan.feasible.sum()),
+                    # what is played: the joint plan, the myopic CP-SAT plan it was hinted
+                    # with (no joint plan, or none better), or EDF round by round (neither)
+                    "fallback": plan.fallback or not plan.found,
+                    "played": _played(plan),
                     "solve_time": plan.wall_time,
                 }
             )
         return actions, plans
 
-    @staticmethod
-    def _keys(action, plans, r: int, share: list[float]) -> TensorDict:
+    def _keys(
+        self, td: TensorDict, dur: torch.Tensor, action, plans, r: int, share: list[float]
+    ) -> TensorDict:
         b = action.shape[0]
         status = []
+        lost = [idx for idx, plan in enumerate(plans) if not plan.found]
+        if lost:  # no plan at all: EDF on what is observed this round, never a stand-in
+            action = action.clone()
+            action[lost] = edf_schedule(td, dur)["action"][lost]
         for plan in plans:
-            if plan.status not in (SolverStatus.OPTIMAL, SolverStatus.FEASIBLE):
-                status.append(int(plan.status))
+            if not plan.found:  # EDF's schedule; the evaluator judges it
+                status.append(int(SolverStatus.NONE))
             else:  # a planned-infeasible round still has a schedule; the evaluator judges it
                 status.append(int(SolverStatus.FEASIBLE if plan.feasible[r] else SolverStatus.NONE))
         plan_status = [int(p.status) for p in plans]
@@ -141,6 +151,12 @@ class _RoundsPlanner(Solver):
         )
 
 
+def _played(plan: RoundsPlan) -> str:
+    if not plan.found:
+        return "edf"
+    return "myopic-cpsat" if plan.fallback else "joint"
+
+
 @register_solver("cpsat-rounds")
 class CPSATRoundsSolver(_RoundsPlanner):
     """``cpsat-rounds``: plan ``horizon`` rounds in one CP-SAT model, then play the plan.
@@ -154,7 +170,11 @@ class CPSATRoundsSolver(_RoundsPlanner):
     bound says nothing about one round, and ``solver_status`` is ``FEASIBLE`` for a round the
     plan meets every deadline in, ``NONE`` (judged by the evaluator) for one it does not.
     :attr:`plan_log` keeps one record per plan. ``solve_time`` spreads a plan's time over its
-    rounds.
+    rounds. It is never worse than the myopic plan when the joint search fails: where CP-SAT
+    finds no joint plan, or none better than the myopic CP-SAT plan it was hinted with, it plays
+    that myopic plan; where that has no schedule either, EDF's schedule of each round (judged by
+    the evaluator, ``solver_status`` ``NONE``). The plan's record says so (``fallback``,
+    ``played``).
 
     Args:
         time_limit: seconds per problem for the whole joint model.
@@ -183,7 +203,7 @@ class CPSATRoundsSolver(_RoundsPlanner):
         k = r - self._first
         length = self._actions.shape[0]
         share = [p.wall_time / length for p in self._plans]
-        return self._keys(self._actions[k], self._plans, k, share)
+        return self._keys(td, dur, self._actions[k], self._plans, k, share)
 
 
 def plan_records(log: list[dict], names: list[str]) -> list[dict]:

@@ -24,6 +24,8 @@ class CPSATRollingSolver(_RoundsPlanner):
 
     Writes the keys of :class:`~hybridnet_rl.solvers.cpsat_rounds.CPSATRoundsSolver` for the
     round it executes; ``plan_objective`` and ``plan_bound`` are those of that round's plan.
+    Its fallback is theirs, per round: where a round's joint search fails, that round plays the
+    myopic CP-SAT schedule (or EDF's where that has none).
 
     Args:
         time_limit: seconds per problem for each round's joint model.
@@ -40,4 +42,4 @@ class CPSATRollingSolver(_RoundsPlanner):
             raise ValueError("cpsat-rolling plays a batch whose problems are all in one round")
         length = max(1, min(self.horizon, self.settings.rounds - r))
         actions, plans = self._plan(td, dur, length)
-        return self._keys(actions[0], plans, 0, [p.wall_time for p in plans])
+        return self._keys(td, dur, actions[0], plans, 0, [p.wall_time for p in plans])

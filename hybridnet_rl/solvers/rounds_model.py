@@ -49,6 +49,8 @@ class RoundsPlan:
         objective: planned sum of adjusted makespans (``nan`` without a plan).
         bound: CP-SAT's proven lower bound on that sum (``nan`` where none).
         wall_time: seconds to build and solve the model.
+        fallback: the joint search found no plan, or none better than the myopic plan it was
+            hinted with, and ``rounds`` is that myopic plan (one-round CP-SAT schedules).
     """
 
     status: SolverStatus
@@ -57,6 +59,12 @@ class RoundsPlan:
     objective: float
     bound: float
     wall_time: float
+    fallback: bool = False
+
+    @property
+    def found(self) -> bool:
+        """Whether the plan has a schedule for its rounds (joint, or the myopic fallback)."""
+        return any(self.rounds)
 
 
 def _integral(values: np.ndarray, what: str) -> np.ndarray:
@@ -233,7 +241,7 @@ def solve_rounds(
         value = float(sum(v for v, _ in myopic))
         status = SolverStatus.OPTIMAL if bound >= value else SolverStatus.FEASIBLE
         wall = time.perf_counter() - tic
-        return RoundsPlan(status, plans, np.ones(rounds, bool), value, bound, wall)
+        return RoundsPlan(status, plans, np.ones(rounds, bool), value, bound, wall, fallback=True)
     if not found:
         empty = [[] for _ in range(rounds)]
         wall = time.perf_counter() - tic
