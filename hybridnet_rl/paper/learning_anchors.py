@@ -229,6 +229,9 @@ def _row(cell: Cell, values: torch.Tensor, problems: TensorDict, rounds: int) ->
         "human_share_pct": human_share(res, problems, rounds).tolist(),
         "runtime_s": res.runtime_s[:, :rounds].sum(1).mean().item(),
     }
+    if cell.plans:  # plans that played the myopic plan or EDF (the joint search failed)
+        fell_back = sum(p.get("fallback", False) for p in cell.plans)
+        row["fallback_pct"] = 100.0 * fell_back / len(cell.plans)
     first = [p for p in cell.plans if p["round"] == 0 and p["rounds_planned"] == rounds]
     if first and res.method == JOINT:  # the joint plan's proof covers the whole episode
         bounds = [p["bound"] for p in first]
@@ -244,6 +247,15 @@ def _table(cells, bound_values, problems, rounds) -> dict:
         name: _row(cell, round_values(cell.result, rounds), problems, rounds)
         for name, cell in cells.items()
     }
+    if MYOPIC in cells:  # per problem: how many totals beat, tie or lose to myopic CP-SAT's
+        base = round_values(cells[MYOPIC].result, rounds).sum(1)
+        for name, cell in cells.items():
+            diff = round_values(cell.result, rounds).sum(1) - base
+            table[name]["vs_myopic_problems"] = [
+                int((diff < -1e-6).sum()),
+                int((diff.abs() <= 1e-6).sum()),
+                int((diff > 1e-6).sum()),
+            ]
     values = bound_values[:, :rounds]
     table[BOUND] = {
         "total": values.sum(1).mean().item(),
@@ -297,8 +309,11 @@ def anchors_markdown(s: AnchorSettings, tables: dict, budgets: dict, elapsed: fl
         f"best-of-{s.samples}. Myopic rows are one run of R = {max(s.rounds)} (shorter episodes "
         "are its first rounds); planners are run per R. `bound` is the mean of cpsat-rounds' "
         "proven lower bounds on each problem's total; `gain bound` the most any schedule can gain "
-        "over myopic CP-SAT by that proof. The learning lower bound lets every human practise "
-        "every task in every round (loose).",
+        "over myopic CP-SAT by that proof; `fallback plans` the share of the planners' plans "
+        "whose joint search failed (no plan, or none better than its myopic hint), which then "
+        "played the myopic CP-SAT plan, or EDF where that had none; `better / equal / worse` "
+        "counts the problems whose total beats, ties or loses to myopic CP-SAT's. The learning "
+        "lower bound lets every human practise every task in every round (loose).",
         "",
     ]
     for (preset, rounds), table in tables.items():
@@ -311,6 +326,8 @@ def anchors_markdown(s: AnchorSettings, tables: dict, budgets: dict, elapsed: fl
             "proven optimal %",
             "bound",
             "gain bound %",
+            "fallback plans %",
+            "better / equal / worse than myopic",
             "runtime s / problem",
         ]
         rows = []
@@ -324,6 +341,10 @@ def anchors_markdown(s: AnchorSettings, tables: dict, budgets: dict, elapsed: fl
                 f"{row['proven_optimal_pct']:.0f}" if "proven_optimal_pct" in row else "",
                 f"{bound:.1f}" if math.isfinite(bound) else "",
                 f"{100 * (base - bound) / base:.2f}" if math.isfinite(bound) else "",
+                f"{row['fallback_pct']:.0f}" if "fallback_pct" in row else "",
+                " / ".join(map(str, row["vs_myopic_problems"]))
+                if "vs_myopic_problems" in row and name != MYOPIC
+                else "",
                 f"{row['runtime_s']:.2f}" if "runtime_s" in row else "",
             ]
             rows.append(cells)
