@@ -53,6 +53,7 @@ def test_render_needs_a_reset_and_a_known_mode():
 def test_gym_env_renders_in_both_modes(mode):
     import matplotlib.pyplot as plt
 
+    plt.close("all")  # figures other tests left open are not this env's
     env = gym.make(GYM_ENV_ID, generator=ProblemGenerator(num_tasks=(4, 5)), render_mode=mode)
     assert env.unwrapped.metadata["render_modes"] == list(RENDER_MODES)
     env.reset(seed=0)

@@ -49,10 +49,11 @@ def run(args: argparse.Namespace) -> int:
         )
     result = run_from_args(method, problems, settings, args, args.method)
     summary = result.summary()
-    # --ray is left out: where the problems ran changes no result; --chunk-size and --horizon
-    # (only the learning-aware planners read it) where not given
+    # --ray is left out: where the problems ran changes no result; --chunk-size, --horizon (only
+    # the learning-aware planners read it) and --max-memory (a refusal threshold) where not given
     unused = ("overrides", "command", "ray")
-    unused += tuple(key for key in ("chunk_size", "horizon") if getattr(args, key) is None)
+    optional = ("chunk_size", "horizon", "max_memory")
+    unused += tuple(key for key in optional if getattr(args, key) is None)
     recorded = {
         key: (str(v) if isinstance(v, Path) else v)
         for key, v in vars(args).items()

@@ -128,7 +128,8 @@ def sample_durations(
     beta = _normal(td["lc_beta"], td["lc_beta_std"], generator).clamp_min(0.0)
     drawn = learning_curve(c, k, beta, reps)
     low, high = clip if clip is not None else (1.0, float("inf"))
-    if not bool((0 < torch.as_tensor(low)).all() and (torch.as_tensor(low) <= high).all()):
+    low_t = torch.as_tensor(low, device=drawn.device)
+    if not bool((0 < low_t).all() and (low_t <= torch.as_tensor(high, device=drawn.device)).all()):
         raise ValueError(f"clip must satisfy 0 < low <= high, got {clip}")
     drawn = drawn.clamp(low, high)
     return torch.where(human_cells(td), drawn, td["durations"])
