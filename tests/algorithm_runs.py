@@ -39,6 +39,15 @@ RUNS: dict[str, list[str]] = {
         "policy.dynamic_features=true",
     ],
 }
+#: Runs selected by the ``algorithm`` config group -> the recorded run they must repeat.
+SAME_AS: dict[str, tuple[list[str], str]] = {
+    "group-self-imitation": (["algorithm=self_imitation"], "self-imitation"),
+    "group-imitation": (["algorithm=imitation", "trainer.labels={labels}"], "imitation"),
+    "learning-reinforce": (
+        ["algorithm=learning_reinforce", *RUNS["learning"][1:]],
+        "learning",
+    ),
+}
 
 
 def make_labels(folder: Path) -> Path:
@@ -64,7 +73,8 @@ def run(name: str, out_dir: Path, labels: Path | None) -> dict:
     """Train run ``name`` in ``out_dir``; its losses per step and final weights' checksum."""
     from hybridnet_rl.trainers.build import build_trainer, compose_config
 
-    overrides = [o.replace("{labels}", str(labels)) for o in _COMMON + RUNS[name]]
+    given = RUNS[name] if name in RUNS else SAME_AS[name][0]
+    overrides = [o.replace("{labels}", str(labels)) for o in _COMMON + given]
     trainer = build_trainer(compose_config(overrides), out_dir)
     result = trainer.fit()
     losses = [row["train/loss"] for row in result.history if "train/loss" in row]

@@ -1,4 +1,5 @@
-"""Hydra configs of ``hybridnet-rl train`` (groups: env, policy, trainer, logger, experiment).
+"""Hydra configs of ``hybridnet-rl train`` (groups: env, policy, trainer, algorithm, logger,
+experiment).
 
 ``config.yaml`` composes one option of each group; ``experiment/`` holds the recipes of the
 shipped checkpoints (``hybridnet-rl train experiment=hybridnet-small``). The policy nodes are
@@ -14,4 +15,4 @@ from pathlib import Path
 
 CONFIG_DIR = Path(__file__).resolve().parent
 CONFIG_NAME = "config"
-GROUPS: tuple[str, ...] = ("env", "policy", "trainer", "logger", "experiment")
+GROUPS: tuple[str, ...] = ("env", "policy", "trainer", "algorithm", "logger", "experiment")

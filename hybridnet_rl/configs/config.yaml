@@ -1,9 +1,11 @@
 # hybridnet-rl train: one option of each group; override any key on the command line, e.g.
 #   hybridnet-rl train env=medium trainer.baseline=greedy_rollout logger=wandb
+#   hybridnet-rl train algorithm=self_imitation
 defaults:
   - env: small
   - policy: hybridnet
   - trainer: default
+  - algorithm: reinforce    # writes trainer.objective (and its keys): algorithm=imitation ...
   - logger: csv
   - _self_
   - optional experiment: null   # recipes (experiment/*.yaml) override the keys below

@@ -6,6 +6,13 @@ Hydra config (``hybridnet-rl train``).
 
 from __future__ import annotations
 
+from hybridnet_rl.trainers.algorithms import (
+    ALGORITHMS,
+    OBJECTIVES,
+    Algorithm,
+    get_algorithm,
+    register_algorithm,
+)
 from hybridnet_rl.trainers.baselines import (
     BASELINES,
     Baseline,
@@ -21,7 +28,6 @@ from hybridnet_rl.trainers.imitation import LabelPolicy, LabelSampler
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage, reinforce_loss
 from hybridnet_rl.trainers.objectives import (
-    OBJECTIVES,
     ImitationLoss,
     PolicyGradientLoss,
     SelfImitationLoss,
@@ -31,9 +37,11 @@ from hybridnet_rl.trainers.trainer import HybridNetTrainer, TrainResult
 from hybridnet_rl.trainers.validation import Validator
 
 __all__ = [
+    "ALGORITHMS",
     "BASELINES",
     "OBJECTIVES",
     "AdvantageHook",
+    "Algorithm",
     "Baseline",
     "BatchMeanBaseline",
     "BestOfKBaseline",
@@ -52,8 +60,10 @@ __all__ = [
     "ValidationHook",
     "Validator",
     "discounted_returns",
+    "get_algorithm",
     "get_baseline",
     "normalize_advantage",
+    "register_algorithm",
     "reinforce_loss",
     "rollout",
     "step_seed",

@@ -264,12 +264,3 @@ class ImitationLoss(_PolicyLoss):
             batch_size=[],
         )
 
-
-#: Objective name -> its loss module.
-OBJECTIVES: dict[str, type[LossModule]] = {
-    "reinforce": PolicyGradientLoss,
-    "self_imitation": SelfImitationLoss,
-    "imitation": ImitationLoss,
-}
-#: Objectives that fit labelled schedules (they need ``trainer.labels``).
-LABELLED_OBJECTIVES: tuple[str, ...] = ("imitation",)

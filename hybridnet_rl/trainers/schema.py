@@ -26,10 +26,10 @@ from hybridnet_rl.labels import LabelError
 from hybridnet_rl.limits import name_error
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.problem.generator import GENERATORS, ProblemGenerator, get_generator
+from hybridnet_rl.trainers.algorithms import ALGORITHMS, labelled_objectives
 from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.imitation import LabelSampler
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
-from hybridnet_rl.trainers.objectives import LABELLED_OBJECTIVES, OBJECTIVES
 from hybridnet_rl.trainers.search_target import search_options_error
 from hybridnet_rl.trainers.trainer import HybridNetTrainer
 from hybridnet_rl.trainers.validation import Validator
@@ -96,7 +96,7 @@ RULES: dict[str, Callable] = {
     "trainer.entropy_coef": _at_least(0.0, integer=False),
     "trainer.gamma": _within(0.0, 1.0),
     "trainer.baseline": _one_of(BASELINES),
-    "trainer.objective": _one_of(OBJECTIVES),
+    "trainer.objective": _one_of(ALGORITHMS),
     "trainer.labels": lambda v: _label_folders_error(v),
     "trainer.search": lambda v: search_options_error(v),
     **{f"policy.{key}": rule for key, rule in POLICY_RULES.items()},
@@ -251,7 +251,8 @@ def check_config(config: Mapping, files: bool = True) -> None:
         _check_keys(options or {}, f"trainer.baselines.{name}.", _parameters(BASELINES[name]))
     _check_keys(logger, "logger.", dict.fromkeys(LOGGER_KEYS))
     _check_labels(trainer, files)
-    if trainer.get("search") is not None and trainer.get("objective") != "self_imitation":
+    algorithm = ALGORITHMS[trainer.get("objective", "reinforce")]
+    if trainer.get("search") is not None and not algorithm.searches:
         raise _fail(
             "trainer.search",
             trainer["search"],
@@ -291,18 +292,19 @@ def _check_labels(trainer: Mapping, files: bool) -> None:
     """``trainer.labels`` is given exactly for the objectives that read it (``files``: and is
     a complete label set with at least one schedule)."""
     labels, objective = trainer.get("labels"), trainer.get("objective", "reinforce")
-    if objective in LABELLED_OBJECTIVES and labels is None:
+    labelled = labelled_objectives()
+    if objective in labelled and labels is None:
         raise _fail(
             "trainer.labels",
             labels,
             f"trainer.objective={objective} fits labelled schedules; give the folder that "
             "hybridnet-rl label wrote",
         )
-    if objective not in LABELLED_OBJECTIVES and labels is not None:
+    if objective not in labelled and labels is not None:
         raise _fail(
             "trainer.labels",
             labels,
-            f"only read by trainer.objective={'|'.join(LABELLED_OBJECTIVES)}, not {objective}",
+            f"only read by trainer.objective={'|'.join(labelled)}, not {objective}",
         )
     if files and labels is not None:
         try:

@@ -3,11 +3,11 @@
 Each step the :class:`~hybridnet_rl.trainers.collector.EpisodeCollector` draws
 ``num_problems`` fresh problems and rolls out ``num_samples`` episodes of ``rounds`` schedules
 for each (``imitation``: ``num_problems`` labelled problems, one round playing their labels);
-the baseline hook writes the advantage; the loss module
-(:data:`~hybridnet_rl.trainers.objectives.OBJECTIVES`) returns ``loss_*`` entries that
-torchrl's ``DefaultOptimizationStepper`` backpropagates, clips and applies (Adam); torchrl's
-``LRSchedulerHook`` decays the lr; validation, logging and checkpoints are hooks
-(:mod:`hybridnet_rl.trainers.hooks`).
+the baseline hook writes the advantage; the loss module of the training algorithm
+(:data:`~hybridnet_rl.trainers.algorithms.ALGORITHMS`, named by ``objective``) returns
+``loss_*`` entries that torchrl's ``DefaultOptimizationStepper`` backpropagates, clips and
+applies (Adam); torchrl's ``LRSchedulerHook`` decays the lr; validation, logging and
+checkpoints are hooks (:mod:`hybridnet_rl.trainers.hooks`).
 
 Every step's randomness (problems, stochastic draws, sampling) is seeded from ``(seed, step)``,
 so a resumed run repeats an uninterrupted one step for step. SIGINT/SIGTERM stop the loop after
@@ -53,6 +53,7 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.policies import SchedulingPolicy
 from hybridnet_rl.trainers import distributed
+from hybridnet_rl.trainers.algorithms import LossContext, get_algorithm, labelled_objectives
 from hybridnet_rl.trainers.baselines import Baseline, NoBaseline, get_baseline
 from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
 from hybridnet_rl.trainers.hooks import (
@@ -65,24 +66,12 @@ from hybridnet_rl.trainers.hooks import (
     StepTiming,
     ValidationHook,
 )
-from hybridnet_rl.trainers.imitation import LabelPolicy, LabelSampler
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import DEFAULT_GAMMA
-from hybridnet_rl.trainers.objectives import (
-    LABELLED_OBJECTIVES,
-    OBJECTIVES,
-    ImitationLoss,
-    PolicyGradientLoss,
-    SelfImitationLoss,
-)
-from hybridnet_rl.trainers.rollout import training_env
-from hybridnet_rl.trainers.search_target import NLL_GAP_KEY, SearchTarget
 from hybridnet_rl.trainers.validation import Validator
 
 #: Policy config keys that change decoding only; weights trained with any value fit any other.
 DECODING_KEYS: tuple[str, ...] = ("deadline_mask", "num_samples")
-#: Objectives that subtract a baseline (the others ignore ``baseline``).
-BASELINE_OBJECTIVES: tuple[str, ...] = ("reinforce",)
 #: Stream id of the held-out problems in :func:`step_seed` (never a training step).
 HELDOUT_STREAM = 2**31 - 1
 
@@ -110,7 +99,10 @@ class HybridNetTrainer(Trainer):
             ``num_problems / num_blocks``, each seeded by its index (a process of ``N * P``
             problems in ``N`` blocks steps like ``N`` data-parallel ranks of ``P``).
         num_samples: sampled episodes per problem (``K``; paper 8).
-        objective: ``reinforce`` (the paper's policy gradient, :class:`PolicyGradientLoss`) or
+        objective: the training algorithm
+            (:data:`~hybridnet_rl.trainers.algorithms.ALGORITHMS`, which owns the loss, the data
+            source and whether a baseline applies): ``reinforce`` (the paper's policy gradient,
+            :class:`PolicyGradientLoss`) or
             ``self_imitation`` (:class:`SelfImitationLoss`: maximize the log-likelihood of the
             best of the ``K`` samples of each problem and round, sampled without gradients;
             the baseline and advantage options are unused, and no baseline is set up) or
@@ -200,8 +192,7 @@ class HybridNetTrainer(Trainer):
             raise ValueError("num_problems and num_samples must be >= 1 and steps >= 0")
         if checkpoint_every < 1 or val_every < 0 or lr_decay_every < 1:
             raise ValueError("checkpoint_every and lr_decay_every must be >= 1, val_every >= 0")
-        if objective not in OBJECTIVES:
-            raise ValueError(f"objective must be one of {tuple(OBJECTIVES)}, got {objective!r}")
+        algorithm = get_algorithm(objective)
         if num_blocks < 1 or num_problems % num_blocks:
             raise ValueError(
                 f"num_blocks must be >= 1 and divide num_problems={num_problems}, got {num_blocks}"
@@ -215,6 +206,7 @@ class HybridNetTrainer(Trainer):
         # learning features read the rounds left of the training episodes
         policy.plan_rounds = env.settings.rounds
         self.objective = objective
+        self.algorithm = algorithm
         self.num_problems, self.num_samples = int(num_problems), int(num_samples)
         self.steps = int(steps)
         self.out_dir = Path(out_dir)
@@ -232,41 +224,25 @@ class HybridNetTrainer(Trainer):
             load_weights_into(state, policy, str(path), ignore=DECODING_KEYS, extend=True)
             self.init = provenance(state, path)
         distributed.broadcast_parameters(policy)
-        if (objective in LABELLED_OBJECTIVES) != (labels is not None):
+        if algorithm.reads_labels != (labels is not None):
             raise ValueError(
-                f"labels are read by the objectives {LABELLED_OBJECTIVES} only, and they need "
+                f"labels are read by the objectives {labelled_objectives()} only, and they need "
                 f"them (objective {objective!r}, labels {labels!r})"
             )
-        if search is not None and objective != "self_imitation":
+        if search is not None and not algorithm.searches:
             raise ValueError(f"search improves self_imitation targets only, not {objective!r}")
-        rollout_policy, rollout_samples = policy, num_samples
-        if labels is not None:
-            source = LabelSampler(labels)
-            train_env = training_env(
-                env, num_problems // num_blocks, 1, self.device, generator=source, rounds=1
-            )
-            rollout_policy, rollout_samples = LabelPolicy(), 1
-        else:
-            train_env = training_env(env, num_problems // num_blocks, num_samples, self.device)
-        if objective == "reinforce":
-            loss = PolicyGradientLoss(policy, entropy_coef)
-        elif objective == "imitation":
-            loss = ImitationLoss(policy, entropy_coef)
-        else:
-            improve, gap = None, None
-            if search is not None:
-                options = dict(search)
-                gap = options.pop(NLL_GAP_KEY, None)
-                improve = SearchTarget(
-                    env.settings,
-                    **options,
-                    seed_of_step=lambda: collector.seed_of_step,  # the step being fitted
-                )
-            loss = SelfImitationLoss(policy, num_samples, entropy_coef, improve, gap)
+        data = algorithm.data(
+            env, policy, num_problems // num_blocks, num_samples, self.device, labels
+        )
+        train_env = data.env
+        context = LossContext(
+            env, gamma, num_samples, entropy_coef, search, lambda: collector.seed_of_step
+        )
+        loss = algorithm.loss(policy, context)
         collector = EpisodeCollector(
             train_env,
-            rollout_policy,
-            rollout_samples,
+            data.policy,
+            data.samples,
             steps,
             seed,
             grad=loss.needs_rollout_grad,
@@ -300,7 +276,7 @@ class HybridNetTrainer(Trainer):
         self.lr_hook.register(self)
         if isinstance(baseline, str):
             baseline = get_baseline(baseline, **(baseline_options or {}))
-        if objective not in BASELINE_OBJECTIVES:
+        if not algorithm.uses_baseline:
             # nothing reads it: no frozen copy, held-out set or refresh t-tests to pay for
             baseline = NoBaseline()
         self.baseline = baseline
@@ -313,7 +289,7 @@ class HybridNetTrainer(Trainer):
         self.register_op("batch_process", self._new_step)
         StepTiming().register(self)
         self.advantage = None
-        if objective in BASELINE_OBJECTIVES:
+        if algorithm.uses_baseline:
             self.advantage = AdvantageHook(
                 baseline, gamma, normalize_advantage, loss.tensor_keys.advantage
             )

@@ -19,6 +19,7 @@
 # Generated problems only (seed 1; the learning benchmark's set is seed 0).
 defaults:
   - override /env: medium
+  - override /algorithm: learning_reinforce   # REINFORCE, gamma 1, learning features required
 
 name: hybridnet-learning
 seed: 1
@@ -37,9 +38,7 @@ policy:
   learning_features: true
 trainer:
   init_checkpoint: hybridnet
-  objective: reinforce
   baseline: batch_mean
-  gamma: 1.0
   num_problems: 4
   num_samples: 8
   steps: 20

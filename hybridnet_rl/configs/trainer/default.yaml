@@ -5,8 +5,8 @@ defaults:
 
 num_problems: 64          # fresh problems per step
 num_samples: 8            # K sampled episodes per problem (paper batch size 8)
-objective: reinforce      # reinforce (paper) | self_imitation (fit the best of the K samples)
-                          # | imitation (fit the CP-SAT schedules of trainer.labels)
+# objective: set by the algorithm group (configs/algorithm/: reinforce, self_imitation,
+#   imitation, learning_reinforce; algorithm=NAME or trainer.objective=NAME)
 labels: null              # imitation: a folder written by hybridnet-rl label
 search: null              # self_imitation: {iterations: I, neighbours: M} of local search that
                           # improve each best sample before it is fitted (null: fit it as sampled);
