@@ -1,0 +1,2 @@
+# @package trainer
+objective: reward_weighted
