@@ -184,32 +184,3 @@ OBJECTIVES = ALGORITHMS
 def labelled_objectives() -> tuple[str, ...]:
     """Names of the algorithms that fit ``trainer.labels``."""
     return tuple(name for name, cls in ALGORITHMS.items() if cls.reads_labels)
-
-
-class _RewardWeightedLoss(LossModule):
-    """Scratch: -sum softmax_k(reward) * log pi of each problem's K sampled episodes."""
-
-    needs_rollout_grad = True
-
-    def __init__(self, actor, num_samples):
-        super().__init__()
-        self.actor_network, self.k = actor, num_samples
-
-    def forward(self, td):
-        from tensordict import TensorDict
-
-        rows, r = td.shape
-        reward = td["next", "reward"].reshape(rows, -1).sum(-1).view(-1, self.k)
-        weight = torch.softmax(reward, -1).detach().view(-1)
-        log_prob = (td["log_prob_task"] + td["log_prob_agent"]).sum(-1)
-        return TensorDict({"loss_objective": -(weight * log_prob).mean()}, batch_size=[])
-
-
-@register_algorithm
-class RewardWeighted(Algorithm):
-    """Scratch algorithm (a trial of docs/extending.md)."""
-
-    name = "reward_weighted"
-
-    def loss(self, policy, context):
-        return _RewardWeightedLoss(policy, context.num_samples)

@@ -1,2 +1,0 @@
-# @package trainer
-objective: reward_weighted
