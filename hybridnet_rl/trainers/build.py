@@ -157,8 +157,8 @@ def make_trainer(
     **options,
 ) -> HybridNetTrainer:
     """The factory of :class:`~hybridnet_rl.trainers.config.HybridNetTrainerConfig`: the run
-    config its nodes make up is checked against the schema, then built by :func:`build_trainer`
-    (and restored from ``resume``, the project's ``last.pt`` or run folder).
+    config its nodes make up is built by :func:`build_trainer`, which checks it against the
+    schema first (and restored from ``resume``, the project's ``last.pt`` or run folder).
 
     Raises:
         ConfigError: the run config breaks the schema (nothing is built then).
@@ -175,10 +175,6 @@ def make_trainer(
             "seed": seed,
         }
     )
-    try:
-        check_config(OmegaConf.to_container(cfg, resolve=True))
-    except OmegaConfBaseException as err:
-        raise ConfigError(" ".join(str(err).split())) from None
     trainer = build_trainer(cfg, out_dir, wandb_id=wandb_id)
     if resume is not None:
         trainer.restore(resume)
