@@ -248,6 +248,10 @@ def test_oversized_inputs_are_refused_at_once(tmp_path, argv, capsys, monkeypatc
     else:
         argv = [*argv, "--out", str(tmp_path / "out")]
     main(["generate", "--count", "1", "--out", str(tmp_path / "warm")])  # imports done
+    import hybridnet_rl.evaluation  # noqa: F401  (what solve imports: loading it is not work)
+    import hybridnet_rl.labels  # noqa: F401
+    import hybridnet_rl.methods  # noqa: F401
+
     capsys.readouterr()
     start = time.perf_counter()
     assert main(argv) == 2
