@@ -382,3 +382,13 @@ def test_a_resume_state_with_a_step_outside_its_run_is_refused(tmp_path, step):
         ck.load_training_state(path)
     state["step"] = 100
     ck.load_training_state(ck.write_checkpoint(state, tmp_path / "last.pt"))  # a real step loads
+
+
+@pytest.mark.parametrize("scale", ["small", "mix"])
+def test_generate_shows_progress_on_long_sets(tmp_path, scale, capsys, monkeypatch):
+    import hybridnet_rl.commands.generate as generate
+
+    monkeypatch.setattr(generate, "LONG_SET", 2)
+    assert main(["generate", "--scale", scale, "--count", "3", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert "drawing" in err and "writing" in err

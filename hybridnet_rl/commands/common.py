@@ -139,10 +139,12 @@ def generator_from_args(args: argparse.Namespace, scale: str, seed: int, **optio
     return get_generator(scale, seed=seed, **team, **options)
 
 
-def draw_problems(generator: Generator, count: int) -> tuple[list[ProblemSpec], str]:
+def draw_problems(
+    generator: Generator, count: int, progress: bool = False
+) -> tuple[list[ProblemSpec], str]:
     """``count`` problems of :func:`generator_from_args`'s generator and a line saying what it
     draws (a mixture: one component per problem, :meth:`Generator.draw`)."""
-    return generator.draw(count), generator.describe_draw()
+    return generator.draw(count, progress=progress), generator.describe_draw()
 
 
 def add_method_argument(parser: argparse.ArgumentParser, default: str | None = None) -> None:

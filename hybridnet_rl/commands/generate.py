@@ -22,6 +22,9 @@ from hybridnet_rl.errors import UserError
 from hybridnet_rl.fileio import replace_folder
 from hybridnet_rl.limits import check_evaluation, most
 
+#: Sets of this many problems or more show bars while they are drawn and written.
+LONG_SET = 1000
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_draw_arguments(parser, GENERATED)
@@ -53,12 +56,13 @@ def run(args: argparse.Namespace) -> int:
     generator = generator_from_args(args, args.scale, args.seed, learning=args.learning)
     agents = most(generator.num_robots) + most(generator.num_humans)
     check_evaluation(args.count, most(generator.num_tasks), agents)
-    specs, what = draw_problems(generator, args.count)
+    long = args.count >= LONG_SET
+    specs, what = draw_problems(generator, args.count, progress=long)
     replaced = set(old)
     # the new set is written beside the folder and swapped in whole: a failure (a full disk)
     # leaves the old problems as they were; the folder's other files move across
     with replace_folder(args.out, keep=lambda entry: entry not in replaced) as new:
-        paths = save_folder(specs, new)
+        paths = save_folder(specs, new, progress=long)
     replaced = f" (replaced {len(old)} old problem files)" if old else ""
     print(f"wrote {len(paths)} {generator.label} problems ({what}) to {args.out}{replaced}")
     return 0

@@ -8,10 +8,12 @@ preset (:class:`~hybridnet_rl.problem.generator.ProblemGenerator`) and a mixture
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from typing import ClassVar
 
 import torch
 from tensordict import TensorDict
+from tqdm.auto import tqdm
 
 from hybridnet_rl.problem.spec import ProblemSpec
 
@@ -57,8 +59,11 @@ class Generator(abc.ABC):
         """Restart the random sequence from ``seed``."""
 
     @abc.abstractmethod
-    def sample(self, count: int) -> list[ProblemSpec]:
-        """Draw ``count`` problems of one batch's shape (advances the generator)."""
+    def sample(
+        self, count: int, on_drawn: Callable[[int], object] | None = None
+    ) -> list[ProblemSpec]:
+        """Draw ``count`` problems of one batch's shape (advances the generator); ``on_drawn``
+        is told how many were drawn as they come (a progress bar's ``update``)."""
 
     @abc.abstractmethod
     def batch(self, specs: list[ProblemSpec], device: torch.device | str = "cpu") -> TensorDict:
@@ -77,9 +82,11 @@ class Generator(abc.ABC):
         """Pin what the blocks of one training step draw (a mixture's component); a single
         task range and team has nothing to pin."""
 
-    def draw(self, count: int) -> list[ProblemSpec]:
-        """A fixed set of ``count`` problems (validation, the CLI): :meth:`sample`'s."""
-        return self.sample(count)
+    def draw(self, count: int, progress: bool = False) -> list[ProblemSpec]:
+        """A fixed set of ``count`` problems (validation, the CLI): :meth:`sample`'s
+        (``progress``: a bar as they are drawn)."""
+        with drawing_bar(count, progress) as bar:
+            return self.sample(count, on_drawn=bar.update)
 
     def describe_draw(self) -> str:
         """What :meth:`draw` draws, in words."""
@@ -88,3 +95,8 @@ class Generator(abc.ABC):
     def draw_batch(self, count: int, device: torch.device | str = "cpu") -> TensorDict:
         """:meth:`draw`'s problems as one batch TensorDict."""
         return self(count, device)
+
+
+def drawing_bar(count: int, progress: bool) -> tqdm:
+    """The bar of :meth:`Generator.draw` (off unless ``progress``)."""
+    return tqdm(total=count, desc="drawing", unit="problem", leave=False, disable=not progress)

@@ -46,6 +46,7 @@ RNG-exact reproduction of the reference files is not a goal; the distributions a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -245,8 +246,11 @@ class ProblemGenerator(Generator):
         )
         return problem_batch([*specs, filler])[: len(specs)].clone().to(device)
 
-    def sample(self, count: int) -> list[ProblemSpec]:
-        """Draw ``count`` problems (advances the generator).
+    def sample(
+        self, count: int, on_drawn: Callable[[int], object] | None = None
+    ) -> list[ProblemSpec]:
+        """Draw ``count`` problems (advances the generator; ``on_drawn``: told each chunk's
+        count).
 
         Problems are drawn together, vectorized, in chunks of :attr:`chunk`: the same seed and
         the same sequence of ``count`` values give the same problems.
@@ -255,7 +259,10 @@ class ProblemGenerator(Generator):
             raise ValueError(f"count must be positive, got {count}")
         specs: list[ProblemSpec] = []
         while len(specs) < count:
-            specs += self._draw(min(self.chunk, count - len(specs)), first=len(specs) + 1)
+            size = min(self.chunk, count - len(specs))
+            specs += self._draw(size, first=len(specs) + 1)
+            if on_drawn is not None:
+                on_drawn(size)
         return specs
 
     def _is_human(self) -> np.ndarray:

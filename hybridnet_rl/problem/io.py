@@ -22,6 +22,7 @@ from pathlib import Path, PurePath
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
 
 from hybridnet_rl.constants import EXACT_TIME_LIMIT
 from hybridnet_rl.data import paper_set_files
@@ -338,9 +339,10 @@ def load_folder(folder: str | Path, limit: int | None = None) -> list[ProblemSpe
     return [read_problem(p) for p in problem_files(folder)[:limit]]
 
 
-def save_folder(specs: list[ProblemSpec], folder: str | Path) -> list[Path]:
-    """Write problems as ``problem_0001…`` into ``folder``."""
-    return [write_problem(spec, folder, idx) for idx, spec in enumerate(specs, start=1)]
+def save_folder(specs: list[ProblemSpec], folder: str | Path, progress: bool = False) -> list[Path]:
+    """Write problems as ``problem_0001…`` into ``folder`` (``progress``: a bar)."""
+    rows = tqdm(specs, desc="writing", unit="problem", leave=False, disable=not progress)
+    return [write_problem(spec, folder, idx) for idx, spec in enumerate(rows, start=1)]
 
 
 def _header_number(name: str) -> int | None:

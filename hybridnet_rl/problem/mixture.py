@@ -38,7 +38,7 @@ under ``"task"``), and the reference rule gives up with 8 robots.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,7 +46,7 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.names import MIXTURES, PRESETS
-from hybridnet_rl.problem.base import Generator
+from hybridnet_rl.problem.base import Generator, drawing_bar
 from hybridnet_rl.problem.generator import (
     REJECTION_RULES,
     ProblemGenerator,
@@ -312,9 +312,11 @@ class MixtureGenerator(Generator):
         """Pad ``specs`` to the current component's task count and team."""
         return self.active.batch(specs, device)
 
-    def sample(self, count: int) -> list[ProblemSpec]:
+    def sample(
+        self, count: int, on_drawn: Callable[[int], object] | None = None
+    ) -> list[ProblemSpec]:
         """``count`` problems of the current component (advances its generator)."""
-        return self.active.sample(count)
+        return self.active.sample(count, on_drawn)
 
     def draw_batch(self, count: int, device: torch.device | str = "cpu") -> TensorDict:
         """``count`` problems, each from its own component, padded into one batch (the
@@ -325,17 +327,20 @@ class MixtureGenerator(Generator):
         """
         return problem_batch(self.draw(count)).to(device)
 
-    def draw(self, count: int) -> list[ProblemSpec]:
-        """The problems of :meth:`draw_batch`, unpadded, named ``generated_NNNN``."""
+    def draw(self, count: int, progress: bool = False) -> list[ProblemSpec]:
+        """The problems of :meth:`draw_batch`, unpadded, named ``generated_NNNN``
+        (``progress``: a bar as they are drawn)."""
         if count < 1:
             raise ValueError(f"count must be positive, got {count}")
         base = 0 if self.seed is None else int(self.seed)
         specs = []
-        for idx in range(count):  # once per run, not per step: one generator per problem
-            seed = int(np.random.SeedSequence([base, idx]).generate_state(1)[0])
-            spec = self._make(self.draw_component(seed), seed).sample(1)[0]
-            spec.name = f"generated_{idx + 1:04d}"
-            specs.append(spec)
+        with drawing_bar(count, progress) as bar:
+            for idx in range(count):  # once per run, not per step: one generator per problem
+                seed = int(np.random.SeedSequence([base, idx]).generate_state(1)[0])
+                spec = self._make(self.draw_component(seed), seed).sample(1)[0]
+                spec.name = f"generated_{idx + 1:04d}"
+                specs.append(spec)
+                bar.update(1)
         return specs
 
     def describe_draw(self) -> str:
