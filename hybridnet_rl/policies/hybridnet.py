@@ -237,7 +237,7 @@ class HybridNetPolicy(SchedulingPolicy):
             carry["by_agent"] = agent_durations(state)
             carry["assignment"] = self.assignment.weight.t().contiguous()
         if (self.dynamic_features or self.assignment_features) and step_kernels.available(h_t):
-            # what the compiled features read that does not change, typed placeholders for
+            # what the compiled features read that does not change, typed stand-ins for
             # what is off (the kernel does not touch them)
             none = state.agent_mask.new_zeros(1, 1, 1, dtype=carry["per_duration"].dtype)
             fixed = (
@@ -260,7 +260,7 @@ class HybridNetPolicy(SchedulingPolicy):
     def _start_fused(self, carry: dict, state: PartialSchedule) -> None:
         """What the fused hidden layers read and write: the schedule's times (views that the
         state updates in place; zeros when it keeps none, as nothing reads them then), buffers
-        of their own (nothing keeps them: no graph is recorded), typed placeholders for the
+        of their own (nothing keeps them: no graph is recorded), typed stand-ins for the
         features that are off."""
         view, pre = step_kernels.np_view, carry["pre"]
         rows, tasks, width = pre.shape

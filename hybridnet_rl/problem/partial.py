@@ -127,7 +127,7 @@ class PartialSchedule:
             times = self._times_flat
             views += [self._release, self._agent_free, self._durations, self._wait_after]
             views += [times[0], times[1]]
-        else:  # typed placeholders the kernel does not touch (the kernels run on the CPU only)
+        else:  # typed stand-ins the kernel does not touch (the kernels run on the CPU only)
             empty = torch.zeros(1, device="cpu")
             views += [empty, empty, empty, torch.zeros(1, 1, device="cpu"), empty, empty]
         arrays = [step_kernels.np_view(t) for t in views]

@@ -10,6 +10,7 @@ per algorithm. A new algorithm is a subclass decorated with :func:`register_algo
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,7 +57,7 @@ class LossContext:
     seed_of_step: Callable[[], int]
 
 
-class Algorithm:
+class Algorithm(abc.ABC):
     """A training algorithm: a loss, a data source and whether a baseline applies.
 
     Class attributes:
@@ -84,9 +85,9 @@ class Algorithm:
         """``num_samples`` sampled episodes of ``batch`` fresh problems of ``env``'s generator."""
         return TrainingData(training_env(env, batch, num_samples, device), policy, num_samples)
 
+    @abc.abstractmethod
     def loss(self, policy: torch.nn.Module, context: LossContext) -> LossModule:
         """The loss module the trainer's optimizer minimizes."""
-        raise NotImplementedError
 
 
 #: Algorithm name -> its class.
