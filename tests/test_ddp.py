@@ -126,3 +126,18 @@ def test_torchrun_train_writes_once_and_the_cli_resumes(tmp_path):
     out = subprocess.run(again, capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert torch.load(run / "last.pt", weights_only=False)["step"] == 3
+
+
+@pytest.mark.parametrize("rank, refused", [("0", True), ("1", False)])
+def test_only_rank_zero_refuses_a_folder_rank_zero_has_begun(tmp_path, monkeypatch, rank, refused):
+    from hybridnet_rl.errors import UserError
+    from hybridnet_rl.commands.train import refuse_a_used_folder
+
+    (tmp_path / "config.yaml").write_text("name: x\n")  # what rank 0 writes before training
+    monkeypatch.setenv("RANK", rank)
+    if refused:
+        with pytest.raises(UserError, match="already holds a run"):
+            refuse_a_used_folder(tmp_path, None)
+    else:
+        refuse_a_used_folder(tmp_path, None)
+    refuse_a_used_folder(tmp_path, tmp_path)  # a resume is never refused here

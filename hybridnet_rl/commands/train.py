@@ -191,8 +191,7 @@ def launch(
     out_dir = Path(cfg.out_dir)
     # held until this process ends: a second run on the folder is refused, not interleaved
     lock = acquire_lock(out_dir, "run folder") if _is_rank_zero() else None
-    if resume is None and any((out_dir / name).exists() for name in RUN_FILES):
-        raise UserError(f"{out_dir} already holds a run; pass --resume {out_dir} to continue it")
+    refuse_a_used_folder(out_dir, resume)
     check_references(cfg)
     extra = {"resume": str(resume), "wandb_id": wandb_id} if resume is not None else {}
     try:
@@ -218,6 +217,21 @@ def launch(
     print(f"done: {out_dir / 'policy.pt'} (final), {out_dir / 'best.pt'} (best validation)")
     del lock
     return 0
+
+
+def refuse_a_used_folder(out_dir: Path, resume: Path | None) -> None:
+    """Refuse a fresh run on a folder that already holds one (rank 0 only).
+
+    Other torchrun ranks skip the check: rank 0 may already have written this run's own
+    ``config.yaml`` when a slower rank gets here, and rank 0's refusal stops them all.
+
+    Raises:
+        UserError: ``out_dir`` holds a run and ``resume`` is None.
+    """
+    if not _is_rank_zero() or resume is not None:
+        return
+    if any((out_dir / name).exists() for name in RUN_FILES):
+        raise UserError(f"{out_dir} already holds a run; pass --resume {out_dir} to continue it")
 
 
 def _is_rank_zero() -> bool:
