@@ -130,8 +130,8 @@ def test_torchrun_train_writes_once_and_the_cli_resumes(tmp_path):
 
 @pytest.mark.parametrize("rank, refused", [("0", True), ("1", False)])
 def test_only_rank_zero_refuses_a_folder_rank_zero_has_begun(tmp_path, monkeypatch, rank, refused):
-    from hybridnet_rl.errors import UserError
     from hybridnet_rl.commands.train import refuse_a_used_folder
+    from hybridnet_rl.errors import UserError
 
     (tmp_path / "config.yaml").write_text("name: x\n")  # what rank 0 writes before training
     monkeypatch.setenv("RANK", rank)
