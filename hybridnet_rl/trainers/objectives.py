@@ -263,4 +263,3 @@ class ImitationLoss(_PolicyLoss):
             },
             batch_size=[],
         )
-
