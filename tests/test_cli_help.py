@@ -9,17 +9,36 @@ import pytest
 
 from hybridnet_rl.cli import COMMANDS, build_parser, main
 from hybridnet_rl.methods import method_names
-from hybridnet_rl.names import METHODS
+from hybridnet_rl.names import METHODS, solver_names
 
 HEAVY = ("torch", "torchrl", "tensordict", "hydra", "ortools", "matplotlib", "gymnasium")
 
 
 def test_the_light_name_lists_are_the_registries():
-    from hybridnet_rl.commands.common import GENERATED
+    from hybridnet_rl.commands.problems import GENERATED
     from hybridnet_rl.problem.generator import GENERATORS
 
     assert list(METHODS) == method_names()
     assert list(GENERATED) == list(GENERATORS)
+
+
+@pytest.mark.parametrize(
+    ("line", "names"),
+    [
+        ('@register_solver("mine")', ["mine"]),
+        ("@register_solver( 'mine' )  # a comment", ["mine"]),
+        ("    @register_solver(NAME)", []),  # not at the top level: not a registration it reads
+        ("@register_solver(NAME)", None),
+        ('@register_solver(name="mine")', None),
+    ],
+)
+def test_solver_names_reads_registrations_or_refuses(tmp_path, line, names):
+    (tmp_path / "mine.py").write_text(f"{line}\nclass Mine:\n    pass\n")
+    if names is None:
+        with pytest.raises(ValueError, match=r"mine\.py:1: write the solver's name"):
+            solver_names(str(tmp_path))
+    else:
+        assert solver_names(str(tmp_path)) == names
 
 
 def test_no_subcommand_help_imports_a_heavy_module():

@@ -10,16 +10,14 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hybridnet_rl.commands.common import (
-    add_problem_arguments,
+from hybridnet_rl.commands.output import check_out_folder, write_json
+from hybridnet_rl.commands.problems import add_problem_arguments, load_problems
+from hybridnet_rl.commands.runs import (
     add_run_arguments,
     check_methods,
-    check_out_folder,
-    load_problems,
     make_method,
     run_from_args,
     run_settings,
-    write_json,
 )
 from hybridnet_rl.constants import QUICK_OUT_DIR
 from hybridnet_rl.distributed_ray import add_ray_argument

@@ -10,13 +10,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.commands.common import (
-    add_run_arguments,
-    add_team_arguments,
-    check_out_folder,
-    generated_problems,
-    run_settings,
-)
+from hybridnet_rl.commands.output import check_out_folder
+from hybridnet_rl.commands.problems import add_team_arguments, generated_problems
+from hybridnet_rl.commands.runs import add_run_arguments, run_settings
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.fileio import write_text
 from hybridnet_rl.names import PRESETS

@@ -10,14 +10,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.commands.common import (
+from hybridnet_rl.commands.output import check_out_folder
+from hybridnet_rl.commands.problems import (
     GENERATED,
     add_draw_arguments,
-    check_out_folder,
-    check_seed,
     draw_problems,
     generator_from_args,
 )
+from hybridnet_rl.commands.runs import check_seed
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.fileio import replace_folder
 from hybridnet_rl.limits import check_evaluation, most

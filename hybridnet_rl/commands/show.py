@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.commands.common import (
+from hybridnet_rl.commands.output import check_out_file
+from hybridnet_rl.commands.runs import (
     add_method_argument,
     add_run_arguments,
-    check_out_file,
     make_method,
     run_from_args,
     run_settings,

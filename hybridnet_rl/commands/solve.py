@@ -9,18 +9,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.commands.common import (
+from hybridnet_rl.commands.output import check_out_file, write_json
+from hybridnet_rl.commands.problems import add_problem_arguments, load_problems
+from hybridnet_rl.commands.runs import (
     add_method_argument,
-    add_problem_arguments,
     add_run_arguments,
     check_methods,
-    check_out_file,
     identical_rounds,
-    load_problems,
     make_method,
     run_from_args,
     run_settings,
-    write_json,
 )
 from hybridnet_rl.distributed_ray import add_ray_argument
 

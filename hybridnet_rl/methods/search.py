@@ -161,7 +161,7 @@ class PolicySearchSolver(Solver):
     ) -> TensorDict:
         """CP-SAT hinted with ``hint``, without hint repair: with it, OR-Tools 9.15 aborted the
         process at short limits on XL problems (see ``repair_hint`` of
-        :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`). Where CP-SAT drops the hint, the
+        :func:`~hybridnet_rl.solvers.cpsat_model.solve_cpsat`). Where CP-SAT drops the hint, the
         hinted schedule is still kept as the answer unless CP-SAT finds a better one."""
         solver = CPSATSolver(
             time_limit=limit,

@@ -1,30 +1,33 @@
-"""Solvers: EDF, the genetic algorithm, CP-SAT, random schedules and the reference EDF.
+"""Solvers: the registry, :func:`get_solver`, and every solver module of this package.
 
 Every solver shares the interface of :class:`~hybridnet_rl.solvers.base.Solver` and is available
-by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"cpsat-edf"``,
-``"random"``, ``"edf-reference"``, and the learning-aware ``"cpsat-rounds"`` and
+by name through :func:`get_solver` (the built-in ones: ``"edf"``, ``"genetic"``, ``"cpsat"``,
+``"cpsat-edf"``, ``"random"``, ``"edf-reference"``, and the learning-aware ``"cpsat-rounds"`` and
 ``"cpsat-rolling"``); each plans under the run's :class:`~hybridnet_rl.envs.RunSettings`
-(``solver.settings``). ``hybridnet-search``, which runs a policy too, is a method of
-:mod:`hybridnet_rl.methods`.
+(``solver.settings``). Importing this package imports each of its modules, which registers the
+solvers they define (``@register_solver``), so a new solver is one new module and nothing else.
+``hybridnet-search``, which runs a policy too, is a method of :mod:`hybridnet_rl.methods`.
 """
 
+import importlib
+import pkgutil
+
 from hybridnet_rl.envs.settings import RunSettings
-from hybridnet_rl.solvers import (  # noqa: F401
-    cpsat,
-    cpsat_edf,
-    cpsat_rounds,
-    edf,
-    edf_reference,
-    genetic,
-    local_search,
-    random,
-    rolling,
-)
 from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, register_solver
-from hybridnet_rl.solvers.cpsat import CPSATSolver, solve_cpsat
+from hybridnet_rl.solvers.cpsat import CPSATSolver
+from hybridnet_rl.solvers.cpsat_model import solve_cpsat
 from hybridnet_rl.solvers.edf import EDFSolver, edf_schedule, effective_deadline
 from hybridnet_rl.solvers.genetic import GeneticSolver
 from hybridnet_rl.solvers.random import RandomSolver, random_schedule
+
+
+def _import_modules() -> None:
+    """Import every module of this package: each registers the solvers it defines."""
+    for module in pkgutil.iter_modules(__path__):
+        importlib.import_module(f"{__name__}.{module.name}")
+
+
+_import_modules()
 
 
 def get_solver(name: str, settings: RunSettings | None = None, **kwargs) -> Solver:

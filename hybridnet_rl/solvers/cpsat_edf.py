@@ -5,8 +5,9 @@ seconds, while EDF has one in milliseconds. This method runs both and returns th
 is never worse than EDF, and it is CP-SAT wherever CP-SAT finds something better.
 
 EDF's schedule is not given to CP-SAT as a solution hint by default (``hint_edf``): without hint
-repair (off by default, see ``repair_hint`` of :func:`~hybridnet_rl.solvers.cpsat.solve_cpsat`:
-OR-Tools 9.15 can abort the process repairing one) CP-SAT kept the hinted schedule and found
+repair (off by default, see ``repair_hint`` of
+:func:`~hybridnet_rl.solvers.cpsat_model.solve_cpsat`: OR-Tools 9.15 can abort the process
+repairing one) CP-SAT kept the hinted schedule and found
 worse ones than on its own (4 generated XL problems, 10 s: hinted 588 / 564 where unhinted
 found 473 / 439; with repair 497 / 440).
 """

@@ -34,7 +34,12 @@ from ortools.sat.python import cp_model
 
 from hybridnet_rl.problem.spec import ProblemError
 from hybridnet_rl.solvers.base import SolverStatus
-from hybridnet_rl.solvers.cpsat import _STATUS, MAX_SCALED_TIME, _as_problem_error, solve_cpsat
+from hybridnet_rl.solvers.cpsat_model import (
+    CP_STATUS,
+    MAX_SCALED_TIME,
+    as_problem_error,
+    solve_cpsat,
+)
 
 
 @dataclass
@@ -76,7 +81,7 @@ def _integral(values: np.ndarray, what: str) -> np.ndarray:
     return values
 
 
-@_as_problem_error
+@as_problem_error
 def solve_rounds(
     tables: np.ndarray,
     deadline: np.ndarray,
@@ -225,7 +230,7 @@ def solve_rounds(
     code = solver.solve(model)
     if code == cp_model.MODEL_INVALID:
         raise ProblemError(f"CP-SAT rejects the model: {solver.solution_info()}")
-    status = _STATUS[code]
+    status = CP_STATUS[code]
     bound = float(solver.best_objective_bound)
     if status == SolverStatus.INFEASIBLE or not math.isfinite(bound):
         bound = float("nan")
