@@ -134,3 +134,24 @@ def test_sampling_refuses_nan_probabilities():
         policy.agent_selector.head[-1].bias.fill_(float("nan"))
     with pytest.raises(RuntimeError, match="nan or inf"):
         policy(problem_batch(policy_specs([5], seed=1)), decode="sample")
+
+
+def test_a_registered_ranked_strategy_is_ranked_everywhere(monkeypatch):
+    """A new ranked entry of DECODE_STRATEGIES takes scenarios and is validated with K samples,
+    as best_of_k is: both read the strategy, not the name ``best_of_k``."""
+    from hybridnet_rl.envs import RunSettings
+    from hybridnet_rl.policies.decoding import DECODE_STRATEGIES, DecodeStrategy, check_scenarios
+    from hybridnet_rl.trainers.validation import Validator
+
+    monkeypatch.setitem(DECODE_STRATEGIES, "ranked_twin", DecodeStrategy("sample", ranked=True))
+    check_scenarios(4, 1.0, "ranked_twin")
+    with pytest.raises(ValueError, match="scenarios rank"):
+        check_scenarios(4, 1.0, "sample")
+    torch.manual_seed(0)
+    policy = HybridNetPolicy(hidden_dim=8, num_heads=2, lstm_dim=4, selector_hidden=8)
+    problems = problem_batch(policy_specs([5, 6, 7], seed=2))
+    decodes = ["best_of_k", "ranked_twin", "sample"]
+    out = Validator(problems, RunSettings(rounds=1), decodes, samples=8, optimum=False)(policy)
+    for key in ("feasibility_pct", "adjusted_makespan"):
+        assert out[f"ranked_twin/{key}"] == out[f"best_of_k/{key}"]
+    assert out["ranked_twin/adjusted_makespan"] < out["sample/adjusted_makespan"]

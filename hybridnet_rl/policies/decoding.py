@@ -289,10 +289,10 @@ def earliest_finish(state: PartialSchedule, durations: torch.Tensor) -> torch.Te
 
 def check_scenarios(scenarios: int, scale: float, decode: str = "best_of_k") -> None:
     """Refuse a scenario ranking (:func:`best_of`) that cannot run: ``scenarios < 0``,
-    ``scale <= 0``, or scenarios for a decode other than ``best_of_k``."""
+    ``scale <= 0``, or scenarios for a decode that ranks no samples (``best_of_k`` does)."""
     if scenarios < 0 or not scale > 0:
         raise ValueError(f"scenarios must be >= 0 and scenario_scale > 0, got {scenarios}, {scale}")
-    if scenarios and decode != "best_of_k":
+    if scenarios and not get_decode_strategy(decode).ranked:
         raise ValueError(f"scenarios rank best_of_k's samples; decode is {decode!r}")
 
 

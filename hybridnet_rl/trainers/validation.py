@@ -19,7 +19,7 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.methods import PolicyMethod, build_method
-from hybridnet_rl.policies import DECODE_STRATEGIES, SchedulingPolicy
+from hybridnet_rl.policies import DECODE_STRATEGIES, SchedulingPolicy, get_decode_strategy
 
 #: Metrics of one decode strategy, logged as ``val/<decode>/<name>``.
 VALIDATION_METRICS: tuple[str, ...] = (
@@ -39,8 +39,9 @@ class Validator:
         settings: how the problems are run (rounds, semantics, stochastic durations, estimator
             noise); their seed (0 when ``None``) seeds the sampling and the env. Default
             ``RunSettings(seed=0)``.
-        decodes: decode strategies to score (``greedy``, ``sample``, ``best_of_k``).
-        samples: ``K`` of ``best_of_k``.
+        decodes: decode strategies to score (names of
+            :data:`~hybridnet_rl.policies.decoding.DECODE_STRATEGIES`: ``greedy``, ``best_of_k``...).
+        samples: ``K`` of the ranked strategies (``best_of_k``).
         optimum: compute the CP-SAT optimum of the first round for the gap.
         gantt_dir: if given, draw the first problem's first-round schedule of the last decode
             there at every validation (needs :mod:`hybridnet_rl.problem.gantt`).
@@ -91,7 +92,7 @@ class Validator:
         result = None
         try:
             for decode in self.decodes:
-                k = self.samples if decode == "best_of_k" else 1
+                k = self.samples if get_decode_strategy(decode).ranked else 1
                 method = PolicyMethod(policy, self.settings, decode=decode, samples=k)
                 result = run_method(
                     method,
