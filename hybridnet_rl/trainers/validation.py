@@ -40,7 +40,7 @@ class Validator:
             noise); their seed (0 when ``None``) seeds the sampling and the env. Default
             ``RunSettings(seed=0)``.
         decodes: decode strategies to score (names of
-            :data:`~hybridnet_rl.policies.decoding.DECODE_STRATEGIES`: ``greedy``, ``best_of_k``...).
+            :data:`~hybridnet_rl.policies.decoding.DECODE_STRATEGIES`, e.g. ``greedy``).
         samples: ``K`` of the ranked strategies (``best_of_k``).
         optimum: compute the CP-SAT optimum of the first round for the gap.
         gantt_dir: if given, draw the first problem's first-round schedule of the last decode
