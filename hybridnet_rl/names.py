@@ -4,8 +4,10 @@ Plain data, so that ``hybridnet-rl SUBCOMMAND --help`` lists its choices without
 torch, torchrl or a registry. :mod:`hybridnet_rl.problem.generator` and
 :mod:`hybridnet_rl.problem.mixture` register :data:`PRESETS` and :data:`MIXTURES` from here.
 :data:`METHODS` must equal the registries' names (:func:`hybridnet_rl.methods.method_names`,
-checked by ``tests/test_cli_help.py``): its solver names are read from the source of
-``hybridnet_rl/solvers/`` (:func:`solver_names`), so a new solver module needs no line here.
+checked by ``tests/test_cli_help.py``), and :data:`GENERATED` the generators' names. The
+names of solvers and of generators beyond the presets and mixtures are read from the source of
+``hybridnet_rl/solvers/`` and ``hybridnet_rl/problem/`` (:func:`registered_names`), so a new
+module there needs no line here.
 """
 
 from __future__ import annotations
@@ -29,37 +31,44 @@ MIXTURES: dict[str, dict] = {
 }
 #: How humans learn in generated problems: never (the reference) or gradually.
 LEARNING_SETTINGS: tuple[str, ...] = ("reference", "gradual")
-#: A solver's registration as :func:`solver_names` reads it: the decorator at the top level of
-#: a module, with the name as one string literal.
-_REGISTRATION = re.compile(r"""@register_solver\(\s*(["'])([^"'\\]+)\1\s*\)\s*(#.*)?""")
 
 
-def solver_names(folder: str | None = None) -> list[str]:
-    """The names that the modules of ``folder`` (``hybridnet_rl/solvers/``) register, in file
-    order.
+def registered_names(folder: str, register: str) -> list[str]:
+    """The names that the modules of ``folder`` register by a call of ``register`` at their top
+    level (``@register_solver("NAME")``, ``register_generator("NAME", ...)``), in file order.
 
-    Read from their source (every line that starts with ``@register_solver(``), not by
-    importing them, which would import torch: this takes about 2 ms. A registration this cannot
-    read (a name that is not one string literal) raises, rather than leaving the name out.
+    Read from their source, not by importing them, which would import torch: about 1 ms for
+    ``hybridnet_rl/solvers/``. A registration at the top level whose name is not one string
+    literal raises, rather than leaving the name out; indented calls (a loop over a table of
+    this module, as the presets' and mixtures') are not read.
     """
-    folder = folder or os.path.join(os.path.dirname(__file__), "solvers")
+    pattern = re.compile(rf"""@?{register}\(\s*(["'])([^"'\\]+)\1\s*[,)]""")
     names = []
     for file in sorted(f for f in os.listdir(folder) if f.endswith(".py")):
         path = os.path.join(folder, file)
         with open(path, encoding="utf-8") as source:
             for number, line in enumerate(source, start=1):
-                if not line.startswith("@register_solver("):
+                if not line.startswith((f"{register}(", f"@{register}(")):
                     continue
-                match = _REGISTRATION.fullmatch(line.rstrip())
+                match = pattern.match(line)
                 if match is None:
                     raise ValueError(
-                        f"{path}:{number}: write the solver's name as one string literal, "
-                        '@register_solver("NAME") (the command line reads it without importing)'
+                        f"{path}:{number}: give {register} the name as one string literal "
+                        "(the command line reads it without importing the module)"
                     )
                 names.append(match[2])
     return names
 
 
+_HERE = os.path.dirname(__file__)
+#: What ``--generate`` and ``generate --scale`` draw from: the presets, the mixtures and the
+#: generators that modules of ``hybridnet_rl/problem/`` register by name (the names of
+#: :data:`~hybridnet_rl.problem.generator.GENERATORS`, without importing it).
+GENERATED: tuple[str, ...] = (
+    *PRESETS,
+    *MIXTURES,
+    *registered_names(os.path.join(_HERE, "problem"), "register_generator"),
+)
 #: The methods of :mod:`hybridnet_rl.methods` that combine a policy and solvers
 #: (``methods.build.COMBINED``).
 COMBINED_METHODS: tuple[str, ...] = ("hybridnet-learning", "hybridnet-search")
@@ -67,4 +76,9 @@ COMBINED_METHODS: tuple[str, ...] = ("hybridnet-learning", "hybridnet-search")
 POLICY_NAMES: tuple[str, ...] = ("hetgat", "hybridnet")
 #: Every method ``build_method`` knows, solvers and combinations first, then policies (each part
 #: sorted, as :func:`hybridnet_rl.methods.method_names` lists them).
-METHODS: tuple[str, ...] = (*sorted({*solver_names(), *COMBINED_METHODS}), *sorted(POLICY_NAMES))
+METHODS: tuple[str, ...] = (
+    *sorted(
+        {*registered_names(os.path.join(_HERE, "solvers"), "register_solver"), *COMBINED_METHODS}
+    ),
+    *sorted(POLICY_NAMES),
+)

@@ -9,13 +9,12 @@ import pytest
 
 from hybridnet_rl.cli import COMMANDS, build_parser, main
 from hybridnet_rl.methods import method_names
-from hybridnet_rl.names import METHODS, solver_names
+from hybridnet_rl.names import GENERATED, METHODS, PRESETS, registered_names
 
 HEAVY = ("torch", "torchrl", "tensordict", "hydra", "ortools", "matplotlib", "gymnasium")
 
 
 def test_the_light_name_lists_are_the_registries():
-    from hybridnet_rl.commands.problems import GENERATED
     from hybridnet_rl.problem.generator import GENERATORS
 
     assert list(METHODS) == method_names()
@@ -23,22 +22,24 @@ def test_the_light_name_lists_are_the_registries():
 
 
 @pytest.mark.parametrize(
-    ("line", "names"),
+    ("register", "line", "names"),
     [
-        ('@register_solver("mine")', ["mine"]),
-        ("@register_solver( 'mine' )  # a comment", ["mine"]),
-        ("    @register_solver(NAME)", []),  # not at the top level: not a registration it reads
-        ("@register_solver(NAME)", None),
-        ('@register_solver(name="mine")', None),
+        ("register_solver", '@register_solver("mine")', ["mine"]),
+        ("register_solver", "@register_solver( 'mine' )  # a comment", ["mine"]),
+        ("register_generator", 'register_generator("mine", Mine, {"num_tasks": 5})', ["mine"]),
+        ("register_generator", "    register_generator(name, Mine, {})", []),  # in a loop
+        ("register_solver", "@register_solver(NAME)", None),
+        ("register_solver", '@register_solver(name="mine")', None),
+        ("register_generator", "register_generator(NAME, Mine, {})", None),
     ],
 )
-def test_solver_names_reads_registrations_or_refuses(tmp_path, line, names):
+def test_registered_names_reads_registrations_or_refuses(tmp_path, register, line, names):
     (tmp_path / "mine.py").write_text(f"{line}\nclass Mine:\n    pass\n")
     if names is None:
-        with pytest.raises(ValueError, match=r"mine\.py:1: write the solver's name"):
-            solver_names(str(tmp_path))
+        with pytest.raises(ValueError, match=rf"mine\.py:1: give {register} the name as one"):
+            registered_names(str(tmp_path), register)
     else:
-        assert solver_names(str(tmp_path)) == names
+        assert registered_names(str(tmp_path), register) == names
 
 
 def test_no_subcommand_help_imports_a_heavy_module():
@@ -73,8 +74,8 @@ def _help(command: str, capsys) -> str:
         ("solve", ["(default 4; 1 where every round is the same", "(default 20 and 1)"]),
         ("solve", ["{" + ",".join(METHODS) + "}"]),
         ("benchmark", ["--paper", "of {" + ",".join(METHODS) + "}"]),
-        ("label", ["--scale {small,medium,large,xl,xxl}, --preset", "--count COUNT, --num COUNT"]),
-        ("generate", ["--scale {small,medium,large,xl,xxl,mix}, --preset", "--count COUNT, --num"]),
+        ("label", ["--scale {" + ",".join(PRESETS) + "}, --preset", "--count COUNT, --num COUNT"]),
+        ("generate", ["--scale {" + ",".join(GENERATED) + "}, --preset", "--count COUNT, --num"]),
         ("plot", ["RUN_DIR [RUN_DIR ...]"]),
     ],
 )

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from hybridnet_rl.commands.runs import check_seed, rounds_of
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.limits import check_evaluation, most
-from hybridnet_rl.names import LEARNING_SETTINGS, MIXTURES, PRESETS
+from hybridnet_rl.names import GENERATED, LEARNING_SETTINGS, MIXTURES, PRESETS
 
 if TYPE_CHECKING:  # the heavy modules are imported where they run, so --help stays fast
     from tensordict import TensorDict
@@ -42,9 +42,6 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
     add_team_arguments(parser)
 
 
-#: What ``--generate`` and ``generate --scale`` draw from: the presets and the mixtures (the
-#: names of :data:`~hybridnet_rl.problem.generator.GENERATORS`, without importing it).
-GENERATED: tuple[str, ...] = (*PRESETS, *MIXTURES)
 #: The team flags and the generator argument each sets.
 _TEAM_FLAGS: dict[str, str] = {"tasks": "num_tasks", "robots": "num_robots", "humans": "num_humans"}
 
