@@ -42,21 +42,22 @@ def registered_names(folder: str, register: str) -> list[str]:
     literal raises, rather than leaving the name out; indented calls (a loop over a table of
     this module, as the presets' and mixtures') are not read.
     """
-    pattern = re.compile(rf"""@?{register}\(\s*(["'])([^"'\\]+)\1\s*[,)]""")
+    call = re.compile(rf"^@?{register}\(", re.MULTILINE)
+    literal = re.compile(r"""\s*(["'])([^"'\\\n]+)\1\s*[,)]""")
     names = []
     for file in sorted(f for f in os.listdir(folder) if f.endswith(".py")):
         path = os.path.join(folder, file)
         with open(path, encoding="utf-8") as source:
-            for number, line in enumerate(source, start=1):
-                if not line.startswith((f"{register}(", f"@{register}(")):
-                    continue
-                match = pattern.match(line)
-                if match is None:
-                    raise ValueError(
-                        f"{path}:{number}: give {register} the name as one string literal "
-                        "(the command line reads it without importing the module)"
-                    )
-                names.append(match[2])
+            text = source.read()
+        for found in call.finditer(text):
+            name = literal.match(text, found.end())
+            if name is None:
+                line = text.count("\n", 0, found.start()) + 1
+                raise ValueError(
+                    f"{path}:{line}: give {register} the name as one string literal "
+                    "(the command line reads it without importing the module)"
+                )
+            names.append(name[2])
     return names
 
 

@@ -27,6 +27,8 @@ def test_the_light_name_lists_are_the_registries():
         ("register_solver", '@register_solver("mine")', ["mine"]),
         ("register_solver", "@register_solver( 'mine' )  # a comment", ["mine"]),
         ("register_generator", 'register_generator("mine", Mine, {"num_tasks": 5})', ["mine"]),
+        ("register_generator", 'register_generator(\n    "mine", Mine, {}\n)', ["mine"]),
+        ("register_solver", '@register_solver(\n    "mine",\n)', ["mine"]),
         ("register_generator", "    register_generator(name, Mine, {})", []),  # in a loop
         ("register_solver", "@register_solver(NAME)", None),
         ("register_solver", '@register_solver(name="mine")', None),
