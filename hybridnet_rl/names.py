@@ -5,9 +5,9 @@ torch, torchrl or a registry. :mod:`hybridnet_rl.problem.generator` and
 :mod:`hybridnet_rl.problem.mixture` register :data:`PRESETS` and :data:`MIXTURES` from here.
 :data:`METHODS` must equal the registries' names (:func:`hybridnet_rl.methods.method_names`,
 checked by ``tests/test_cli_help.py``), and :data:`GENERATED` the generators' names. The
-names of solvers and of generators beyond the presets and mixtures are read from the source of
-``hybridnet_rl/solvers/`` and ``hybridnet_rl/problem/`` (:func:`registered_names`), so a new
-module there needs no line here.
+names of solvers, policies, and generators beyond the presets and mixtures are read from the
+source of ``hybridnet_rl/solvers/``, ``policies/`` and ``problem/`` (:func:`registered_names`),
+so a new module there needs no line here.
 """
 
 from __future__ import annotations
@@ -73,13 +73,11 @@ GENERATED: tuple[str, ...] = (
 #: The methods of :mod:`hybridnet_rl.methods` that combine a policy and solvers
 #: (``methods.build.COMBINED``).
 COMBINED_METHODS: tuple[str, ...] = ("hybridnet-learning", "hybridnet-search")
-#: The registered policies (``policies.POLICIES``).
-POLICY_NAMES: tuple[str, ...] = ("hetgat", "hybridnet")
 #: Every method ``build_method`` knows, solvers and combinations first, then policies (each part
 #: sorted, as :func:`hybridnet_rl.methods.method_names` lists them).
 METHODS: tuple[str, ...] = (
     *sorted(
         {*registered_names(os.path.join(_HERE, "solvers"), "register_solver"), *COMBINED_METHODS}
     ),
-    *sorted(POLICY_NAMES),
+    *sorted(registered_names(os.path.join(_HERE, "policies"), "register_policy")),
 )

@@ -1,23 +1,32 @@
-"""Learned scheduling policies: HybridNet and the step-based HetGAT scheduler.
+"""Learned scheduling policies: the registry, :func:`get_policy`, and every policy module.
 
-``get_policy(name, **config)`` builds a registered policy; :mod:`hybridnet_rl.checkpoints`
-saves and loads them (``save_policy`` / ``load_policy``).
+Importing this package imports each of its modules, which registers the policies they define
+(``@register_policy("NAME")``: HybridNet and the step-based HetGAT scheduler), so a new policy
+is one new module. ``get_policy(name, **config)`` builds a registered policy;
+:mod:`hybridnet_rl.checkpoints` saves and loads them (``save_policy`` / ``load_policy``).
 """
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 from collections.abc import Mapping
 from typing import Any
 
-from hybridnet_rl.policies.base import SchedulingPolicy
+from hybridnet_rl.policies.base import POLICIES, SchedulingPolicy, register_policy
 from hybridnet_rl.policies.decoding import DECODE_STRATEGIES, get_decode_strategy
 from hybridnet_rl.policies.hetgat_scheduler import HetGATScheduler
 from hybridnet_rl.policies.hybridnet import HybridNetPolicy
 
-POLICIES: dict[str, type[SchedulingPolicy]] = {
-    HybridNetPolicy.name: HybridNetPolicy,
-    HetGATScheduler.name: HetGATScheduler,
-}
+
+def _import_modules() -> None:
+    """Import every module of this package: each registers the policies it defines."""
+    for module in pkgutil.iter_modules(__path__):
+        importlib.import_module(f"{__name__}.{module.name}")
+
+
+_import_modules()
+
 #: Config keys older checkpoints recorded that no policy takes any more: the semantics of
 #: ``best_of_k`` now comes from the run's ``RunSettings`` at every call.
 RETIRED_CONFIG_KEYS: tuple[str, ...] = ("semantics",)
@@ -55,6 +64,7 @@ __all__ = [
     "HetGATScheduler",
     "HybridNetPolicy",
     "SchedulingPolicy",
+    "register_policy",
     "current_config",
     "get_policy",
 ]

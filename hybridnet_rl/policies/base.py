@@ -93,7 +93,8 @@ class SchedulingPolicy(nn.Module, abc.ABC):
             and beyond the current makespan (see the subclass); a checkpoint recorded without
             the key was trained without them.
 
-    Subclasses set ``name`` and ``enc_keys`` (the names of :meth:`encode`'s outputs).
+    Subclasses are registered by :func:`register_policy` (which sets ``name``) and set
+    ``enc_keys`` (the names of :meth:`encode`'s outputs).
     ``self.config`` holds the constructor's keyword arguments, defaults included, for
     checkpoints: every constructor in the hierarchy records its own named arguments.
     """
@@ -324,3 +325,21 @@ class SchedulingPolicy(nn.Module, abc.ABC):
     def make_actor(self) -> ProbabilisticActor:
         """A torchrl ``ProbabilisticActor`` sharing this policy's parameters (see ``actor``)."""
         return make_actor(self)
+
+
+#: Every policy by name (:func:`register_policy`); :func:`~hybridnet_rl.policies.get_policy`
+#: builds one, and checkpoints record and load a policy by its name.
+POLICIES: dict[str, type[SchedulingPolicy]] = {}
+
+
+def register_policy(name: str) -> Callable[[type[SchedulingPolicy]], type[SchedulingPolicy]]:
+    """Class decorator that makes a policy available by ``name`` (and sets its ``name``)."""
+
+    def wrap(cls: type[SchedulingPolicy]) -> type[SchedulingPolicy]:
+        if name in POLICIES:
+            raise ValueError(f"policy {name!r} is registered twice")
+        cls.name = name
+        POLICIES[name] = cls
+        return cls
+
+    return wrap

@@ -13,13 +13,14 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from hybridnet_rl.policies.base import SchedulingPolicy
+from hybridnet_rl.policies.base import SchedulingPolicy, register_policy
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances
 from hybridnet_rl.policies.hybridnet import Selector
 from hybridnet_rl.policies.stn import distance_floor, schedule_pair, stn_weights
 from hybridnet_rl.problem.partial import PartialSchedule
 
 
+@register_policy("hetgat")
 class HetGATScheduler(SchedulingPolicy):
     """Step-based HetGAT scheduling policy.
 
@@ -29,7 +30,6 @@ class HetGATScheduler(SchedulingPolicy):
         **common: the encoder sizes and decoding options of :class:`SchedulingPolicy`.
     """
 
-    name = "hetgat"
     enc_keys = ("stn_distance",)
 
     def __init__(self, embed_dim: int = 32, selector_hidden: int = 32, **common) -> None:

@@ -43,7 +43,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from hybridnet_rl import step_kernels
-from hybridnet_rl.policies.base import SchedulingPolicy
+from hybridnet_rl.policies.base import SchedulingPolicy, register_policy
 from hybridnet_rl.policies.decoding import agent_durations, deadline_limit, earliest_finish
 from hybridnet_rl.policies.graph import NUM_EVENTS, build_graph, initial_distances, time_scale
 from hybridnet_rl.policies.learning import (
@@ -146,6 +146,7 @@ def _after_relu(layers: list[tuple[Tensor, Tensor]], hidden: Tensor) -> Tensor:
     return score_with(rest, F.linear(hidden, weight, bias))
 
 
+@register_policy("hybridnet")
 class HybridNetPolicy(SchedulingPolicy):
     """The HybridNet scheduling policy.
 
@@ -156,7 +157,6 @@ class HybridNetPolicy(SchedulingPolicy):
         **common: the encoder sizes and decoding options of :class:`SchedulingPolicy`.
     """
 
-    name = "hybridnet"
     enc_keys = ("task_embedding", "agent_embedding", "state_embedding")
 
     def __init__(self, lstm_dim: int = 32, selector_hidden: int = 64, **common) -> None:
