@@ -1,4 +1,10 @@
-"""Constants shared across the package (one place for each)."""
+"""Plain values that several modules share, each defined once and importable without torch.
+
+The run's rules (the semantics names, the default rounds, the training reward's infeasible
+coefficient, the exact-time limit of the evaluator), the Learning Curve Estimator's noise and the
+scenario scale of best-of-K, the generator's duration range, deadline and wait probabilities,
+the paper's scales, the gymnasium id and the quick reproduction's output folder.
+"""
 
 #: Infeasible-penalty coefficient used in training rewards (paper, eq. 1).
 TRAIN_INFEASIBLE_COEF: float = 2.0

@@ -1,4 +1,5 @@
-"""Common interface of the learned scheduling policies.
+"""The learned policies' base class (:class:`SchedulingPolicy`, which owns the decode loop) and
+their registry (:func:`register_policy`, :data:`POLICIES`).
 
 A policy is an ``nn.Module`` with two halves: :meth:`~SchedulingPolicy.encode` maps the observed
 problem tensors to embeddings once per round, and :meth:`~SchedulingPolicy.decode` builds whole

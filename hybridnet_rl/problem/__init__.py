@@ -2,8 +2,9 @@
 drawn.
 
 * :mod:`~hybridnet_rl.problem.spec`: one problem (:class:`ProblemSpec`) and the batch TensorDict;
-* :mod:`~hybridnet_rl.problem.generator`: the generators' base class and their one registry
-  (``get_generator``), with the presets; :mod:`~hybridnet_rl.problem.mixture`: the training
+* :mod:`~hybridnet_rl.problem.base`: the interface every generator offers;
+  :mod:`~hybridnet_rl.problem.generator`: the reference distributions, the presets and the one
+  registry of generators (``get_generator``); :mod:`~hybridnet_rl.problem.mixture`: the training
   mixture; :mod:`~hybridnet_rl.problem.consistency`: the rejection rule's STN check;
 * :mod:`~hybridnet_rl.problem.io`: the reference text format and the bundled test sets;
 * :mod:`~hybridnet_rl.problem.humans`: human learning curves and the estimator;

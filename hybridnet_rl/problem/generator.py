@@ -5,7 +5,10 @@ and returns either :class:`~hybridnet_rl.problem.spec.ProblemSpec` lists or a pa
 TensorDict (always padded to the largest task count the generator can draw, so environments built
 on it have fixed shapes). Presets ``small`` / ``medium`` / ``large`` (2 robots + 2 humans, the
 paper's scales), ``xl`` (90-110 tasks, 4 + 4) and ``xxl`` (180-220 tasks, 8 + 8) are in
-:data:`PRESETS`; any team size and task range can be given instead (:func:`get_generator`).
+:data:`~hybridnet_rl.names.PRESETS`; any team size and task range can be given instead
+(:func:`get_generator`). This module also holds the one registry of named generators
+(:data:`GENERATORS`, :func:`register_generator`, :func:`get_generator`): the presets, the
+mixtures of :mod:`~hybridnet_rl.problem.mixture`, and those other modules register.
 
 Per problem (``lo, hi`` = the duration range, 15..100 by default; ``U{a..b}`` inclusive):
 

@@ -1,4 +1,5 @@
-"""Common solver interface and registry.
+"""The solver interface (:class:`Solver`), its registry (:func:`register_solver`,
+:data:`SOLVERS`) and the outcome vocabulary of solvers (:class:`SolverStatus`, :data:`GAVE_UP`).
 
 A solver reads a problem TensorDict batch and writes ``action`` (``[B, N, 2]`` int64, 0-based
 ``(task, agent)`` pairs in list order, padding rows ``-1``), so its schedules go through the same

@@ -1,7 +1,10 @@
-"""Training: HybridNetTrainer, a torchrl ``Trainer`` with the paper's losses and baselines.
+"""Training: HybridNetTrainer, a torchrl ``Trainer``, and what it is made of.
 
 ``HybridNetTrainer(policy, env, ...).fit()`` trains; :func:`build_trainer` does the same from a
-Hydra config (``hybridnet-rl train``).
+Hydra config (``hybridnet-rl train``). The package holds the training algorithms
+(:mod:`~hybridnet_rl.trainers.algorithms`, registry :data:`ALGORITHMS`) with their loss modules,
+data sources and baselines, the trainer's hooks, loggers and validation, and the schema and
+builder of its config.
 """
 
 from __future__ import annotations
