@@ -41,6 +41,7 @@ from hybridnet_rl.policies.graph import OBS_KEYS
 from hybridnet_rl.policies.hetgat import HetGATEncoder
 from hybridnet_rl.policies.learning import LEARNING_OBS_KEYS, learning_observation
 from hybridnet_rl.problem.partial import PartialSchedule
+from hybridnet_rl.registry import name_registry
 
 #: Samples per problem of ``best_of_k`` unless told otherwise (the paper evaluates 8 and 16).
 DEFAULT_NUM_SAMPLES = 16
@@ -333,14 +334,8 @@ class SchedulingPolicy(nn.Module, abc.ABC):
 POLICIES: dict[str, type[SchedulingPolicy]] = {}
 
 
-def register_policy(name: str) -> Callable[[type[SchedulingPolicy]], type[SchedulingPolicy]]:
-    """Class decorator that makes a policy available by ``name`` (and sets its ``name``)."""
-
-    def wrap(cls: type[SchedulingPolicy]) -> type[SchedulingPolicy]:
-        if name in POLICIES:
-            raise ValueError(f"policy {name!r} is registered twice")
-        cls.name = name
-        POLICIES[name] = cls
-        return cls
-
-    return wrap
+#: Class decorator: ``@register_policy("NAME")`` makes a policy available by ``NAME`` (and sets
+#: its ``name``).
+register_policy: Callable[[str], Callable[[type[SchedulingPolicy]], type[SchedulingPolicy]]] = (
+    name_registry(POLICIES, "policy")
+)

@@ -18,6 +18,7 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.envs.settings import RunSettings
+from hybridnet_rl.registry import name_registry
 
 
 class SolverStatus(IntEnum):
@@ -117,15 +118,8 @@ class Solver(abc.ABC):
 SOLVERS: dict[str, type[Solver]] = {}
 
 
-def register_solver(name: str) -> Callable[[type[Solver]], type[Solver]]:
-    """Class decorator that makes a solver available to
-    :func:`~hybridnet_rl.solvers.get_solver` under ``name``."""
-
-    def wrap(cls: type[Solver]) -> type[Solver]:
-        if name in SOLVERS:
-            raise ValueError(f"solver {name!r} is registered twice")
-        cls.name = name
-        SOLVERS[name] = cls
-        return cls
-
-    return wrap
+#: Class decorator: ``@register_solver("NAME")`` makes a solver available to
+#: :func:`~hybridnet_rl.solvers.get_solver` under ``NAME`` (and sets its ``name``).
+register_solver: Callable[[str], Callable[[type[Solver]], type[Solver]]] = name_registry(
+    SOLVERS, "solver"
+)
