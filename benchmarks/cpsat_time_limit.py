@@ -10,13 +10,13 @@ Each preset runs twice: as drawn, and drawn with no deadlines (every problem fea
 :mod:`hybridnet_rl.solvers.cpsat_edf`).
 
 Every preset's problems (generator seed 0, exact semantics, deterministic durations) are solved
-once per time limit. Per limit the table counts the outcomes (:func:`metrics.outcome_counts`:
-optimal, feasible, infeasible, unknown) and gives the mean gap to CP-SAT's own proven bound
-(:func:`metrics.gap_to_bound_pct`), over the problems with a schedule and over all problems
-(a problem without a schedule counts with its horizon). A second table reads the incumbent
-trajectory of the longest run (CP-SAT's solution callback): what that one run had found by each
-shorter limit, against its final bound. The limits are wall-clock seconds, so the numbers depend
-on the machine and its load (both are printed with the table).
+once per time limit. Per limit the table counts the outcomes (:func:`outcomes.count`:
+optimal, feasible_unproven, infeasible, unknown; none stalls) and gives the mean gap to
+CP-SAT's own proven bound (:func:`metrics.gap_to_bound_pct`), over the problems with a schedule
+and over all problems (a problem without a schedule counts with its horizon). A second table
+reads the incumbent trajectory of the longest run (CP-SAT's solution callback): what that one
+run had found by each shorter limit, against its final bound. The limits are wall-clock seconds,
+so the numbers depend on the machine and its load (both are printed with the table).
 """
 
 from __future__ import annotations
@@ -30,12 +30,12 @@ from pathlib import Path
 
 import torch
 
-from hybridnet_rl import metrics
+from hybridnet_rl import metrics, outcomes
+from hybridnet_rl.outcomes import classify, found_schedule
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.schedule import evaluate_schedule
 from hybridnet_rl.problem.spec import problem_batch
 from hybridnet_rl.solvers import get_solver
-from hybridnet_rl.solvers.base import SolverStatus, found_schedule, gave_up
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,11 +47,10 @@ def solve(td, method: str, limit: float, workers: int, probing: int | None) -> d
     res = evaluate_schedule(td, out["action"])
     status, bound = out["solver_status"], out["solver_bound"]
     feasible = res["feasible"] & found_schedule(status)
-    optimal = status == SolverStatus.OPTIMAL
     horizon = td["horizon"]
     solved = feasible.nonzero().flatten()
     return {
-        "counts": metrics.outcome_counts(feasible, optimal, gave_up(status)),
+        "counts": outcomes.count(classify(feasible, status)),
         "gap_solved": metrics.gap_to_bound_pct(
             res["makespan"][solved], feasible[solved], horizon[solved], bound[solved]
         ),
@@ -130,12 +129,13 @@ def main() -> None:
         f"average {load:.1f} at the end ({(time.perf_counter() - tic) / 60:.1f} min in all), "
         "so a less loaded machine does more within each limit.",
         "",
-        "Outcomes: *optimal* proven, *feasible* a schedule without proof, *infeasible* proven "
-        "infeasible, *unknown* no schedule within the limit. Gap to bound: mean of "
+        "Outcomes: *optimal* proven, *feasible_unproven* a schedule without proof, "
+        "*infeasible* proven infeasible, *unknown* no schedule within the limit. Gap to bound: "
+        "mean of "
         "(makespan - bound) / bound over the problems with a schedule, and over all problems "
         "with a bound (a problem without a schedule counts with its horizon).",
         "",
-        "| preset | limit (s) | optimal | feasible | infeasible | unknown "
+        "| preset | limit (s) | optimal | feasible_unproven | infeasible | unknown "
         "| gap to bound %, solved | gap to bound %, all | solve s / problem |",
         "|---|---|---|---|---|---|---|---|---|",
     ]

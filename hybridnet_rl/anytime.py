@@ -33,8 +33,8 @@ from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.fileio import save_figure
 from hybridnet_rl.methods import build_method
+from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.policies import POLICIES
-from hybridnet_rl.solvers.base import SolverStatus
 
 #: CP-SAT time limits of the curve (seconds per problem), cut at ``max_time_limit``.
 CPSAT_LIMITS: tuple[float, ...] = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 30.0, 60.0)

@@ -18,11 +18,15 @@ from tqdm.auto import tqdm
 
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
-from hybridnet_rl.solvers.base import GAVE_UP, SolverStatus, gave_up, no_schedule
-
-#: The results JSON's ``status`` per execution: :data:`~hybridnet_rl.metrics.OUTCOMES` with
-#: ``optimal`` folded into ``feasible`` (it has its own flag) and a stalled dispatcher named.
-STATUS_NAMES: tuple[str, ...] = ("feasible", "infeasible", "stalled", "unknown")
+from hybridnet_rl.outcomes import (
+    GAVE_UP,
+    OUTCOMES,
+    Outcome,
+    SolverStatus,
+    classify,
+    gave_up,
+    no_schedule,
+)
 
 
 @dataclass
@@ -47,24 +51,18 @@ class RunResult:
         if self.bound is None:  # results saved before bounds were recorded
             self.bound = torch.full(self.makespan.shape, math.nan, dtype=torch.float64)
 
-    @property
-    def stalled(self) -> torch.Tensor:
-        return self.solver_status == SolverStatus.STALLED
-
     def state(self) -> dict:
         """Every field by name, as ``RunResult(**state)`` rebuilds it (cache files)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
-    def status(self) -> torch.Tensor:
-        """Index into :data:`STATUS_NAMES` per (problem, round)."""
-        code = torch.where(self.feasible, 0, 1)
-        code = torch.where(gave_up(self.solver_status), 3, code)  # out of time, no order
-        return torch.where(self.stalled, 2, code)
+    def outcome(self) -> torch.Tensor:
+        """The :class:`~hybridnet_rl.outcomes.Outcome` code per (problem, round)."""
+        return classify(self.feasible, self.solver_status)
 
     @property
     def optimal(self) -> torch.Tensor:
         """Where the executed schedule is proven optimal (solver says so and it is feasible)."""
-        return (self.solver_status == SolverStatus.OPTIMAL) & self.feasible
+        return self.outcome() == Outcome.OPTIMAL
 
     def gave_up_note(self) -> str:
         """``""``, or how many executions the solver gave up on and why (for printed lines)."""
@@ -93,11 +91,9 @@ class RunResult:
             self.feasible,
             self.horizon,
             runtime_s=self.runtime_s,
-            stalled=self.stalled,
+            outcome=self.outcome(),
             optimum=optimum,
             solvable=solvable,
-            optimal=self.optimal,
-            unknown=gave_up(self.solver_status),
             bound=self.bound,
         )
 
@@ -111,12 +107,13 @@ class RunResult:
     def records(self, names: list[str]) -> list[dict]:
         """One JSON-ready dict per (problem, round); task ids 1-based, agents 0-based.
 
-        ``optimal`` is true only where the executed schedule is proven optimal; ``bound`` is the
+        ``status`` is the execution's outcome (:data:`~hybridnet_rl.outcomes.OUTCOMES`), and
+        ``optimal`` is true where it is ``optimal`` (kept as a flag of its own); ``bound`` is the
         solver's proven lower bound on the makespan (``None`` where it has none). Where a solver
         returned no schedule, ``makespan`` is ``None`` and ``schedule`` empty.
         """
         out = []
-        status = self.status()
+        status = self.outcome()
         value = metrics.execution_value(self.makespan, self.feasible, self.horizon)
         optimal = self.optimal
         for p, name in enumerate(names):
@@ -127,7 +124,7 @@ class RunResult:
                     {
                         "id": name,
                         "round": r,
-                        "status": STATUS_NAMES[int(status[p, r])],
+                        "status": OUTCOMES[int(status[p, r])],
                         "optimal": bool(optimal[p, r]),
                         "makespan": None if math.isnan(makespan) else makespan,
                         "bound": bound if math.isfinite(bound) else None,

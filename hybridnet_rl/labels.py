@@ -20,7 +20,7 @@ index ``i``) and :data:`LABEL_KEYS`:
 
 * ``schedule`` ``[C, N, 2]``: CP-SAT's schedule in the canonical order (``-1`` rows where it
   found none), see below;
-* ``status`` ``[C]``: the :class:`~hybridnet_rl.solvers.base.SolverStatus` (optimal, feasible,
+* ``status`` ``[C]``: the :class:`~hybridnet_rl.outcomes.SolverStatus` (optimal, feasible,
   infeasible: proven that none exists, unknown: none found within the time limit);
 * ``optimal`` ``[C]``: proven optimal; ``bound`` ``[C]``: CP-SAT's proven lower bound on the
   makespan (``nan`` where it proved none); ``makespan`` ``[C]``: the evaluator's makespan of
@@ -59,10 +59,11 @@ import torch
 from tensordict import TensorDict
 from tqdm.auto import tqdm
 
+from hybridnet_rl import outcomes
 from hybridnet_rl.fileio import LOCK_FILE, lock_folder, write_json
+from hybridnet_rl.outcomes import SolverStatus, classify, found_schedule
 from hybridnet_rl.problem.generator import ProblemGenerator
 from hybridnet_rl.problem.schedule import evaluate_schedule
-from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 from hybridnet_rl.solvers.cpsat import CPSATSolver
 
 MANIFEST = "labels.json"
@@ -454,9 +455,10 @@ class LabelSet:
         return torch.cat([chunk.to_tensordict() for chunk in self.chunks])
 
     def summary(self) -> dict[str, float]:
-        """Counts of each status, the optimal share and the mean solve time."""
+        """Problems per outcome (:data:`~hybridnet_rl.outcomes.OUTCOMES`, those that occur; a
+        label's schedule counts as feasible), and the mean solve time."""
         status = self.column("status")
-        counts = {s.name.lower(): int((status == s).sum()) for s in SolverStatus}
+        counts = outcomes.count(classify(found_schedule(status), status))
         counts = {name: count for name, count in counts.items() if count}
         return {
             "problems": len(self),

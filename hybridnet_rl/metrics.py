@@ -11,6 +11,9 @@ import math
 
 import torch
 
+from hybridnet_rl import outcomes
+from hybridnet_rl.outcomes import Outcome
+
 
 def execution_value(
     makespan: torch.Tensor, feasible: torch.Tensor, horizon: torch.Tensor
@@ -81,27 +84,6 @@ def gap_to_bound_pct(
     return gap_to_optimum_pct(makespan, feasible, horizon, bound.where(bound > 0, math.nan))
 
 
-#: Outcome classes of executions, a partition counted by :func:`outcome_counts`.
-#: What executions came to, the summary's counts: ``feasible_unproven`` is a schedule that ran,
-#: not proven optimal (so ``optimal`` + it is the number of feasible executions, never a second
-#: count of them). A record's ``status`` in the results JSON says ``feasible`` for both, with
-#: ``optimal`` as its own flag (:data:`~hybridnet_rl.evaluation.STATUS_NAMES`).
-OUTCOMES: tuple[str, ...] = ("optimal", "feasible_unproven", "infeasible", "unknown")
-
-
-def outcome_counts(
-    feasible: torch.Tensor, optimal: torch.Tensor, unknown: torch.Tensor
-) -> dict[str, int]:
-    """Executions per outcome: proven ``optimal``; ``feasible_unproven`` otherwise; ``unknown``
-    where a solver gave up without a schedule; ``infeasible`` for the rest (proven infeasible,
-    or a schedule that failed). The four counts add up to the number of executions.
-    """
-    optimal = optimal.expand_as(feasible) & feasible
-    unknown = unknown.expand_as(feasible) & ~feasible
-    masks = (optimal, feasible & ~optimal, ~feasible & ~unknown, unknown)
-    return {name: int(mask.sum()) for name, mask in zip(OUTCOMES, masks, strict=True)}
-
-
 def feasibility_vs_ceiling_pct(feasible: torch.Tensor, solvable: torch.Tensor) -> float:
     """Feasibility as a percentage of the proven ceiling (share not proven infeasible)."""
     ceiling = solvable.double().expand_as(feasible).mean().item()
@@ -113,19 +95,17 @@ def summarize(
     feasible: torch.Tensor,
     horizon: torch.Tensor,
     runtime_s: torch.Tensor | None = None,
-    stalled: torch.Tensor | None = None,
+    outcome: torch.Tensor | None = None,
     optimum: torch.Tensor | None = None,
     solvable: torch.Tensor | None = None,
-    optimal: torch.Tensor | None = None,
-    unknown: torch.Tensor | None = None,
     bound: torch.Tensor | None = None,
 ) -> dict[str, float]:
     """Every metric of one method on one problem set, under the keys the CLI writes.
 
-    ``optimal`` / ``unknown`` (bool, where proven optimal / where a solver gave up) add the
-    outcome counts ``optimal``, ``feasible_unproven``, ``infeasible``, ``unknown``
-    (:func:`outcome_counts`); ``bound`` (proven lower bounds, ``nan`` where none) adds
-    ``gap_to_bound_pct`` where any positive bound is known.
+    ``outcome`` (each execution's :class:`~hybridnet_rl.outcomes.Outcome` code) adds the count
+    of every outcome (:func:`hybridnet_rl.outcomes.count`), and the adjusted makespan without
+    stalled executions where a dispatcher stalled; ``bound`` (proven lower bounds, ``nan``
+    where none) adds ``gap_to_bound_pct`` where any positive bound is known.
     """
     summary = {
         "feasibility_pct": feasibility_pct(feasible),
@@ -133,17 +113,17 @@ def summarize(
         "feasible_makespan": feasible_makespan(makespan, feasible),
         "executions": int(feasible.numel()),
     }
+    stalled = None if outcome is None else outcome == Outcome.STALLED
     if stalled is not None and stalled.any():
         summary["adjusted_makespan_excluding_stalls"] = adjusted_makespan(
             makespan, feasible, horizon, stalled, exclude_stalled=True
         )
-        summary["stalled"] = int(stalled.expand_as(feasible).sum())
     if optimum is not None:
         summary["gap_to_optimum_pct"] = gap_to_optimum_pct(makespan, feasible, horizon, optimum)
     if solvable is not None:
         summary["feasibility_vs_ceiling_pct"] = feasibility_vs_ceiling_pct(feasible, solvable)
-    if optimal is not None and unknown is not None:
-        summary.update(outcome_counts(feasible, optimal, unknown))
+    if outcome is not None:
+        summary.update(outcomes.count(outcome.expand_as(feasible)))
     if bound is not None and (torch.isfinite(bound) & (bound > 0)).any():
         summary["gap_to_bound_pct"] = gap_to_bound_pct(makespan, feasible, horizon, bound)
     if runtime_s is not None:

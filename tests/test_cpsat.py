@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl import metrics
+from hybridnet_rl import metrics, outcomes
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.metrics import adjusted_makespan
+from hybridnet_rl.outcomes import classify
 from hybridnet_rl.paper.published import KNOWN_OPTIMUM
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.io import load_data
@@ -285,10 +286,15 @@ def test_gap_to_bound_and_outcome_counts():
     bound = torch.tensor([100.0, 100.0, 200.0, float("nan")])
     # (110 - 100) / 100, 0, (300 - 200) / 200: the infeasible one counts with the horizon
     assert metrics.gap_to_bound_pct(makespan, feasible, horizon, bound) == pytest.approx(20.0)
-    optimal = torch.tensor([False, True, True, False])
-    unknown = torch.tensor([False, False, False, True])
-    counts = metrics.outcome_counts(feasible, optimal, unknown)
-    assert counts == {"optimal": 1, "feasible_unproven": 1, "infeasible": 1, "unknown": 1}
+    status = torch.tensor([SolverStatus.FEASIBLE, SolverStatus.OPTIMAL, SolverStatus.OPTIMAL, 4])
+    counts = outcomes.count(classify(feasible, status))
+    assert counts == {
+        "optimal": 1,
+        "feasible_unproven": 1,
+        "infeasible": 1,
+        "stalled": 0,
+        "unknown": 1,
+    }
 
 
 def test_deterministic_limit_stops_the_same_way_every_run():

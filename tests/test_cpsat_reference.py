@@ -10,10 +10,10 @@ import torch
 
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
+from hybridnet_rl.outcomes import found_schedule
 from hybridnet_rl.problem.schedule import evaluate_schedule, file_minimum
 from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from hybridnet_rl.solvers import SolverStatus, get_solver, solve_cpsat
-from hybridnet_rl.solvers.base import found_schedule
 from hybridnet_rl.solvers.reference_order import reference_order
 from tests.conftest import random_spec
 

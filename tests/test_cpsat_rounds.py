@@ -15,11 +15,11 @@ from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.methods import build_method
+from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.humans import human_cells
 from hybridnet_rl.problem.spec import ProblemSpec, problem_batch
 from hybridnet_rl.solvers import cpsat_rounds
-from hybridnet_rl.solvers.base import SolverStatus
 from hybridnet_rl.solvers.rounds_model import RoundsPlan
 
 

@@ -18,10 +18,10 @@ from hybridnet_rl.labels import (
     problem_seed,
     write_label_set,
 )
+from hybridnet_rl.outcomes import SolverStatus, found_schedule
 from hybridnet_rl.policies import get_policy
 from hybridnet_rl.problem.generator import ProblemGenerator
 from hybridnet_rl.problem.schedule import earliest_start_order, evaluate_schedule
-from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 from hybridnet_rl.trainers.build import build_trainer, compose_config
 from hybridnet_rl.trainers.imitation import LabelSampler
 from hybridnet_rl.trainers.objectives import ImitationLoss, SelfImitationLoss

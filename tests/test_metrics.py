@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from hybridnet_rl import metrics
+from hybridnet_rl.outcomes import OUTCOMES, SolverStatus, classify
 
 
 @pytest.fixture
@@ -29,8 +30,17 @@ def test_stalled_excluded_only_on_request(runs):
     counted = metrics.adjusted_makespan(makespan, feasible, horizon, stalled)
     excluded = metrics.adjusted_makespan(makespan, feasible, horizon, stalled, exclude_stalled=True)
     assert counted == pytest.approx(1250 / 6) and excluded == pytest.approx(650 / 4)
-    summary = metrics.summarize(makespan, feasible, horizon, stalled=stalled)
+    status = torch.where(stalled, SolverStatus.STALLED, SolverStatus.NONE)
+    summary = metrics.summarize(makespan, feasible, horizon, outcome=classify(feasible, status))
     assert summary["adjusted_makespan_excluding_stalls"] == pytest.approx(excluded)
+    # a partition: the two failed executions of the stalled problem are stalled, not infeasible
+    assert {k: summary[k] for k in OUTCOMES} == {
+        "optimal": 0,
+        "feasible_unproven": 3,
+        "infeasible": 1,
+        "stalled": 2,
+        "unknown": 0,
+    }
 
 
 def test_gap_and_ceiling(runs):

@@ -85,6 +85,7 @@ def label_config(args: argparse.Namespace) -> LabelConfig:
 
 def run(args: argparse.Namespace) -> int:
     from hybridnet_rl.labels import LabelError, LabelSet, write_label_set
+    from hybridnet_rl.outcomes import OUTCOMES
 
     config = label_config(args)
     check_out_folder(args.out)
@@ -99,10 +100,7 @@ def run(args: argparse.Namespace) -> int:
         summary = LabelSet(args.out).summary()
     except LabelError as err:
         raise UserError(f"--out {err}") from None
-    # CP-SAT's FEASIBLE status: a schedule not proven optimal
-    shown = {"optimal": "optimal", "feasible": "feasible_unproven"}
-    shown |= {"infeasible": "infeasible", "unknown": "unknown"}
-    counts = ", ".join(f"{summary[k]} {name}" for k, name in shown.items() if k in summary)
+    counts = ", ".join(f"{summary[name]} {name}" for name in OUTCOMES if name in summary)
     what = f"{config.num} {config.label} problems ({config.make_generator().describe()})"
     verb = "labelled" if written else "already labelled"
     print(

@@ -35,8 +35,9 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.checkpoints import default_checkpoint, load_policy, resolve_checkpoint
+from hybridnet_rl.outcomes import SolverStatus, found_schedule
 from hybridnet_rl.solvers._common import planning_inputs
-from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule
+from hybridnet_rl.solvers.base import Solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver
 from hybridnet_rl.solvers.edf import edf_schedule
 from hybridnet_rl.solvers.local_search import LocalSearch

@@ -17,6 +17,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl.constants import SCALES
 from hybridnet_rl.evaluation import RunResult
+from hybridnet_rl.outcomes import SolverStatus, found_schedule
 from hybridnet_rl.paper.published import TABLE_I, TABLE_II, Table
 from hybridnet_rl.paper.runs import Runner, Stat, aggregate, clairvoyant_optimum, fingerprint
 from hybridnet_rl.paper.settings import (
@@ -28,7 +29,6 @@ from hybridnet_rl.paper.settings import (
     cpsat_spec,
 )
 from hybridnet_rl.paper.tables import Line
-from hybridnet_rl.solvers.base import SolverStatus, found_schedule
 
 #: Table II's setting: Table I's (the paper-compatible one) with stochastic humans and noise.
 STOCHASTIC_SETTINGS = PAPER_SETTINGS.replace(stochastic=True, estimator_noise=True)

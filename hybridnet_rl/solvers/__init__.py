@@ -9,6 +9,7 @@ by name through :func:`get_solver` (``"edf"``, ``"genetic"``, ``"cpsat"``, ``"cp
 """
 
 from hybridnet_rl.envs.settings import RunSettings
+from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.solvers import (  # noqa: F401
     cpsat,
     cpsat_edf,
@@ -20,7 +21,7 @@ from hybridnet_rl.solvers import (  # noqa: F401
     random,
     rolling,
 )
-from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, register_solver
+from hybridnet_rl.solvers.base import SOLVERS, Solver, register_solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver, solve_cpsat
 from hybridnet_rl.solvers.edf import EDFSolver, edf_schedule, effective_deadline
 from hybridnet_rl.solvers.genetic import GeneticSolver

@@ -2,57 +2,20 @@
 
 A solver reads a problem TensorDict batch and writes ``action`` (``[B, N, 2]`` int64, 0-based
 ``(task, agent)`` pairs in list order, padding rows ``-1``), so its schedules go through the same
-evaluator, environment and metrics as a policy's. It also writes ``solver_status`` (``[B]`` int64,
-a :class:`SolverStatus`), ``solver_bound`` (``[B]`` float, ``nan`` where unknown) and
-``solve_time`` (``[B]`` float seconds).
+evaluator, environment and metrics as a policy's. It also writes ``solver_status`` (``[B]``
+int64, a :class:`~hybridnet_rl.outcomes.SolverStatus`), ``solver_bound`` (``[B]`` float, ``nan``
+where unknown) and ``solve_time`` (``[B]`` float seconds).
 """
 
 from __future__ import annotations
 
 import abc
 from collections.abc import Callable
-from enum import IntEnum
 
 import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.envs.settings import RunSettings
-
-
-class SolverStatus(IntEnum):
-    """What a solver claims about its schedule; ``NONE`` leaves the verdict to the evaluator."""
-
-    NONE = 0
-    OPTIMAL = 1
-    FEASIBLE = 2
-    INFEASIBLE = 3  # proven: no schedule satisfies the constraints
-    UNKNOWN = 4  # no schedule found within the limits
-    STALLED = 5  # a dispatcher that could not place every task
-    NO_ORDER = 6  # a schedule was found, but none of its list orders passes the reference rule
-    ORDER_CAP = 7  # a schedule was found; the search for a passing list order hit its cap
-
-
-#: Statuses of a solver that returned no schedule of its own, with the reason printed for each.
-GAVE_UP: dict[SolverStatus, str] = {
-    SolverStatus.UNKNOWN: "no schedule within the time limit",
-    SolverStatus.NO_ORDER: "no order of its schedule passes the reference prefix rule",
-    SolverStatus.ORDER_CAP: "search for an order passing the reference prefix rule capped",
-}
-
-
-def found_schedule(status: torch.Tensor) -> torch.Tensor:
-    """Where a solver's ``solver_status`` says it returned a schedule (optimal or feasible)."""
-    return (status == SolverStatus.OPTIMAL) | (status == SolverStatus.FEASIBLE)
-
-
-def no_schedule(status: torch.Tensor) -> torch.Tensor:
-    """Where a solver says it has no schedule (proven infeasible, or it gave up)."""
-    return (status == SolverStatus.INFEASIBLE) | gave_up(status)
-
-
-def gave_up(status: torch.Tensor) -> torch.Tensor:
-    """Where a solver gave up without a verdict (a status in :data:`GAVE_UP`)."""
-    return torch.isin(status, torch.tensor([int(s) for s in GAVE_UP], device=status.device))
 
 
 class Solver(abc.ABC):

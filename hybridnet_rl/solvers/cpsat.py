@@ -13,6 +13,7 @@ import torch
 from ortools.sat.python import cp_model
 from tensordict import TensorDict
 
+from hybridnet_rl.outcomes import SolverStatus, found_schedule
 from hybridnet_rl.problem.schedule import (
     earliest_start_order,
     evaluate_schedule,
@@ -21,7 +22,7 @@ from hybridnet_rl.problem.schedule import (
 )
 from hybridnet_rl.problem.spec import ProblemError
 from hybridnet_rl.solvers._common import planning_inputs
-from hybridnet_rl.solvers.base import Solver, SolverStatus, found_schedule, register_solver
+from hybridnet_rl.solvers.base import Solver, register_solver
 from hybridnet_rl.solvers.reference_order import DEFAULT_MAX_STATES, reference_order
 
 _STATUS = {
@@ -360,7 +361,7 @@ class CPSATSolver(Solver):
 
     Where CP-SAT found no schedule (proven infeasible, or out of time) the ``action`` rows are a
     stand-in (tasks in id order on their fastest agent) that only keeps the batch well formed:
-    :func:`~hybridnet_rl.solvers.base.found_schedule` is False there, and the evaluation counts
+    :func:`~hybridnet_rl.outcomes.found_schedule` is False there, and the evaluation counts
     such problems as CP-SAT's failures, never with another method's schedule.
 
     A schedule is listed by the earliest start times of its agent sequences (then finish, then

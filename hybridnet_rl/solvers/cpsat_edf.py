@@ -19,9 +19,10 @@ import time
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.outcomes import SolverStatus, found_schedule
 from hybridnet_rl.problem.schedule import evaluate_schedule
 from hybridnet_rl.solvers._common import planning_inputs
-from hybridnet_rl.solvers.base import SolverStatus, found_schedule, register_solver
+from hybridnet_rl.solvers.base import register_solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver
 from hybridnet_rl.solvers.edf import EDFSolver
 

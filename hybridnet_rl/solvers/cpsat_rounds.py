@@ -14,10 +14,11 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.constants import EXACT
+from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.problem.humans import expected_durations, human_cells
 from hybridnet_rl.problem.spec import ProblemError
 from hybridnet_rl.solvers._common import planning_inputs
-from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
+from hybridnet_rl.solvers.base import Solver, register_solver
 from hybridnet_rl.solvers.cpsat import _real, _stand_in, problem_arrays
 from hybridnet_rl.solvers.edf import edf_schedule
 from hybridnet_rl.solvers.rounds_model import RoundsPlan, solve_rounds

@@ -36,8 +36,9 @@ import torch
 from tensordict import TensorDict
 
 from hybridnet_rl.envs.settings import RunSettings
+from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.solvers._reference_stn import PartialSTN, StaticProblem, static_check
-from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
+from hybridnet_rl.solvers.base import Solver, register_solver
 
 
 class Outcome(Enum):

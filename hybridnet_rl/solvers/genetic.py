@@ -7,9 +7,10 @@ import time
 import torch
 from tensordict import TensorDict
 
+from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.problem.schedule import evaluate_schedule
 from hybridnet_rl.solvers._common import planning_inputs
-from hybridnet_rl.solvers.base import Solver, SolverStatus, register_solver
+from hybridnet_rl.solvers.base import Solver, register_solver
 from hybridnet_rl.solvers.edf import edf_schedule
 from hybridnet_rl.solvers.local_search import other_agent
 

@@ -32,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from ortools.sat.python import cp_model
 
+from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.problem.spec import ProblemError
-from hybridnet_rl.solvers.base import SolverStatus
 from hybridnet_rl.solvers.cpsat import _STATUS, MAX_SCALED_TIME, _as_problem_error, solve_cpsat
 
 
