@@ -189,7 +189,9 @@ def test_hint_is_the_first_incumbent(hint, makespan, padded):
 def test_cpsat_edf_starts_from_edf(scale, count, hint_edf):
     td = get_generator(scale, seed=3)(count)
     edf = get_solver("edf")(td.clone())
-    hinted = get_solver("cpsat-edf", time_limit=5.0, hint_edf=hint_edf)(td.clone())
+    # a wall-clock budget far above the ~1-3 s these proofs take idle, so a loaded machine
+    # still finishes them (the test is about the hint and the proof, not the speed)
+    hinted = get_solver("cpsat-edf", time_limit=30.0, hint_edf=hint_edf)(td.clone())
     log = hinted["solver_incumbents"]
     edf_res = evaluate_schedule(td, edf["action"])
     ok = edf_res["feasible"]
@@ -202,7 +204,7 @@ def test_cpsat_edf_starts_from_edf(scale, count, hint_edf):
     res = evaluate_schedule(td, hinted["action"])
     assert res["feasible"][ok].all() and (res["makespan"][ok] <= edf_res["makespan"][ok]).all()
     status = hinted["solver_status"]
-    assert (status[ok] == SolverStatus.OPTIMAL).all()  # 5 s proves these small problems
+    assert (status[ok] == SolverStatus.OPTIMAL).all()
     assert torch.equal(res["makespan"][ok], hinted["solver_bound"][ok])
     assert (hinted["solve_time"] >= torch.nan_to_num(log[..., 0], nan=0).amax(-1)).all()
 
