@@ -13,7 +13,8 @@ import importlib
 import pkgutil
 
 from hybridnet_rl.envs.settings import RunSettings
-from hybridnet_rl.solvers.base import SOLVERS, Solver, SolverStatus, register_solver
+from hybridnet_rl.outcomes import SolverStatus
+from hybridnet_rl.solvers.base import SOLVERS, Solver, register_solver
 from hybridnet_rl.solvers.cpsat import CPSATSolver
 from hybridnet_rl.solvers.cpsat_model import solve_cpsat
 from hybridnet_rl.solvers.edf import EDFSolver, edf_schedule, effective_deadline

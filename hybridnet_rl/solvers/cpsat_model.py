@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from ortools.sat.python import cp_model
 
+from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.problem.spec import ProblemError
-from hybridnet_rl.solvers.base import SolverStatus
 
 #: CP-SAT's status codes as :class:`SolverStatus`.
 CP_STATUS = {
