@@ -1,5 +1,6 @@
 """The solver interface (:class:`Solver`) and its registry (:func:`register_solver`,
-:data:`SOLVERS`); the statuses a solver claims (``SolverStatus``) are in :mod:`hybridnet_rl.outcomes`.
+:data:`SOLVERS`); the statuses a solver claims (``SolverStatus``) are in
+:mod:`hybridnet_rl.outcomes`.
 
 A solver reads a problem TensorDict batch and writes ``action`` (``[B, N, 2]`` int64, 0-based
 ``(task, agent)`` pairs in list order, padding rows ``-1``), so its schedules go through the same
