@@ -1,13 +1,32 @@
-"""Value rules: small checks that return the cause of a bad value in words, or ``None``.
+"""Value rules: small checks that return the cause of a bad value in words, or ``None``, and
+:class:`ConfigError`, the one-line refusal of a config value (the key, its value, the cause).
 
-Shared by the training schema and the checkpoint loader, so that a stored policy config is held
-to the same ranges as one given to ``train``.
+Shared by the training schema, the trainer options and the checkpoint loader, so that a stored
+policy config is held to the same ranges as one given to ``train``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+
+
+class ConfigError(ValueError):
+    """A training config that cannot be run (one line: the key, its value, the cause)."""
+
+
+def failure(key: str, value, cause: str) -> ConfigError:
+    """The :class:`ConfigError` of ``key=value`` and why it is refused."""
+    return ConfigError(f"{key}={show(value)}: {cause}")
+
+
+def show(value) -> str:
+    """A value as the config writes it (``None``: ``null``)."""
+    return "null" if value is None else str(value)
+
+
+def flag(value) -> str | None:
+    return None if isinstance(value, bool) else "must be true or false"
 
 
 def at_least(low: float, integer: bool = True) -> Callable:

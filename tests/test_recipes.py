@@ -21,8 +21,8 @@ SHIPPED = shipped_checkpoints()
 #: what it trains (the shipped files predate ``trainer.device``; they all ran on the CPU).
 RUN_ONLY = ("out_dir", "name")
 TRAINER_RUN_ONLY = ("progress", "device")
-#: Trainer keys added after some files were shipped; null is what those runs trained with.
-TRAINER_ADDED_NULL = ("labels", "search")
+#: Trainer keys added after some files were shipped -> what those runs trained with.
+TRAINER_ADDED = {"labels": None, "search": None, "num_blocks": 1}
 
 
 def _current_policy_config(policy: dict, semantics: str) -> dict:
@@ -53,7 +53,7 @@ def _training_keys(config: dict) -> dict:
     config["trainer"] = {
         k: v
         for k, v in config["trainer"].items()
-        if k not in TRAINER_RUN_ONLY and not (k in TRAINER_ADDED_NULL and v is None)
+        if k not in TRAINER_RUN_ONLY and not (k in TRAINER_ADDED and v == TRAINER_ADDED[k])
     }
     # A null generator key means "the preset's value", the same as a config without the key
     # (checkpoints older than the documented num_tasks/num_robots/num_humans keys).

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -171,22 +172,23 @@ def launch(
     from omegaconf.errors import OmegaConfBaseException
     from torchrl.trainers.algorithms.configs import instantiate_trainer
 
-    from hybridnet_rl.trainers.build import run_name
+    from hybridnet_rl.trainers.build import prechecked, run_name
     from hybridnet_rl.trainers.config import entry_config
     from hybridnet_rl.trainers.schema import check_config
 
     try:
         # --print-config shows a recipe whose init_checkpoint is not trained yet
-        check_config(OmegaConf.to_container(cfg, resolve=True), files=not print_config)
+        checked = check_config(OmegaConf.to_container(cfg, resolve=True), files=not print_config)
         if resume is None:  # after the check: the name describes the generator
             cfg.name = run_name(cfg)
             cfg.out_dir = cfg.out_dir or str(RUNS_DIR / cfg.name)
+            checked = checked.named(cfg.name, cfg.out_dir)
     except (HydraException, OmegaConfBaseException) as err:
         raise UserError(_one_line(str(err))) from None
     except ValueError as err:  # ConfigError, CheckpointError, a bad env.generator team
         raise UserError(" ".join(str(err).split())) from None
     if print_config:
-        print(OmegaConf.to_yaml(cfg), end="")
+        print(with_docs(OmegaConf.to_yaml(cfg)), end="")
         return 0
     out_dir = Path(cfg.out_dir)
     # held until this process ends: a second run on the folder is refused, not interleaved
@@ -195,7 +197,8 @@ def launch(
     check_references(cfg)
     extra = {"resume": str(resume), "wandb_id": wandb_id} if resume is not None else {}
     try:
-        trainer = instantiate_trainer(entry_config(cfg, **extra))
+        with prechecked(checked):  # the factory builds from this check, not a second one
+            trainer = instantiate_trainer(entry_config(cfg, **extra))
     except InstantiationException as err:  # Hydra wraps what the factory raised
         cause = err.__cause__
         if isinstance(cause, ValueError):  # ConfigError, CheckpointError
@@ -217,6 +220,22 @@ def launch(
     print(f"done: {out_dir / 'policy.pt'} (final), {out_dir / 'best.pt'} (best validation)")
     del lock
     return 0
+
+
+def with_docs(text: str) -> str:
+    """A composed config's YAML with each trainer option's doc (the first sentence of its
+    :class:`~hybridnet_rl.trainers.options.TrainerOptions` doc) as a comment on its line."""
+    from hybridnet_rl.trainers.options import TrainerOptions
+
+    out, in_trainer = [], False
+    for line in text.splitlines():
+        if line and not line.startswith(" "):
+            in_trainer = line == "trainer:"
+        option = re.match(r"  (\w+):", line) if in_trainer else None
+        if option and option[1] in TrainerOptions.names():
+            line = f"{line}  # {TrainerOptions.doc(option[1]).split('. ')[0].rstrip('.')}"
+        out.append(line)
+    return "".join(f"{line}\n" for line in out)
 
 
 def refuse_a_used_folder(out_dir: Path, resume: Path | None) -> None:

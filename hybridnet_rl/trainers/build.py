@@ -1,13 +1,18 @@
 """From a Hydra config (``hybridnet_rl/configs``) to a ready :class:`HybridNetTrainer`.
 
-The config is checked against :mod:`~hybridnet_rl.trainers.schema` first and built from the
-project's own classes only (never by importing what a ``_target_`` string names), so a config
-read back from a checkpoint cannot run code.
+The config is checked against :mod:`~hybridnet_rl.trainers.schema` first (once: a check
+already made, with the files it read, is handed on as a
+:class:`~hybridnet_rl.trainers.schema.CheckedConfig`) and built from the project's own classes
+only (never by importing what a ``_target_`` string names), so a config read back from a
+checkpoint cannot run code.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import torch
@@ -23,12 +28,15 @@ from hybridnet_rl.problem.spec import problem_batch
 from hybridnet_rl.trainers.config import own_groups, register_configs, run_config
 from hybridnet_rl.trainers.distributed import launch_rank
 from hybridnet_rl.trainers.loggers import TrainingLogger
-from hybridnet_rl.trainers.schema import ConfigError, build_env, build_node, check_config
+from hybridnet_rl.trainers.schema import (
+    CheckedConfig,
+    ConfigError,
+    build_env,
+    build_node,
+    check_config,
+)
 from hybridnet_rl.trainers.trainer import HybridNetTrainer
 from hybridnet_rl.trainers.validation import Validator
-
-#: HybridNetTrainer config keys that are not :class:`HybridNetTrainer` arguments.
-_NOT_TRAINER_ARGS = ("baselines", "validation")
 
 
 def compose_config(overrides: list[str] | tuple[str, ...] = (), entry: bool = False) -> DictConfig:
@@ -79,9 +87,17 @@ def validation_problems(cfg: DictConfig):
 
 
 def build_trainer(
-    cfg: DictConfig, out_dir: str | Path, wandb_id: str | None = None, callbacks=None
+    cfg: DictConfig,
+    out_dir: str | Path,
+    wandb_id: str | None = None,
+    callbacks=None,
+    checked: CheckedConfig | None = None,
 ) -> HybridNetTrainer:
     """Build the env, policy, validator, logger and trainer that ``cfg`` describes.
+
+    ``checked``: what :func:`check_config` returned for ``cfg`` with its files (used only if it
+    holds this very config): the build neither checks ``cfg`` nor reads its label sets and init
+    checkpoint again.
 
     Raises:
         ConfigError: ``cfg`` breaks the schema (checked before anything is built) or a class
@@ -92,14 +108,14 @@ def build_trainer(
         config = OmegaConf.to_container(cfg, resolve=True)
     except OmegaConfBaseException as err:
         raise ConfigError(" ".join(str(err).split())) from None
-    check_config(config)
+    if checked is None or checked.inputs is None or checked.config != config:
+        checked = check_config(config)
     torch.manual_seed(cfg.seed)  # the policy's initial weights
     env = build_env(config["env"])
     policy = build_node(config["policy"], "policy")
-    tcfg = cfg.trainer
-    val = tcfg.validation
+    val = cfg.trainer.validation
     try:
-        device = resolve_device(tcfg.get("device"))  # runs recorded before the key: the CPU
+        device = resolve_device(checked.options.device)  # runs recorded before it: the CPU
     except ValueError as err:
         raise ConfigError(f"trainer.device: {err}") from None
     try:
@@ -125,14 +141,12 @@ def build_trainer(
             wandb_id=wandb_id,
         )
         logger.log_hparams(config)
-    options = {k: v for k, v in config["trainer"].items() if k not in _NOT_TRAINER_ARGS}
-    baseline_options = dict((config["trainer"].get("baselines") or {}).get(tcfg.baseline) or {})
     try:
         return HybridNetTrainer(
             policy,
             env,
-            **options,
-            baseline_options=baseline_options,
+            checked.options,
+            inputs=checked.inputs,
             seed=cfg.seed,
             validator=validator,
             out_dir=out_dir,
@@ -142,6 +156,26 @@ def build_trainer(
         )
     except ValueError as err:  # CheckpointError included
         raise ConfigError(f"trainer: {err}") from None
+
+
+#: The check that :func:`prechecked` hands to :func:`make_trainer` (``None``: none).
+_PRECHECKED: ContextVar[CheckedConfig | None] = ContextVar("prechecked", default=None)
+
+
+@contextmanager
+def prechecked(checked: CheckedConfig) -> Iterator[None]:
+    """Hand ``checked`` to the :func:`make_trainer` calls inside the block.
+
+    torchrl's ``instantiate_trainer`` gives the factory config data only. ``hybridnet-rl
+    train`` checks the run config before it names the run and locks its folder; this lets the
+    factory build from that check (and the files it read) instead of doing both again. The
+    factory uses it only for the very config it checked (else it checks what it got).
+    """
+    token = _PRECHECKED.set(checked)
+    try:
+        yield
+    finally:
+        _PRECHECKED.reset(token)
 
 
 def make_trainer(
@@ -175,7 +209,7 @@ def make_trainer(
             "seed": seed,
         }
     )
-    trainer = build_trainer(cfg, out_dir, wandb_id=wandb_id)
+    trainer = build_trainer(cfg, out_dir, wandb_id=wandb_id, checked=_PRECHECKED.get())
     if resume is not None:
         trainer.restore(resume)
     return trainer

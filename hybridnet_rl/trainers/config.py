@@ -2,6 +2,8 @@
 
 The dataclass is stored in Hydra's ConfigStore as ``trainer/hybridnet``, beside torchrl's
 ``trainer/ppo``, ``trainer/reinforce``..., and ``configs/trainer/default.yaml`` starts from it.
+Its option fields are derived from :class:`~hybridnet_rl.trainers.options.TrainerOptions`,
+the one place a trainer option is named, with its default, doc and rule.
 Its ``_target_`` is :func:`~hybridnet_rl.trainers.build.make_trainer` with ``_recursive_:
 false``, so torchrl's ``instantiate_trainer`` hands the nodes to that factory as data: Hydra
 builds nothing a config names; the factory checks the whole run config against
@@ -29,9 +31,10 @@ Thin overrides of torchrl's config system, and why:
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
@@ -39,7 +42,8 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from torchrl.trainers.algorithms.configs.trainers import TrainerConfig
 
 from hybridnet_rl.configs import GROUPS
-from hybridnet_rl.trainers.schema import ConfigError
+from hybridnet_rl.trainers.options import TrainerOptions
+from hybridnet_rl.value_rules import ConfigError
 
 #: The factory every ``trainer`` node must name.
 FACTORY = "hybridnet_rl.trainers.build.make_trainer"
@@ -49,52 +53,48 @@ LINKED = ("env", "policy", "logger", "name", "out_dir", "seed")
 ENTRY_KEYS = ("_target_", "_recursive_", *LINKED, "resume", "wandb_id")
 
 
-@dataclass
-class HybridNetTrainerConfig(TrainerConfig):
-    """Hydra config of :class:`~hybridnet_rl.trainers.HybridNetTrainer` (``trainer/hybridnet``).
+def _option_fields() -> list[tuple[str, Any, Any]]:
+    """The fields of :class:`HybridNetTrainerConfig` that are the trainer options: each
+    :class:`~hybridnet_rl.trainers.options.TrainerOptions` field with its default, typed ``Any``
+    because the options check their own values, with one-line messages."""
+    out = []
+    for item in dataclasses.fields(TrainerOptions):
+        if item.default_factory is not dataclasses.MISSING:
+            default = field(default_factory=item.default_factory)
+        else:
+            default = field(default=item.default)
+        out.append((item.name, Any, default))
+    return out
 
-    The option fields are the ``trainer`` keys of ``configs/trainer/default.yaml``, which holds
-    their values and comments; they are typed ``Any`` because the schema
-    (:func:`~hybridnet_rl.trainers.schema.check_config`) is the one place their types and
-    ranges are checked, with one-line messages. ``env``, ``policy``, ``logger``, ``name``,
+
+#: Everything of the trainer node but the options, with the node's ``_target_``.
+_ENTRY_FIELDS: list[tuple[str, Any, Any]] = [
+    ("validation", Any, field(default=MISSING)),  # configs/trainer/default.yaml
+    *((key, Any, field(default=f"${{{key}}}")) for key in LINKED),
+    ("resume", str | None, field(default=None)),
+    ("wandb_id", str | None, field(default=None)),
+    ("_target_", str, field(default=FACTORY)),
+    ("_recursive_", bool, field(default=False)),
+]
+
+HybridNetTrainerConfig = dataclasses.make_dataclass(
+    "HybridNetTrainerConfig",
+    [*_option_fields(), *_ENTRY_FIELDS],
+    bases=(TrainerConfig,),
+    namespace={
+        "__module__": __name__,
+        "__doc__": """Hydra config of :class:`~hybridnet_rl.trainers.HybridNetTrainer`
+    (``trainer/hybridnet``).
+
+    Its option fields are derived from
+    :class:`~hybridnet_rl.trainers.options.TrainerOptions` (names and defaults; typed ``Any``,
+    because the options check their own values, with one-line messages); ``validation`` comes
+    from ``configs/trainer/default.yaml``. ``env``, ``policy``, ``logger``, ``name``,
     ``out_dir`` and ``seed`` point at the run config's top-level nodes; ``resume`` (a
     ``last.pt`` or run folder) and ``wandb_id`` continue a run with the project's checkpoints.
-    """
-
-    num_problems: Any = MISSING
-    num_samples: Any = MISSING
-    objective: Any = MISSING
-    labels: Any = None
-    search: Any = None
-    steps: Any = MISSING
-    baseline: Any = MISSING
-    baselines: Any = MISSING
-    heldout_size: Any = MISSING
-    gamma: Any = MISSING
-    normalize_advantage: Any = MISSING
-    entropy_coef: Any = MISSING
-    lr: Any = MISSING
-    weight_decay: Any = MISSING
-    lr_decay_every: Any = MISSING
-    lr_decay: Any = MISSING
-    grad_clip: Any = MISSING
-    val_every: Any = MISSING
-    checkpoint_every: Any = MISSING
-    init_checkpoint: Any = None
-    progress: Any = MISSING
-    flush_denormal: Any = MISSING
-    device: Any = None
-    validation: Any = MISSING
-    env: Any = "${env}"
-    policy: Any = "${policy}"
-    logger: Any = "${logger}"
-    name: Any = "${name}"
-    out_dir: Any = "${out_dir}"
-    seed: Any = "${seed}"
-    resume: str | None = None
-    wandb_id: str | None = None
-    _target_: str = FACTORY
-    _recursive_: bool = False
+    """,
+    },
+)
 
 
 def register_configs() -> None:

@@ -4,46 +4,37 @@ A config is data, also when it comes out of a checkpoint (``--resume``): it may 
 project's own classes as ``_target_`` (:data:`TARGETS`, at the places listed there), and it is
 built by :func:`build_node` from those, never by importing whatever a string names. Every other
 key must be an argument of the class it configures, of that argument's type, within its range
-(:data:`RULES`). :func:`check_config` raises :class:`ConfigError` with one line naming the key,
-its value and the cause.
+(:data:`RULES`; the trainer options: :class:`~hybridnet_rl.trainers.options.TrainerOptions`).
+:func:`check_config` raises :class:`ConfigError` with one line naming the key, its value and the
+cause, or returns a :class:`CheckedConfig`: the config with its trainer options and the files
+they name, read once.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import inspect
-from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
-from hybridnet_rl.checkpoints import CheckpointError, read_policy_state, resolve_checkpoint
 from hybridnet_rl.envs import (
     RETIRED_ENV_OPTIONS,
     MultiRoundSchedulingEnv,
     RunSettings,
     settings_from_config,
 )
-from hybridnet_rl.labels import LabelError
 from hybridnet_rl.limits import name_error
 from hybridnet_rl.policies import POLICIES, RETIRED_CONFIG_KEYS, current_config
 from hybridnet_rl.problem.generator import GENERATORS, ProblemGenerator, get_generator
-from hybridnet_rl.trainers.algorithms import ALGORITHMS, labelled_objectives
 from hybridnet_rl.trainers.baselines import BASELINES
-from hybridnet_rl.trainers.imitation import LabelSampler
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
-from hybridnet_rl.trainers.search_target import search_options_error
-from hybridnet_rl.trainers.trainer import HybridNetTrainer
+from hybridnet_rl.trainers.options import TrainerInputs, TrainerOptions
 from hybridnet_rl.trainers.validation import Validator
-from hybridnet_rl.value_rules import POLICY_RULES
-from hybridnet_rl.value_rules import above as _above
+from hybridnet_rl.value_rules import POLICY_RULES, ConfigError
 from hybridnet_rl.value_rules import at_least as _at_least
+from hybridnet_rl.value_rules import failure as _fail
 from hybridnet_rl.value_rules import is_int as _is_int
 from hybridnet_rl.value_rules import is_number as _is_number
-from hybridnet_rl.value_rules import one_of as _one_of
-from hybridnet_rl.value_rules import within as _within
-
-
-class ConfigError(ValueError):
-    """A training config that cannot be run (one line: the key, its value, the cause)."""
 
 
 def _names(*objects: Callable) -> dict[str, Callable]:
@@ -69,36 +60,17 @@ TARGETS: dict[str, dict[str, Callable]] = {
 #: Hydra's other instantiation keys: never accepted (they change what gets called and how).
 _HYDRA_KEYS = ("_target_", "_args_", "_partial_", "_recursive_", "_convert_")
 TOP_LEVEL = ("env", "policy", "trainer", "logger", "name", "out_dir", "seed")
-#: HybridNetTrainer arguments that ``build_trainer`` supplies itself (not config keys).
-_BUILT = ("policy", "env", "baseline_options", "seed", "validator", "out_dir", "logger")
-_BUILT += ("config", "callbacks")
 VALIDATION_KEYS = ("num_problems", "seed", "data", "rounds", "decodes", "samples", "optimum")
 VALIDATION_KEYS += ("gantt",)
 LOGGER_KEYS = ("backends", "project", "offline")
 
 
-#: Value rules of keys whose constructors would reject them late, unclearly or not at all.
+#: Value rules of keys whose constructors would reject them late, unclearly or not at all (the
+#: trainer options carry their own: :class:`~hybridnet_rl.trainers.options.TrainerOptions`).
 RULES: dict[str, Callable] = {
     "name": name_error,  # the run folder runs/<name> stays inside runs/
     "seed": _at_least(0),
     "env.rounds": _at_least(1),
-    "trainer.steps": _at_least(0),
-    "trainer.num_problems": _at_least(1),
-    "trainer.num_samples": _at_least(1),
-    "trainer.checkpoint_every": _at_least(1),
-    "trainer.val_every": _at_least(0),
-    "trainer.lr_decay_every": _at_least(1),
-    "trainer.heldout_size": _at_least(1),
-    "trainer.lr": _above(0.0),
-    "trainer.lr_decay": _above(0.0),
-    "trainer.grad_clip": _above(0.0),
-    "trainer.weight_decay": _at_least(0.0, integer=False),
-    "trainer.entropy_coef": _at_least(0.0, integer=False),
-    "trainer.gamma": _within(0.0, 1.0),
-    "trainer.baseline": _one_of(BASELINES),
-    "trainer.objective": _one_of(ALGORITHMS),
-    "trainer.labels": lambda v: _label_folders_error(v),
-    "trainer.search": lambda v: search_options_error(v),
     **{f"policy.{key}": rule for key, rule in POLICY_RULES.items()},
     "trainer.validation.num_problems": _at_least(1),
     "trainer.validation.samples": _at_least(1),
@@ -137,14 +109,6 @@ def _type_error(value, default) -> str | None:
     if isinstance(default, str):
         return None if isinstance(value, str) else "must be a string"
     return None
-
-
-def _fail(key: str, value, cause: str) -> ConfigError:
-    return ConfigError(f"{key}={_show(value)}: {cause}")
-
-
-def _show(value) -> str:
-    return "null" if value is None else str(value)
 
 
 def _check_keys(
@@ -204,9 +168,34 @@ def _need_node(config: Mapping, key: str) -> Mapping:
     return node
 
 
-def check_config(config: Mapping, files: bool = True) -> None:
-    """Check a resolved training config (plain dicts) against the schema (``files``: also that
-    ``trainer.init_checkpoint`` is a verified checkpoint).
+@dataclass(frozen=True)
+class CheckedConfig:
+    """A run config that passed :func:`check_config`, with what the check built and read, so
+    that the build neither checks nor reads it again.
+
+    Attributes:
+        config: the resolved run config (plain dicts).
+        options: its ``trainer`` options.
+        inputs: the label sets and init checkpoint the options name, read and verified
+            (``None``: checked without its files).
+    """
+
+    config: dict
+    options: TrainerOptions
+    inputs: TrainerInputs | None
+
+    def named(self, name: str, out_dir: str) -> CheckedConfig:
+        """The same config in run folder ``out_dir`` under ``name`` (only ``name`` is checked:
+        nothing else changed)."""
+        cause = RULES["name"](name)
+        if cause is not None:
+            raise _fail("name", name, cause)
+        return dataclasses.replace(self, config={**self.config, "name": name, "out_dir": out_dir})
+
+
+def check_config(config: Mapping, files: bool = True) -> CheckedConfig:
+    """Check a resolved training config (plain dicts) against the schema (``files``: also read
+    and verify the label sets and the init checkpoint it names).
 
     Raises:
         ConfigError: the first problem found, naming its key and value.
@@ -233,34 +222,25 @@ def check_config(config: Mapping, files: bool = True) -> None:
     policy_params = _parameters(policy_cls)
     retired = dict.fromkeys(RETIRED_CONFIG_KEYS)  # recorded by older runs, ignored
     _check_keys(policy, "policy.", {"_target_": None, **retired, **policy_params})
-    trainer_params = {k: p for k, p in _parameters(HybridNetTrainer).items() if k not in _BUILT}
-    _check_keys(trainer, "trainer.", {**trainer_params, "baselines": None, "validation": None})
+    _check_keys(trainer, "trainer.", dict.fromkeys([*TrainerOptions.names(), "validation"]))
+    options = TrainerOptions.from_config(trainer)  # checks every option's value
     _check_keys(
         _need_node(trainer, "validation"),
         "trainer.validation.",
         {k: _parameters(Validator).get(k) for k in VALIDATION_KEYS},
     )
-    baselines = trainer.get("baselines") or {}
-    for name, options in baselines.items():
+    for name, baseline_options in (options.baselines or {}).items():
         if name not in BASELINES:
             raise _fail(
                 f"trainer.baselines.{name}",
-                options,
+                baseline_options,
                 f"unknown baseline; choose from {sorted(BASELINES)}",
             )
-        _check_keys(options or {}, f"trainer.baselines.{name}.", _parameters(BASELINES[name]))
-    _check_keys(logger, "logger.", dict.fromkeys(LOGGER_KEYS))
-    _check_labels(trainer, files)
-    algorithm = ALGORITHMS[trainer.get("objective", "reinforce")]
-    if trainer.get("search") is not None and not algorithm.searches:
-        raise _fail(
-            "trainer.search",
-            trainer["search"],
-            f"improves self_imitation targets only, not trainer.objective="
-            f"{trainer.get('objective')}",
+        _check_keys(
+            baseline_options or {}, f"trainer.baselines.{name}.", _parameters(BASELINES[name])
         )
-    if files:
-        _check_init_checkpoint(trainer.get("init_checkpoint"))
+    _check_keys(logger, "logger.", dict.fromkeys(LOGGER_KEYS))
+    return CheckedConfig(dict(config), options, options.read_inputs() if files else None)
 
 
 def _check_generator(node: Mapping) -> None:
@@ -277,53 +257,6 @@ def _check_generator(node: Mapping) -> None:
     for key, cause in check(**given).items():
         key = "num_humans" if key == "team" else key
         raise _fail(f"env.generator.{key}", node.get(key), cause)
-
-
-def _label_folders_error(value) -> str | None:
-    """Why ``trainer.labels`` is neither ``None``, a folder nor a non-empty list of folders."""
-    if value is None or isinstance(value, str):
-        return None
-    if isinstance(value, Sequence) and value and all(isinstance(v, str) for v in value):
-        return None
-    return "must be a folder or a non-empty list of folders"
-
-
-def _check_labels(trainer: Mapping, files: bool) -> None:
-    """``trainer.labels`` is given exactly for the objectives that read it (``files``: and is
-    a complete label set with at least one schedule)."""
-    labels, objective = trainer.get("labels"), trainer.get("objective", "reinforce")
-    labelled = labelled_objectives()
-    if objective in labelled and labels is None:
-        raise _fail(
-            "trainer.labels",
-            labels,
-            f"trainer.objective={objective} fits labelled schedules; give the folder that "
-            "hybridnet-rl label wrote",
-        )
-    if objective not in labelled and labels is not None:
-        raise _fail(
-            "trainer.labels",
-            labels,
-            f"only read by trainer.objective={'|'.join(labelled)}, not {objective}",
-        )
-    if files and labels is not None:
-        try:
-            LabelSampler(labels)
-        except LabelError as err:
-            cause = str(err)
-            if isinstance(labels, str):
-                cause = cause.removeprefix(f"{labels}: ").removeprefix(f"{Path(labels)}: ")
-            raise _fail("trainer.labels", labels, cause) from None
-
-
-def _check_init_checkpoint(value) -> None:
-    if value is None:
-        return
-    try:
-        read_policy_state(resolve_checkpoint(str(value)))
-    except (FileNotFoundError, CheckpointError) as err:
-        cause = str(err).removeprefix(f"{value}: ").removeprefix(f"{Path(str(value))}: ")
-        raise _fail("trainer.init_checkpoint", value, cause) from None
 
 
 def build_env(node: Mapping) -> MultiRoundSchedulingEnv:

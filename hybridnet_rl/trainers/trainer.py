@@ -44,8 +44,6 @@ from hybridnet_rl.checkpoints import (
     load_weights_into,
     policy_state,
     provenance,
-    read_policy_state,
-    resolve_checkpoint,
     save_policy,
     save_training_state,
 )
@@ -53,8 +51,8 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.policies import SchedulingPolicy
 from hybridnet_rl.trainers import distributed
-from hybridnet_rl.trainers.algorithms import LossContext, get_algorithm, labelled_objectives
-from hybridnet_rl.trainers.baselines import Baseline, NoBaseline, get_baseline
+from hybridnet_rl.trainers.algorithms import LossContext, get_algorithm
+from hybridnet_rl.trainers.baselines import NoBaseline, get_baseline
 from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
 from hybridnet_rl.trainers.hooks import (
     AdvantageHook,
@@ -67,7 +65,7 @@ from hybridnet_rl.trainers.hooks import (
     ValidationHook,
 )
 from hybridnet_rl.trainers.loggers import TrainingLogger
-from hybridnet_rl.trainers.losses import DEFAULT_GAMMA
+from hybridnet_rl.trainers.options import TrainerInputs, TrainerOptions
 from hybridnet_rl.trainers.validation import Validator
 
 #: Policy config keys that change decoding only; weights trained with any value fit any other.
@@ -94,160 +92,102 @@ class HybridNetTrainer(Trainer):
         policy: the policy to train (a :class:`SchedulingPolicy`).
         env: a :class:`MultiRoundSchedulingEnv` with a problem generator; the trainer uses its
             settings, generator and device (its batch size does not matter).
-        num_problems: fresh problems per step (per process under ``torchrun``).
-        num_blocks: draw each step's problems as this many blocks of
-            ``num_problems / num_blocks``, each seeded by its index (a process of ``N * P``
-            problems in ``N`` blocks steps like ``N`` data-parallel ranks of ``P``).
-        num_samples: sampled episodes per problem (``K``; paper 8).
-        objective: the training algorithm
-            (:data:`~hybridnet_rl.trainers.algorithms.ALGORITHMS`, which owns the loss, the data
-            source and whether a baseline applies): ``reinforce`` (the paper's policy gradient,
-            :class:`PolicyGradientLoss`) or
-            ``self_imitation`` (:class:`SelfImitationLoss`: maximize the log-likelihood of the
-            best of the ``K`` samples of each problem and round, sampled without gradients;
-            the baseline and advantage options are unused, and no baseline is set up) or
-            ``imitation`` (:class:`ImitationLoss`: maximize the teacher-forced log-likelihood of
-            the CP-SAT schedules of ``labels``; each step draws ``num_problems`` of its
-            problems that have one and plays their labels for one round, whatever
-            ``env.rounds`` and ``num_samples`` say; no baseline).
-        labels: the label folder of ``imitation`` (written by ``hybridnet-rl label``), or a
-            list of folders that take turns by step (:class:`LabelSampler`).
-        search: ``{"iterations": I, "neighbours": M}`` for ``self_imitation``: improve each
-            best schedule with ``I`` local-search iterations of ``M`` moves before fitting it
-            (:class:`~hybridnet_rl.trainers.search_target.SearchTarget`); ``None``: fit it as
-            sampled. An optional ``"max_nll_gap": G`` keeps a found schedule only where the
-            policy's log-likelihood of it is at most ``G`` nats below the sample's.
-        steps: optimizer steps in total.
-        baseline: baseline name (:data:`~hybridnet_rl.trainers.baselines.BASELINES`) or instance.
-        baseline_options: keyword arguments of a named baseline.
-        gamma: discount over rounds.
-        normalize_advantage: normalize the advantages over the batch.
-        entropy_coef: weight of the entropy bonus (paper: 0).
-        lr, weight_decay: Adam settings (paper: 2e-3, 5e-4).
-        lr_decay_every, lr_decay: multiply the lr by ``lr_decay`` every ``lr_decay_every`` steps.
-        grad_clip: max L2 norm of the gradient (paper: 0.75).
+        options: the training options (:class:`~hybridnet_rl.trainers.options.TrainerOptions`,
+            which holds each one's default, doc and rule), or give them as keywords
+            (``HybridNetTrainer(policy, env, num_problems=8, steps=3)``), checked by the same
+            dataclass.
+        inputs: what ``options.read_inputs()`` returned (the label sets and the init
+            checkpoint, read once); ``None``: read here.
+        baseline_options: keyword arguments of a named baseline (default: the options'
+            ``baselines.<baseline>``).
         seed: seed of every step's randomness.
         validator: scores the policy every ``val_every`` steps (and at the start and the end).
-        val_every: validation period in steps (0: only at the end).
-        checkpoint_every: period of ``last.pt`` in steps (also written at the end and on a signal).
-        heldout_size: held-out problems for a baseline that tests on them (greedy t-test).
         out_dir: run folder (checkpoints, logs, Gantt charts).
         logger: a :class:`TrainingLogger` (``None``: no logging).
-        progress: show torchrl's progress bar.
         config: the run's full config (stored in checkpoints; compared on resume).
-        init_checkpoint: start from the weights of this policy or training checkpoint (a path
-            or the name of a shipped checkpoint, e.g. ``hybridnet-small``).
         callbacks: ``fn(trainer, step, metrics)`` called after every step (a shortcut for a
             ``post_steps_log`` hook registered with :meth:`register_op`).
-        flush_denormal: flush denormal floats to zero while training. A sharpening policy
-            produces tiny probabilities and gate activations whose denormal arithmetic is
-            several times slower on CPUs (steps slowed 4x over 2000 steps); flushing changes
-            results only at the 1e-38 level, but runs with and without it are not bit-equal.
-        device: where problems, env, evaluator, policy and baselines run (``cpu``, ``cuda``,
-            ``cuda:1``...; default ``env``'s device). The validator runs where it was built.
+        **option_values: the options as keywords (without ``options``).
 
     Under ``torchrun`` (``WORLD_SIZE > 1``) the trainer joins the process group
     (:mod:`hybridnet_rl.trainers.distributed`): rank ``r`` draws blocks
     ``r * num_blocks ..`` of each step, the gradients are averaged before clipping, and only
     rank 0 logs, validates and writes checkpoints (every rank resumes from the same file).
+
+    Raises:
+        ConfigError: an option's value breaks its rule, or a file it names does not verify.
     """
 
     def __init__(
         self,
         policy: SchedulingPolicy,
         env: MultiRoundSchedulingEnv,
+        options: TrainerOptions | None = None,
         *,
-        num_problems: int = 64,
-        num_blocks: int = 1,
-        num_samples: int = 8,
-        objective: str = "reinforce",
-        labels: str | Path | list[str | Path] | None = None,
-        search: dict[str, int] | None = None,
-        steps: int = 1000,
-        baseline: str | Baseline = "batch_mean",
+        inputs: TrainerInputs | None = None,
         baseline_options: dict | None = None,
-        gamma: float = DEFAULT_GAMMA,
-        normalize_advantage: bool = True,
-        entropy_coef: float = 0.0,
-        lr: float = 2e-3,
-        weight_decay: float = 5e-4,
-        lr_decay_every: int = 4000,
-        lr_decay: float = 0.5,
-        grad_clip: float = 0.75,
         seed: int = 0,
         validator: Validator | None = None,
-        val_every: int = 100,
-        checkpoint_every: int = 200,
-        heldout_size: int = 256,
         out_dir: str | Path = "runs/train",
         logger: TrainingLogger | None = None,
-        progress: bool = True,
         config: dict | None = None,
-        init_checkpoint: str | Path | None = None,
         callbacks: list[Callable] | None = None,
-        flush_denormal: bool = True,
-        device: str | None = None,
+        **option_values,
     ) -> None:
-        if num_problems < 1 or num_samples < 1 or steps < 0:
-            raise ValueError("num_problems and num_samples must be >= 1 and steps >= 0")
-        if checkpoint_every < 1 or val_every < 0 or lr_decay_every < 1:
-            raise ValueError("checkpoint_every and lr_decay_every must be >= 1, val_every >= 0")
-        algorithm = get_algorithm(objective)
-        if num_blocks < 1 or num_problems % num_blocks:
-            raise ValueError(
-                f"num_blocks must be >= 1 and divide num_problems={num_problems}, got {num_blocks}"
-            )
-        self.device = env.device if device is None else resolve_device(device)
+        if options is None:
+            options = TrainerOptions(**option_values)
+        elif option_values:
+            raise TypeError(f"options given twice: as TrainerOptions and {sorted(option_values)}")
+        if inputs is None:
+            inputs = options.read_inputs()
+        self.options = options
+        o = options
+        algorithm = get_algorithm(o.objective)
+        self.device = env.device if o.device is None else resolve_device(o.device)
         self.device = distributed.init_distributed(self.device)
         self.is_main = distributed.is_main()
+        progress = o.progress
         if not self.is_main:
             validator, logger, progress = None, None, False
         self.policy = policy.to(self.device)
         # learning features read the rounds left of the training episodes
         policy.plan_rounds = env.settings.rounds
-        self.objective = objective
+        self.objective = o.objective
         self.algorithm = algorithm
-        self.num_problems, self.num_samples = int(num_problems), int(num_samples)
-        self.steps = int(steps)
+        self.num_problems, self.num_samples = int(o.num_problems), int(o.num_samples)
+        self.steps = int(o.steps)
         self.out_dir = Path(out_dir)
         self.logger_out = logger
         self.config = copy.deepcopy(config) if config is not None else {}
-        self.flush_denormal = bool(flush_denormal)
+        self.flush_denormal = bool(o.flush_denormal)
         self.history: list[dict[str, float]] = []
         #: Metrics of the step in progress, filled by the hooks.
         self.step_log: dict[str, float] = {}
         #: Provenance of the checkpoint training started from (kept in every checkpoint).
         self.init: dict | None = None
-        if init_checkpoint is not None:
-            path = resolve_checkpoint(init_checkpoint)
-            state = read_policy_state(path)
+        if inputs.init is not None:
+            path, state = inputs.init
             load_weights_into(state, policy, str(path), ignore=DECODING_KEYS, extend=True)
             self.init = provenance(state, path)
         distributed.broadcast_parameters(policy)
-        if algorithm.reads_labels != (labels is not None):
-            raise ValueError(
-                f"labels are read by the objectives {labelled_objectives()} only, and they need "
-                f"them (objective {objective!r}, labels {labels!r})"
-            )
-        if search is not None and not algorithm.searches:
-            raise ValueError(f"search improves self_imitation targets only, not {objective!r}")
+        blocks, samples = o.num_blocks, o.num_samples
         data = algorithm.data(
-            env, policy, num_problems // num_blocks, num_samples, self.device, labels
+            env, policy, o.num_problems // blocks, samples, self.device, inputs.labels
         )
         train_env = data.env
         context = LossContext(
-            env, gamma, num_samples, entropy_coef, search, lambda: collector.seed_of_step
+            env, o.gamma, samples, o.entropy_coef, o.search, lambda: collector.seed_of_step
         )
         loss = algorithm.loss(policy, context)
         collector = EpisodeCollector(
             train_env,
             data.policy,
             data.samples,
-            steps,
+            o.steps,
             seed,
             grad=loss.needs_rollout_grad,
-            blocks=num_blocks,
-            first_block=distributed.rank() * num_blocks,
+            blocks=blocks,
+            first_block=distributed.rank() * blocks,
         )
         stepper = (
             distributed.AllReduceOptimizationStepper()
@@ -260,22 +200,25 @@ class HybridNetTrainer(Trainer):
             frame_skip=1,
             optim_steps_per_batch=1,
             loss_module=loss,
-            optimizer=torch.optim.Adam(policy.parameters(), lr=lr, weight_decay=weight_decay),
+            optimizer=torch.optim.Adam(policy.parameters(), lr=o.lr, weight_decay=o.weight_decay),
             optimization_stepper=stepper,
             logger=None,
             clip_grad_norm=True,
-            clip_norm=grad_clip,
+            clip_norm=o.grad_clip,
             progress_bar=progress,
             auto_log_optim_steps=False,
         )
         self.env = train_env
         self.scheduler = torch.optim.lr_scheduler.StepLR(
-            self.optimizer, step_size=lr_decay_every, gamma=lr_decay
+            self.optimizer, step_size=o.lr_decay_every, gamma=o.lr_decay
         )
         self.lr_hook = LRSchedulerHook(self.scheduler)
         self.lr_hook.register(self)
+        baseline = o.baseline
         if isinstance(baseline, str):
-            baseline = get_baseline(baseline, **(baseline_options or {}))
+            if baseline_options is None:
+                baseline_options = o.baseline_options()
+            baseline = get_baseline(baseline, **baseline_options)
         if not algorithm.uses_baseline:
             # nothing reads it: no frozen copy, held-out set or refresh t-tests to pay for
             baseline = NoBaseline()
@@ -284,28 +227,28 @@ class HybridNetTrainer(Trainer):
         if getattr(baseline, "needs_heldout", False):
             generator = copy.deepcopy(env.generator)
             generator.reseed(step_seed(int(seed), HELDOUT_STREAM))
-            heldout = generator(heldout_size, self.device)
+            heldout = generator(o.heldout_size, self.device)
         baseline.setup(policy, train_env, self.num_samples, heldout)
         self.register_op("batch_process", self._new_step)
         StepTiming().register(self)
         self.advantage = None
         if algorithm.uses_baseline:
             self.advantage = AdvantageHook(
-                baseline, gamma, normalize_advantage, loss.tensor_keys.advantage
+                baseline, o.gamma, o.normalize_advantage, loss.tensor_keys.advantage
             )
             self.advantage.register(self)
         BatchMetrics().register(self)
         LossMetrics().register(self)
         self.validation = None
         if validator is not None:
-            self.validation = ValidationHook(validator, val_every)
+            self.validation = ValidationHook(validator, o.val_every)
             self.validation.register(self)
         #: ``fn(trainer, step, metrics)`` called after every step (append to add one).
         self.callbacks: list[Callable] = list(callbacks or [])
         StepLogger(self.callbacks).register(self)
         StepProgress().register(self)
         if self.is_main:
-            CheckpointHook(checkpoint_every).register(self)
+            CheckpointHook(o.checkpoint_every).register(self)
 
     # -- progress ---------------------------------------------------------------------------
 
