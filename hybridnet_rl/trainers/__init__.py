@@ -1,7 +1,7 @@
 """Training: HybridNetTrainer, a torchrl ``Trainer`` with the paper's losses and baselines.
 
-``HybridNetTrainer(policy, env, ...).fit()`` trains; :func:`build_trainer` does the same from a
-Hydra config (``hybridnet-rl train``).
+``HybridNetTrainer(policy, env, ...).fit()`` trains (its options: :class:`TrainerOptions`);
+:func:`build_trainer` does the same from a Hydra config (``hybridnet-rl train``).
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from hybridnet_rl.trainers.objectives import (
     PolicyGradientLoss,
     SelfImitationLoss,
 )
+from hybridnet_rl.trainers.options import TrainerInputs, TrainerOptions
 from hybridnet_rl.trainers.rollout import RepeatedGenerator, rollout, training_env
 from hybridnet_rl.trainers.trainer import HybridNetTrainer, TrainResult
 from hybridnet_rl.trainers.validation import Validator
@@ -56,6 +57,8 @@ __all__ = [
     "RepeatedGenerator",
     "SelfImitationLoss",
     "TrainResult",
+    "TrainerInputs",
+    "TrainerOptions",
     "TrainingLogger",
     "ValidationHook",
     "Validator",
