@@ -94,6 +94,7 @@ def test_the_trainer_takes_options_or_keywords_not_both(tmp_path):
 def test_print_config_shows_every_option_with_its_value_and_doc(capsys):
     assert main(["train", *CI, "--print-config"]) == 0
     lines = capsys.readouterr().out.splitlines()
+    lines = lines[lines.index("trainer:") : lines.index("logger:")]
     for name in NAMES:
         line = next(line for line in lines if line.startswith(f"  {name}:"))
         assert f"# {TrainerOptions.doc(name)[:20]}" in line, line
@@ -116,7 +117,8 @@ def test_a_run_checks_once_and_reads_its_labels_and_init_checkpoint_once(tmp_pat
     init = checkpoints.save_policy(policy, tmp_path / "init.pt")
     counts = Counter()
     _count_calls(monkeypatch, TrainerOptions, "__post_init__", counts, lambda *a: "options")
-    _count_calls(monkeypatch, schema, "check_targets", counts, lambda *a: "config")
+    top = lambda tree, path="": "config" if not path else "nested"  # noqa: E731 (recursive)
+    _count_calls(monkeypatch, schema, "check_targets", counts, top)
     _count_calls(monkeypatch, LabelSet, "__init__", counts, lambda s, f, *a, **k: Path(f))
     _count_calls(monkeypatch, checkpoints, "read_checkpoint", counts, lambda p: Path(p).resolve())
     argv = [*CI, "algorithm=imitation", f"trainer.labels=[{labels},{labels}]"]
