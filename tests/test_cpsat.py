@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from hybridnet_rl import metrics
+from hybridnet_rl import metrics, outcomes
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import run_method
 from hybridnet_rl.metrics import adjusted_makespan
+from hybridnet_rl.outcomes import classify
 from hybridnet_rl.paper.published import KNOWN_OPTIMUM
 from hybridnet_rl.problem.generator import get_generator
 from hybridnet_rl.problem.io import load_data
@@ -188,7 +189,9 @@ def test_hint_is_the_first_incumbent(hint, makespan, padded):
 def test_cpsat_edf_starts_from_edf(scale, count, hint_edf):
     td = get_generator(scale, seed=3)(count)
     edf = get_solver("edf")(td.clone())
-    hinted = get_solver("cpsat-edf", time_limit=5.0, hint_edf=hint_edf)(td.clone())
+    # a wall-clock budget far above the ~1-3 s these proofs take idle, so a loaded machine
+    # still finishes them (the test is about the hint and the proof, not the speed)
+    hinted = get_solver("cpsat-edf", time_limit=30.0, hint_edf=hint_edf)(td.clone())
     log = hinted["solver_incumbents"]
     edf_res = evaluate_schedule(td, edf["action"])
     ok = edf_res["feasible"]
@@ -201,7 +204,7 @@ def test_cpsat_edf_starts_from_edf(scale, count, hint_edf):
     res = evaluate_schedule(td, hinted["action"])
     assert res["feasible"][ok].all() and (res["makespan"][ok] <= edf_res["makespan"][ok]).all()
     status = hinted["solver_status"]
-    assert (status[ok] == SolverStatus.OPTIMAL).all()  # 5 s proves these small problems
+    assert (status[ok] == SolverStatus.OPTIMAL).all()
     assert torch.equal(res["makespan"][ok], hinted["solver_bound"][ok])
     assert (hinted["solve_time"] >= torch.nan_to_num(log[..., 0], nan=0).amax(-1)).all()
 
@@ -285,10 +288,15 @@ def test_gap_to_bound_and_outcome_counts():
     bound = torch.tensor([100.0, 100.0, 200.0, float("nan")])
     # (110 - 100) / 100, 0, (300 - 200) / 200: the infeasible one counts with the horizon
     assert metrics.gap_to_bound_pct(makespan, feasible, horizon, bound) == pytest.approx(20.0)
-    optimal = torch.tensor([False, True, True, False])
-    unknown = torch.tensor([False, False, False, True])
-    counts = metrics.outcome_counts(feasible, optimal, unknown)
-    assert counts == {"optimal": 1, "feasible_unproven": 1, "infeasible": 1, "unknown": 1}
+    status = torch.tensor([SolverStatus.FEASIBLE, SolverStatus.OPTIMAL, SolverStatus.OPTIMAL, 4])
+    counts = outcomes.count(classify(feasible, status))
+    assert counts == {
+        "optimal": 1,
+        "feasible_unproven": 1,
+        "infeasible": 1,
+        "stalled": 0,
+        "unknown": 1,
+    }
 
 
 def test_deterministic_limit_stops_the_same_way_every_run():
