@@ -1,10 +1,10 @@
 """Training: HybridNetTrainer, a torchrl ``Trainer``, and what it is made of.
 
-``HybridNetTrainer(policy, env, ...).fit()`` trains; :func:`build_trainer` does the same from a
-Hydra config (``hybridnet-rl train``). The package holds the training algorithms
-(:mod:`~hybridnet_rl.trainers.algorithms`, registry :data:`ALGORITHMS`) with their loss modules,
-data sources and baselines, the trainer's hooks, loggers and validation, and the schema and
-builder of its config.
+``HybridNetTrainer(policy, env, ...).fit()`` trains (its options: :class:`TrainerOptions`);
+:func:`build_trainer` does the same from a Hydra config (``hybridnet-rl train``). The package
+holds the training algorithms (:mod:`~hybridnet_rl.trainers.algorithms`, registry
+:data:`ALGORITHMS`) with their loss modules, data sources and baselines, the trainer's options,
+hooks, loggers and validation, and the schema and builder of its config.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from hybridnet_rl.trainers.objectives import (
     PolicyGradientLoss,
     SelfImitationLoss,
 )
+from hybridnet_rl.trainers.options import TrainerInputs, TrainerOptions
 from hybridnet_rl.trainers.rollout import RepeatedGenerator, rollout, training_env
 from hybridnet_rl.trainers.trainer import HybridNetTrainer, TrainResult
 from hybridnet_rl.trainers.validation import Validator
@@ -59,6 +60,8 @@ __all__ = [
     "RepeatedGenerator",
     "SelfImitationLoss",
     "TrainResult",
+    "TrainerInputs",
+    "TrainerOptions",
     "TrainingLogger",
     "ValidationHook",
     "Validator",
