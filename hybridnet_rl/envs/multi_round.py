@@ -13,16 +13,10 @@ from torchrl.envs import EnvBase
 from hybridnet_rl.constants import MAX_DURATION, MIN_DURATION
 from hybridnet_rl.envs.actions import random_schedule
 from hybridnet_rl.envs.render import RENDER_MODES, GanttWindow, check_render_mode, gantt_frame
+from hybridnet_rl.envs.rounds import estimate, first_observation, initial_results, play_round
 from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.problem.generator import ProblemGenerator, get_generator
-from hybridnet_rl.problem.humans import (
-    estimate_durations,
-    expected_durations,
-    problem_duration_range,
-    sample_durations,
-)
-from hybridnet_rl.problem.reward import schedule_reward
-from hybridnet_rl.problem.schedule import evaluate_schedule
+from hybridnet_rl.problem.humans import expected_durations
 
 #: Evaluation results written by every step (and their initial values at reset).
 RESULT_KEYS: tuple[str, ...] = (
@@ -165,7 +159,7 @@ class MultiRoundSchedulingEnv(EnvBase):
         obs["round"] = Bounded(
             0, self.settings.rounds, shape=b, dtype=torch.int64, device=self.device
         )
-        for key, value in self._initial_results(template).items():
+        for key, value in initial_results(template).items():
             obs[key] = leaf(value.shape[1:], value.dtype)
         self.observation_spec = Composite(obs, shape=b, device=self.device)
         high = torch.tensor([n - 1, m - 1], device=self.device).expand(*b, n, 2)
@@ -180,20 +174,6 @@ class MultiRoundSchedulingEnv(EnvBase):
             device=self.device,
         )
 
-    @staticmethod
-    def _initial_results(td: TensorDictBase) -> dict[str, torch.Tensor]:
-        b, n = td["task_mask"].shape
-        dev = td.device
-        return {
-            "makespan": torch.zeros(b, device=dev),
-            "feasible": torch.zeros(b, dtype=torch.bool, device=dev),
-            "num_executed": torch.zeros(b, dtype=torch.int64, device=dev),
-            "failure": torch.zeros(b, dtype=torch.int64, device=dev),
-            "start_time": torch.full((b, n), float("nan"), device=dev),
-            "finish_time": torch.full((b, n), float("nan"), device=dev),
-            "realized_durations": td["durations"].clone(),
-        }
-
     def _set_seed(self, seed: int | None) -> None:
         """Reseed the stochastic draws, the estimator and the problem generator."""
         if seed is None:
@@ -207,16 +187,12 @@ class MultiRoundSchedulingEnv(EnvBase):
             return self.problems.clone()
         return self.generator(self.batch_size[0], self.device)
 
-    def _estimate(self, td: TensorDictBase) -> torch.Tensor:
-        return estimate_durations(td, noise=self.settings.estimator_noise, generator=self.rng)
-
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         out = self._fresh_problems()
         if out["durations"].shape != self.observation_spec["durations"].shape:
             # a mixture generator (hybridnet_rl.problem.mixture) draws another task range or team
             self._make_specs(out)
-        out["estimated_durations"] = self._estimate(out)
-        out.update(self._initial_results(out))
+        out = first_observation(out, self.settings, self.rng)
         mask = None if tensordict is None else tensordict.get("_reset", None)
         if mask is not None and not mask.all():
             keep = ~mask.reshape(self.batch_size)
@@ -232,34 +208,21 @@ class MultiRoundSchedulingEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         td = tensordict
         action = td["action"]
-        durations = td["durations"]
         settings = self.settings
-        if settings.stochastic:
-            clip = problem_duration_range(td, self.duration_range)
-            durations = sample_durations(td, generator=self.rng, clip=clip)
-        result = evaluate_schedule(
-            td,
-            action,
-            semantics=settings.semantics,
-            durations=durations,
-            restrict_same_time=settings.restrict_same_time,
-        )
-        reward = schedule_reward(
-            result, action, td["durations"], td["agent_mask"], settings.infeasible_coef
-        )
+        result = play_round(td, action, settings, self.rng, self.duration_range)
         out = td.select(*self._problem_keys, strict=True)
         if settings.semantics != "reference":
             out["repetitions"] = td["repetitions"] + executed_pairs(
                 action, result["num_executed"], td["repetitions"].shape[-1]
             )
             out["durations"] = expected_durations(out)
-        out["estimated_durations"] = self._estimate(out)
+        out["estimated_durations"] = estimate(out, settings, self.rng)
         out["round"] = td["round"] + 1
         out.update(result.select(*RESULT_KEYS))
-        out["realized_durations"] = durations
+        out["realized_durations"] = result["realized_durations"]
         out["num_executed"] = out["num_executed"].long()
         done = (out["round"] >= settings.rounds).unsqueeze(-1)
-        out["reward"] = reward.unsqueeze(-1)
+        out["reward"] = result["reward"].unsqueeze(-1)
         out["done"] = done
         out["terminated"] = done.clone()
         self._shown = (out, action)

@@ -10,6 +10,7 @@ from hybridnet_rl.trainers.algorithms import (
     ALGORITHMS,
     OBJECTIVES,
     Algorithm,
+    DataRequest,
     get_algorithm,
     register_algorithm,
 )
@@ -22,9 +23,9 @@ from hybridnet_rl.trainers.baselines import (
     NoBaseline,
     get_baseline,
 )
-from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
+from hybridnet_rl.trainers.collector import EpisodeCollector, StepCollector, step_seed
 from hybridnet_rl.trainers.hooks import AdvantageHook, ValidationHook
-from hybridnet_rl.trainers.imitation import LabelPolicy, LabelSampler
+from hybridnet_rl.trainers.imitation import LabelCollector, LabelSampler
 from hybridnet_rl.trainers.loggers import TrainingLogger
 from hybridnet_rl.trainers.losses import discounted_returns, normalize_advantage, reinforce_loss
 from hybridnet_rl.trainers.objectives import (
@@ -45,16 +46,18 @@ __all__ = [
     "Baseline",
     "BatchMeanBaseline",
     "BestOfKBaseline",
+    "DataRequest",
     "EpisodeCollector",
     "GreedyRolloutBaseline",
     "HybridNetTrainer",
     "ImitationLoss",
-    "LabelPolicy",
+    "LabelCollector",
     "LabelSampler",
     "NoBaseline",
     "PolicyGradientLoss",
     "RepeatedGenerator",
     "SelfImitationLoss",
+    "StepCollector",
     "TrainResult",
     "TrainingLogger",
     "ValidationHook",

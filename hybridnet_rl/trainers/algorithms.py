@@ -1,8 +1,11 @@
 """Training algorithms as classes: each owns its loss, whether it subtracts a baseline, and where
-its episodes come from (fresh problems or a label set). Found by name in :data:`ALGORITHMS`.
+its batches come from (episodes of fresh problems or a label set). Found by name in
+:data:`ALGORITHMS`.
 
-``HybridNetTrainer`` asks the algorithm named by ``trainer.objective`` for its data source
-(:meth:`Algorithm.data`) and its loss module (:meth:`Algorithm.loss`), and sets up a baseline and
+``HybridNetTrainer`` asks the algorithm named by ``trainer.objective`` for its loss module
+(:meth:`Algorithm.loss`) and its data source (:meth:`Algorithm.data`: a
+:class:`~hybridnet_rl.trainers.collector.StepCollector` that yields one batch per step), and
+sets up a baseline and
 the advantage hook only where :attr:`Algorithm.uses_baseline` says so; it has no branch of its own
 per algorithm. A new algorithm is a subclass decorated with :func:`register_algorithm` (see
 ``docs/extending.md``).
@@ -20,20 +23,42 @@ import torch
 from torchrl.objectives import LossModule
 
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
-from hybridnet_rl.trainers.imitation import LabelPolicy, LabelSampler
+from hybridnet_rl.trainers.collector import EpisodeCollector, StepCollector
+from hybridnet_rl.trainers.imitation import LabelCollector
 from hybridnet_rl.trainers.objectives import ImitationLoss, PolicyGradientLoss, SelfImitationLoss
 from hybridnet_rl.trainers.rollout import training_env
 from hybridnet_rl.trainers.search_target import NLL_GAP_KEY, SearchTarget
 
 
 @dataclass
-class TrainingData:
-    """Where a step's episodes come from: the env the collector resets, the policy it rolls out
-    and the episodes per problem."""
+class DataRequest:
+    """What an algorithm's data source is built from (the trainer's settings).
+
+    Attributes:
+        env: the trainer's env (settings, problem generator).
+        policy: the policy being trained.
+        num_problems: problems per block.
+        num_samples: ``K``, sampled episodes per problem.
+        steps: batches in total.
+        seed: seed of every step's randomness.
+        device: where the batches live.
+        labels: ``trainer.labels`` (``None``: none).
+        grad: the loss needs the rollout's graph (``needs_rollout_grad``).
+        blocks: blocks per batch.
+        first_block: index of the first block (a data-parallel rank's offset).
+    """
 
     env: MultiRoundSchedulingEnv
-    policy: Callable
-    samples: int
+    policy: torch.nn.Module
+    num_problems: int
+    num_samples: int
+    steps: int
+    seed: int
+    device: torch.device
+    labels: str | Path | list | None = None
+    grad: bool = True
+    blocks: int = 1
+    first_block: int = 0
 
 
 @dataclass
@@ -73,17 +98,20 @@ class Algorithm(abc.ABC):
     reads_labels: ClassVar[bool] = False
     searches: ClassVar[bool] = False
 
-    def data(
-        self,
-        env: MultiRoundSchedulingEnv,
-        policy: torch.nn.Module,
-        batch: int,
-        num_samples: int,
-        device: torch.device,
-        labels: str | Path | list | None,
-    ) -> TrainingData:
-        """``num_samples`` sampled episodes of ``batch`` fresh problems of ``env``'s generator."""
-        return TrainingData(training_env(env, batch, num_samples, device), policy, num_samples)
+    def data(self, request: DataRequest) -> StepCollector:
+        """The batches of every step: ``num_samples`` episodes sampled by the policy of
+        ``num_problems`` fresh problems of the env's generator per block."""
+        env = training_env(request.env, request.num_problems, request.num_samples, request.device)
+        return EpisodeCollector(
+            env,
+            request.policy,
+            request.num_samples,
+            request.steps,
+            request.seed,
+            grad=request.grad,
+            blocks=request.blocks,
+            first_block=request.first_block,
+        )
 
     @abc.abstractmethod
     def loss(self, policy: torch.nn.Module, context: LossContext) -> LossModule:
@@ -162,16 +190,23 @@ class SelfImitation(Algorithm):
 
 @register_algorithm
 class Imitation(Algorithm):
-    """Fit the CP-SAT schedules of ``trainer.labels`` (:class:`ImitationLoss`): each step draws
-    ``num_problems`` labelled problems and plays their labels for one round."""
+    """Fit the CP-SAT schedules of ``trainer.labels`` (:class:`ImitationLoss`): each block
+    draws ``num_problems`` labelled problems, scored with their labels for one round
+    (:class:`~hybridnet_rl.trainers.imitation.LabelCollector`)."""
 
     name = "imitation"
     reads_labels = True
 
-    def data(self, env, policy, batch, num_samples, device, labels):
-        source = LabelSampler(labels)
-        return TrainingData(
-            training_env(env, batch, 1, device, generator=source, rounds=1), LabelPolicy(), 1
+    def data(self, request):
+        return LabelCollector(
+            request.labels,
+            request.env,
+            request.num_problems,
+            request.steps,
+            request.seed,
+            request.device,
+            request.blocks,
+            request.first_block,
         )
 
     def loss(self, policy, context):

@@ -1,15 +1,16 @@
-"""The data source of ``trainer.objective=imitation``: labelled problems instead of fresh ones.
+"""The data source of ``trainer.objective=imitation``: labelled problems with their labels.
 
-:class:`LabelSampler` follows the problem-generator protocol of
-:class:`~hybridnet_rl.envs.MultiRoundSchedulingEnv` (``__call__``, ``batch``, ``reseed``,
-``duration_range``), so the trainer's collector, seeding and resume work unchanged: each reset
-draws labelled problems (those where CP-SAT found a schedule) at random, with the labelled
-schedule as one more problem key, ``schedule``. Several label sets (a size and team
+:class:`LabelSampler` draws labelled problems (those where CP-SAT found a schedule) at random,
+with the labelled schedule as one more key, ``schedule``. Several label sets (a size and team
 curriculum of labels) take turns by step: each reseed picks one set, uniformly from a stream of
 its own, and the batch comes from it alone, because a batch is padded to one task count and team
-(see :mod:`hybridnet_rl.problem.mixture`). :class:`LabelPolicy` is what the collector
-rolls out: it plays that schedule, so the batch's reward, feasibility and makespan are the
-labels' own, and :class:`~hybridnet_rl.trainers.objectives.ImitationLoss` fits the policy to it.
+(see :mod:`hybridnet_rl.problem.mixture`).
+
+:class:`LabelCollector` is the :class:`~hybridnet_rl.trainers.collector.StepCollector` of
+imitation: each block draws its problems, builds their first observation and scores their labels
+for one round with the env's own round (:mod:`hybridnet_rl.envs.rounds`, seeded as the env
+would be), so the batch holds the labels as ``action`` with their reward, feasibility and
+makespan; :class:`~hybridnet_rl.trainers.objectives.ImitationLoss` fits the policy to it.
 """
 
 from __future__ import annotations
@@ -21,7 +22,10 @@ import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 
+from hybridnet_rl.envs import RESULT_KEYS, MultiRoundSchedulingEnv
+from hybridnet_rl.envs.rounds import first_observation, play_round
 from hybridnet_rl.labels import LABEL_KEYS, LabelError, LabelSet
+from hybridnet_rl.trainers.collector import StepCollector
 
 #: The label key that travels with the problems (the others stay in the label set).
 SCHEDULE_KEY = "schedule"
@@ -37,7 +41,7 @@ class LabelSampler:
     """Draws problems of one or more label sets that have a schedule, ``schedule`` included.
 
     A batch is drawn without replacement when the set is large enough, else with
-    replacement; the draws follow :meth:`reseed` (the collector reseeds every step). With
+    replacement; the draws follow :meth:`reseed` (the collector reseeds every block). With
     several sets, each reseed also picks the set of the step (uniformly), and :meth:`select`
     pins it so that every block of a data-parallel step draws from the same set.
 
@@ -107,16 +111,60 @@ class LabelSampler:
             pick = torch.randint(count, (batch_size,), generator=self.rng)
         return self.labels.gather(rows[pick]).select(*self.keys).to(device)
 
-    def batch(self, specs: list, device: torch.device | str = "cpu") -> TensorDict:
-        """The empty batch (the env's template); a label set draws only its own problems."""
-        if specs:
-            raise ValueError("a label set holds its own problems; it batches no others")
-        return self.labels.gather(self.rows[self.current][:0]).select(*self.keys).to(device)
 
+class LabelCollector(StepCollector):
+    """Yields ``[blocks * B, 1]`` batches of labelled problems, their labels as ``action``.
 
-class LabelPolicy:
-    """Plays each problem's labelled ``schedule`` (the imitation collector's rollout policy)."""
+    Each block reseeds the sampler and the env's stream with the block's seed (as
+    :class:`~hybridnet_rl.trainers.collector.EpisodeCollector` reseeds its env), draws ``B``
+    labelled problems from the step's label set, builds their first observation (the estimator
+    draws from that stream) and plays the labels for one round under ``env``'s settings
+    (stochastic draws from the same stream). ``("next", ...)`` holds the round's results
+    (:data:`~hybridnet_rl.envs.RESULT_KEYS`) and its ``reward``.
 
-    def __call__(self, td: TensorDictBase, **kwargs) -> TensorDictBase:
-        td["action"] = td[SCHEDULE_KEY].clone()
-        return td
+    Args:
+        labels: a label folder or set, or a list of them (:class:`LabelSampler`).
+        env: the run's env: its settings and duration range.
+        num_problems: ``B``, labelled problems per block.
+        steps: batches in total.
+        seed: seed of every batch's draws.
+        device: where the batch lives.
+        blocks: blocks of ``B`` problems per batch.
+        first_block: index of the first block (a data-parallel rank's offset).
+    """
+
+    def __init__(
+        self,
+        labels: LabelSet | str | Path | Sequence[LabelSet | str | Path],
+        env: MultiRoundSchedulingEnv,
+        num_problems: int,
+        steps: int,
+        seed: int = 0,
+        device: torch.device | str = "cpu",
+        blocks: int = 1,
+        first_block: int = 0,
+    ) -> None:
+        super().__init__(num_problems, 1, 1, steps, seed, blocks, first_block)
+        self.sampler = LabelSampler(labels)
+        self.num_problems = int(num_problems)
+        self.settings = env.settings
+        self.duration_range = env.duration_range
+        self.device = torch.device(device)
+        # the env's stream of estimator and stochastic draws (a CPU generator, as the env's)
+        self.rng = torch.Generator()
+
+    def block(self, seed: int, of_step: int) -> tuple[TensorDictBase, TensorDictBase]:
+        self.rng.manual_seed(seed)
+        self.sampler.reseed(seed)
+        # several label sets: every block of the step draws from one
+        self.sampler.select(of_step)
+        problems = self.sampler(self.num_problems, self.device)
+        action = problems.pop(SCHEDULE_KEY)
+        reset = first_observation(problems, self.settings, self.rng)
+        result = play_round(reset, action, self.settings, self.rng, self.duration_range)
+        after = result.select(*RESULT_KEYS)
+        after["reward"] = result["reward"].unsqueeze(-1)
+        batch = reset.clone(recurse=False)
+        batch["action"] = action
+        batch["next"] = after
+        return reset, batch.unsqueeze(1)

@@ -53,9 +53,14 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.policies import SchedulingPolicy
 from hybridnet_rl.trainers import distributed
-from hybridnet_rl.trainers.algorithms import LossContext, get_algorithm, labelled_objectives
+from hybridnet_rl.trainers.algorithms import (
+    DataRequest,
+    LossContext,
+    get_algorithm,
+    labelled_objectives,
+)
 from hybridnet_rl.trainers.baselines import Baseline, NoBaseline, get_baseline
-from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
+from hybridnet_rl.trainers.collector import step_seed
 from hybridnet_rl.trainers.hooks import (
     AdvantageHook,
     BatchMetrics,
@@ -231,24 +236,26 @@ class HybridNetTrainer(Trainer):
             )
         if search is not None and not algorithm.searches:
             raise ValueError(f"search improves self_imitation targets only, not {objective!r}")
-        data = algorithm.data(
-            env, policy, num_problems // num_blocks, num_samples, self.device, labels
-        )
-        train_env = data.env
         context = LossContext(
             env, gamma, num_samples, entropy_coef, search, lambda: collector.seed_of_step
         )
         loss = algorithm.loss(policy, context)
-        collector = EpisodeCollector(
-            train_env,
-            data.policy,
-            data.samples,
-            steps,
-            seed,
-            grad=loss.needs_rollout_grad,
-            blocks=num_blocks,
-            first_block=distributed.rank() * num_blocks,
+        collector = algorithm.data(
+            DataRequest(
+                env,
+                policy,
+                num_problems // num_blocks,
+                num_samples,
+                steps,
+                seed,
+                self.device,
+                labels,
+                grad=loss.needs_rollout_grad,
+                blocks=num_blocks,
+                first_block=distributed.rank() * num_blocks,
+            )
         )
+        train_env = collector.env
         stepper = (
             distributed.AllReduceOptimizationStepper()
             if distributed.world_size() > 1
