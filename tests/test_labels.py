@@ -208,7 +208,8 @@ def test_sampler_draws_only_problems_with_a_schedule(label_dir):
     sampler.reseed(3)
     assert torch.equal(sampler(4)["problem_index"], first["problem_index"])
     assert len(sampler(50)) == 50  # more than the set: drawn with replacement
-    assert set(sampler.batch([]).keys()) == set(first.keys())
+    problem_keys = set(LabelSet(label_dir).chunks[0].keys()) - set(LABEL_KEYS)
+    assert set(first.keys()) == problem_keys | {"schedule"}  # the other label keys stay behind
 
 
 @pytest.fixture(scope="module")
@@ -227,7 +228,7 @@ def test_sampler_takes_turns_over_label_sets(label_dir, other_label_dir):
         sampler.reseed(seed)
         batch = sampler(3)
         width = batch["durations"].shape[-2]
-        assert width == sampler.batch([])["durations"].shape[-2]  # one set per batch
+        assert width == sampler.labels.chunks[0]["durations"].shape[-2]  # one set per batch
         widths.add(width)
     assert widths == {7, 4}  # both sets are drawn
     sampler.reseed(5)
@@ -267,7 +268,7 @@ def test_imitation_recipe_smoke_run(label_dir, tmp_path):
     assert result.step == 3 and not result.interrupted
     steps = [row for row in result.history if "train/loss" in row]
     assert len(steps) == 3
-    # the collector plays the labels: CP-SAT's schedules are feasible in the env
+    # the batch scores the labels as the env would: CP-SAT's schedules are feasible
     assert all(row["train/feasibility_pct"] == 100.0 for row in steps)
     assert all(row["train/nll_per_pair"] > 0 for row in steps)
     assert (tmp_path / "run" / "policy.pt").is_file()

@@ -53,23 +53,18 @@ def training_env(
     num_problems: int,
     num_samples: int,
     device: torch.device | str | None = None,
-    generator=None,
-    rounds: int | None = None,
 ) -> MultiRoundSchedulingEnv:
-    """An env like ``env`` drawing ``num_problems`` fresh problems per reset, each ``K`` times
-    (on ``device``, default ``env``'s), from ``generator`` (default ``env``'s), with
-    ``rounds`` rounds per episode (default ``env``'s)."""
-    generator = env.generator if generator is None else generator
-    settings = env.settings if rounds is None else env.settings.replace(rounds=rounds)
-    if generator is None:
+    """An env like ``env`` drawing ``num_problems`` fresh problems of its generator per reset,
+    each ``K`` times (on ``device``, default ``env``'s)."""
+    if env.generator is None:
         raise ValueError(
             "training needs an environment with a problem generator (fresh problems every "
             "step), not a fixed problem batch"
         )
     return MultiRoundSchedulingEnv(
-        generator=RepeatedGenerator(generator, num_samples),
+        generator=RepeatedGenerator(env.generator, num_samples),
         batch_size=num_problems * num_samples,
-        settings=settings,
+        settings=env.settings,
         duration_range=env.duration_range,
         device=env.device if device is None else device,
     )
