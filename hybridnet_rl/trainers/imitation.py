@@ -145,7 +145,8 @@ class LabelCollector(StepCollector):
         first_block: int = 0,
     ) -> None:
         super().__init__(num_problems, 1, 1, steps, seed, blocks, first_block)
-        self.sampler = LabelSampler(labels)
+        # reseeded by every block; seeded here so that building it draws nothing from torch
+        self.sampler = LabelSampler(labels, seed)
         self.num_problems = int(num_problems)
         self.settings = env.settings
         self.duration_range = env.duration_range
