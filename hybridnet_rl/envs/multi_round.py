@@ -1,4 +1,6 @@
-"""Multi-round scheduling environment (TorchRL ``EnvBase``, batched)."""
+"""Multi-round scheduling environment (TorchRL ``EnvBase``, batched): its specs, its state
+across rounds (repetitions, learning curves, the round count) and rendering; one round's
+observation and scoring are :mod:`hybridnet_rl.envs.rounds`."""
 
 from __future__ import annotations
 
@@ -49,7 +51,9 @@ class MultiRoundSchedulingEnv(EnvBase):
     in
     the penalty term) and the results; adds one repetition for every executed (task, agent) pair;
     moves human ``durations`` along their learning curves; redraws the estimates; and increments
-    ``round``. The episode is done after ``settings.rounds`` steps.
+    ``round``. The episode is done after ``settings.rounds`` steps. The round itself (the
+    stochastic draw, the evaluation and the reward) is
+    :func:`~hybridnet_rl.envs.rounds.play_round`.
 
     Under ``settings.semantics == "reference"`` the environment behaves as the reference code
     actually ran (docs/reference-semantics.md §3.6): repetitions are never recorded, so human
