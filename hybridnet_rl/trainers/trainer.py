@@ -51,9 +51,9 @@ from hybridnet_rl.device import resolve_device
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.policies import SchedulingPolicy
 from hybridnet_rl.trainers import distributed
-from hybridnet_rl.trainers.algorithms import LossContext, get_algorithm
+from hybridnet_rl.trainers.algorithms import DataRequest, LossContext, get_algorithm
 from hybridnet_rl.trainers.baselines import NoBaseline, get_baseline
-from hybridnet_rl.trainers.collector import EpisodeCollector, step_seed
+from hybridnet_rl.trainers.collector import step_seed
 from hybridnet_rl.trainers.hooks import (
     AdvantageHook,
     BatchMetrics,
@@ -171,24 +171,26 @@ class HybridNetTrainer(Trainer):
             self.init = provenance(state, path)
         distributed.broadcast_parameters(policy)
         blocks, samples = o.num_blocks, o.num_samples
-        data = algorithm.data(
-            env, policy, o.num_problems // blocks, samples, self.device, inputs.labels
-        )
-        train_env = data.env
         context = LossContext(
             env, o.gamma, samples, o.entropy_coef, o.search, lambda: collector.seed_of_step
         )
         loss = algorithm.loss(policy, context)
-        collector = EpisodeCollector(
-            train_env,
-            data.policy,
-            data.samples,
-            o.steps,
-            seed,
-            grad=loss.needs_rollout_grad,
-            blocks=blocks,
-            first_block=distributed.rank() * blocks,
+        collector = algorithm.data(
+            DataRequest(
+                env,
+                policy,
+                o.num_problems // blocks,
+                samples,
+                o.steps,
+                seed,
+                self.device,
+                inputs.labels,
+                grad=loss.needs_rollout_grad,
+                blocks=blocks,
+                first_block=distributed.rank() * blocks,
+            )
         )
+        train_env = collector.env
         stepper = (
             distributed.AllReduceOptimizationStepper()
             if distributed.world_size() > 1
