@@ -437,3 +437,18 @@ def test_progress_bar_counts_optimizer_steps(tmp_path):
     assert trainer.collector.frames_per_batch > 3  # frames and steps would read differently
     trainer.fit()
     assert (trainer._pbar.total, trainer._pbar.n, trainer._pbar.unit) == (3, 3, "step")
+
+
+def test_an_algorithm_whose_loss_reads_an_advantage_needs_a_baseline(tmp_path):
+    from hybridnet_rl.trainers.algorithms import ALGORITHMS, Reinforce, register_algorithm
+
+    @register_algorithm
+    class NoAdvantage(Reinforce):
+        name = "scratch_no_advantage"
+        uses_baseline = False
+
+    try:
+        with pytest.raises(ValueError, match="reads 'advantage', which only a baseline writes"):
+            tiny_trainer(tmp_path, objective="scratch_no_advantage")
+    finally:
+        ALGORITHMS.pop("scratch_no_advantage")

@@ -218,7 +218,6 @@ class ValidationHook(TrainerHookBase):
         self.trainer = trainer
         trainer.register_op("setup", self.at_start)
         trainer.register_op("post_steps_log", self)
-        trainer.register_module(name, self)
 
 
 class StepLogger(_StatelessHook):

@@ -1,13 +1,16 @@
-"""HybridNetTrainer: REINFORCE (self-imitation, imitation of labels) on torchrl's ``Trainer``.
+"""HybridNetTrainer: one training loop for every training algorithm, on torchrl's ``Trainer``.
 
-Each step the :class:`~hybridnet_rl.trainers.collector.EpisodeCollector` draws
-``num_problems`` fresh problems and rolls out ``num_samples`` episodes of ``rounds`` schedules
-for each (``imitation``: ``num_problems`` labelled problems, one round playing their labels);
-the baseline hook writes the advantage; the loss module of the training algorithm
-(:data:`~hybridnet_rl.trainers.algorithms.ALGORITHMS`, named by ``objective``) returns
-``loss_*`` entries that torchrl's ``DefaultOptimizationStepper`` backpropagates, clips and
-applies (Adam); torchrl's ``LRSchedulerHook`` decays the lr; validation, logging and
-checkpoints are hooks (:mod:`hybridnet_rl.trainers.hooks`).
+The algorithm named by ``trainer.objective`` (:mod:`hybridnet_rl.trainers.algorithms`) gives
+the step's data source and its loss module: REINFORCE-style algorithms roll out
+``num_samples`` episodes of ``rounds`` schedules on ``num_problems`` fresh problems per step
+(:class:`~hybridnet_rl.trainers.collector.EpisodeCollector`), imitation draws ``num_problems``
+labelled problems and scores their labels for one round
+(:class:`~hybridnet_rl.trainers.imitation.LabelCollector`). Where the algorithm uses one, the
+baseline hook writes the advantage; the loss module returns ``loss_*`` entries that torchrl's
+``DefaultOptimizationStepper`` backpropagates, clips and applies (Adam); torchrl's
+``LRSchedulerHook`` decays the lr; validation, logging and checkpoints are hooks
+(:mod:`hybridnet_rl.trainers.hooks`). The options are one
+:class:`~hybridnet_rl.trainers.options.TrainerOptions`, checked once.
 
 Every step's randomness (problems, stochastic draws, sampling) is seeded from ``(seed, step)``,
 so a resumed run repeats an uninterrupted one step for step. SIGINT/SIGTERM stop the loop after
@@ -175,6 +178,12 @@ class HybridNetTrainer(Trainer):
             env, o.gamma, samples, o.entropy_coef, o.search, lambda: collector.seed_of_step
         )
         loss = algorithm.loss(policy, context)
+        reads = getattr(getattr(loss, "tensor_keys", None), "advantage", None)
+        if reads is not None and not algorithm.uses_baseline:
+            raise ValueError(
+                f"algorithm {algorithm.name!r}: its loss reads {reads!r}, which only a baseline "
+                "writes; set uses_baseline = True on the class"
+            )
         collector = algorithm.data(
             DataRequest(
                 env,
