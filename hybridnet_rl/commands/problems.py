@@ -34,9 +34,10 @@ def add_problem_arguments(parser: argparse.ArgumentParser, required: bool = True
     source.add_argument(
         "--generate",
         metavar="SCALE:COUNT[:SEED]",
-        help=f"generate COUNT problems of a preset ({', '.join(PRESETS)}) or of the training "
-        f"mixture ({', '.join(MIXTURES)}: a task range and team drawn per problem), seed 0 by "
-        "default",
+        help=f"generate COUNT problems of a preset ({', '.join(PRESETS)}), of the training "
+        f"mixture ({', '.join(MIXTURES)}: a task range and team drawn per problem)"
+        + "".join(f" or of {name}" for name in GENERATED if name not in (*PRESETS, *MIXTURES))
+        + ", seed 0 by default",
     )
     parser.add_argument("--limit", type=int, default=None, help="use only the first N problems")
     add_team_arguments(parser)
