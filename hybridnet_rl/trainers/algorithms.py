@@ -1,14 +1,12 @@
-"""Training algorithms as classes: each owns its loss, whether it subtracts a baseline, and where
-its batches come from (episodes of fresh problems or a label set). Found by name in
-:data:`ALGORITHMS`.
+"""Training algorithms as classes: each owns its loss, its baseline, and where its batches come
+from (episodes of fresh problems or a label set). Found by name in :data:`ALGORITHMS`.
 
 ``HybridNetTrainer`` asks the algorithm named by ``trainer.objective`` for its loss module
-(:meth:`Algorithm.loss`) and its data source (:meth:`Algorithm.data`: a
-:class:`~hybridnet_rl.trainers.collector.StepCollector` that yields one batch per step), and
-sets up a baseline and
-the advantage hook only where :attr:`Algorithm.uses_baseline` says so; it has no branch of its own
-per algorithm. A new algorithm is a subclass decorated with :func:`register_algorithm` (see
-``docs/extending.md``).
+(:meth:`Algorithm.loss`), its data source (:meth:`Algorithm.data`: a
+:class:`~hybridnet_rl.trainers.collector.StepCollector` that yields one batch per step) and its
+baseline (:meth:`Algorithm.baseline`), and registers the advantage hook only where
+:attr:`Algorithm.uses_baseline` says so; it has no branch of its own per algorithm. A new
+algorithm is a subclass decorated with :func:`register_algorithm` (see ``docs/extending.md``).
 """
 
 from __future__ import annotations
@@ -23,6 +21,7 @@ import torch
 from torchrl.objectives import LossModule
 
 from hybridnet_rl.envs import MultiRoundSchedulingEnv
+from hybridnet_rl.trainers.baselines import Baseline, NoBaseline, get_baseline
 from hybridnet_rl.trainers.collector import EpisodeCollector, StepCollector
 from hybridnet_rl.trainers.imitation import LabelCollector
 from hybridnet_rl.trainers.objectives import ImitationLoss, PolicyGradientLoss, SelfImitationLoss
@@ -83,7 +82,7 @@ class LossContext:
 
 
 class Algorithm(abc.ABC):
-    """A training algorithm: a loss, a data source and whether a baseline applies.
+    """A training algorithm: its loss, its data source and its baseline.
 
     Class attributes:
         name: the ``trainer.objective`` that selects it.
@@ -112,6 +111,16 @@ class Algorithm(abc.ABC):
             blocks=request.blocks,
             first_block=request.first_block,
         )
+
+    def baseline(self, requested: str | Baseline, options: dict) -> Baseline:
+        """The baseline of the run: ``requested`` (a name of
+        :data:`~hybridnet_rl.trainers.baselines.BASELINES` built with ``options``, or an
+        instance) where :attr:`uses_baseline`, else
+        :class:`~hybridnet_rl.trainers.baselines.NoBaseline` (nothing reads an advantage, so
+        no frozen copy, held-out set or refresh t-test is paid for)."""
+        if not self.uses_baseline:
+            return NoBaseline()
+        return get_baseline(requested, **options) if isinstance(requested, str) else requested
 
     @abc.abstractmethod
     def loss(self, policy: torch.nn.Module, context: LossContext) -> LossModule:

@@ -55,7 +55,6 @@ from hybridnet_rl.envs import MultiRoundSchedulingEnv
 from hybridnet_rl.policies import SchedulingPolicy
 from hybridnet_rl.trainers import distributed
 from hybridnet_rl.trainers.algorithms import DataRequest, LossContext, get_algorithm
-from hybridnet_rl.trainers.baselines import NoBaseline, get_baseline
 from hybridnet_rl.trainers.collector import step_seed
 from hybridnet_rl.trainers.hooks import (
     AdvantageHook,
@@ -225,14 +224,9 @@ class HybridNetTrainer(Trainer):
         )
         self.lr_hook = LRSchedulerHook(self.scheduler)
         self.lr_hook.register(self)
-        baseline = o.baseline
-        if isinstance(baseline, str):
-            if baseline_options is None:
-                baseline_options = o.baseline_options()
-            baseline = get_baseline(baseline, **baseline_options)
-        if not algorithm.uses_baseline:
-            # nothing reads it: no frozen copy, held-out set or refresh t-tests to pay for
-            baseline = NoBaseline()
+        if baseline_options is None and isinstance(o.baseline, str):
+            baseline_options = o.baseline_options()
+        baseline = algorithm.baseline(o.baseline, baseline_options or {})
         self.baseline = baseline
         heldout = None
         if getattr(baseline, "needs_heldout", False):
