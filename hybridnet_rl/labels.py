@@ -341,7 +341,7 @@ def _write_label_set(
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
         pool = context.Pool(workers, initializer=_init_worker, initargs=(config,))
         results: Iterable = pool.imap(_label_in_worker, indices)
-    else:
+    elif ray is None:  # with ray, the cluster's tasks build their own labellers
         results = map(_Labeller(config), indices)
     done = config.num - sum(len(config.chunk_indices(c)) for c in missing)
     bar = tqdm(

@@ -15,14 +15,13 @@ validation adjusted makespan), both usable as ``solve --checkpoint``.
 from __future__ import annotations
 
 import argparse
-import os
 import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hybridnet_rl.configs import GROUPS
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.fileio import acquire_lock
+from hybridnet_rl.fileio import acquire_lock, write_atomically
 from hybridnet_rl.limits import check_references
 
 if TYPE_CHECKING:  # Hydra, torch and the trainer are imported where they run (fast --help)
@@ -129,8 +128,6 @@ def _save_yaml(cfg: DictConfig, path: Path) -> None:
     """Write ``config.yaml`` atomically (a kill leaves the previous one)."""
     from omegaconf import OmegaConf
 
-    from hybridnet_rl.checkpoints import write_atomically
-
     text = OmegaConf.to_yaml(cfg, resolve=True).encode()
     write_atomically(path, lambda handle: handle.write(text))
 
@@ -174,6 +171,7 @@ def launch(
 
     from hybridnet_rl.trainers.build import prechecked, run_name
     from hybridnet_rl.trainers.config import entry_config
+    from hybridnet_rl.trainers.distributed import launch_rank
     from hybridnet_rl.trainers.schema import check_config
 
     try:
@@ -192,7 +190,7 @@ def launch(
         return 0
     out_dir = Path(cfg.out_dir)
     # held until this process ends: a second run on the folder is refused, not interleaved
-    lock = acquire_lock(out_dir, "run folder") if _is_rank_zero() else None
+    lock = acquire_lock(out_dir, "run folder") if launch_rank() == 0 else None
     refuse_a_used_folder(out_dir, resume)
     check_references(cfg)
     extra = {"resume": str(resume), "wandb_id": wandb_id} if resume is not None else {}
@@ -247,12 +245,9 @@ def refuse_a_used_folder(out_dir: Path, resume: Path | None) -> None:
     Raises:
         UserError: ``out_dir`` holds a run and ``resume`` is None.
     """
-    if not _is_rank_zero() or resume is not None:
+    from hybridnet_rl.trainers.distributed import launch_rank
+
+    if launch_rank() != 0 or resume is not None:
         return
     if any((out_dir / name).exists() for name in RUN_FILES):
         raise UserError(f"{out_dir} already holds a run; pass --resume {out_dir} to continue it")
-
-
-def _is_rank_zero() -> bool:
-    """True outside torchrun and on its rank 0 (the rank that writes the run folder)."""
-    return os.environ.get("RANK", "0") == "0"

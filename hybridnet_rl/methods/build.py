@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.checkpoints import default_checkpoint, load_policy, resolve_checkpoint
+from hybridnet_rl.checkpoints import default_checkpoint, load_policy
 from hybridnet_rl.constants import SCENARIO_SCALE
 from hybridnet_rl.envs.settings import RunSettings
 from hybridnet_rl.methods.learning import LearningAwareSolver
@@ -137,7 +137,7 @@ def build_method(
             warnings.warn(f"{name}: no --checkpoint given, using an untrained policy", stacklevel=2)
             policy = POLICIES[name]()
         else:
-            policy = load_policy(resolve_checkpoint(checkpoint), policy=name)
+            policy = load_policy(checkpoint, policy=name)
         options = {k: kind(given[k]) for k, kind in POLICY_OPTIONS.items() if k in given}
         return PolicyMethod(policy, settings, decode=decode, samples=samples, **options)
     check_method_name(name)

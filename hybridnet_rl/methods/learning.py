@@ -39,7 +39,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.checkpoints import default_checkpoint, load_policy, resolve_checkpoint
+from hybridnet_rl.checkpoints import default_checkpoint, load_policy
 from hybridnet_rl.envs.multi_round import executed_pairs
 from hybridnet_rl.metrics import execution_value
 from hybridnet_rl.policies.graph import OBS_KEYS
@@ -150,7 +150,7 @@ class LearningAwareSolver(Solver):
         if any(r < 1 for r in self.practice) or len(self.practice) >= samples:
             raise ValueError(f"practice levels must be >= 1 and fewer than samples, got {practice}")
         self.checkpoint = str(checkpoint or default_checkpoint(self.name) or "hybridnet")
-        self.policy = load_policy(resolve_checkpoint(self.checkpoint), policy="hybridnet").eval()
+        self.policy = load_policy(self.checkpoint, policy="hybridnet").eval()
         self.generator = torch.Generator().manual_seed(self.seed)
 
     @torch.no_grad()

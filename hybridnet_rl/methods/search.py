@@ -34,7 +34,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from hybridnet_rl.checkpoints import default_checkpoint, load_policy, resolve_checkpoint
+from hybridnet_rl.checkpoints import default_checkpoint, load_policy
 from hybridnet_rl.outcomes import SolverStatus, found_schedule
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver
@@ -118,7 +118,7 @@ class PolicySearchSolver(Solver):
         self.checkpoint = str(checkpoint)
         self.policy = None
         if samples:
-            self.policy = load_policy(resolve_checkpoint(self.checkpoint), policy="hybridnet")
+            self.policy = load_policy(self.checkpoint, policy="hybridnet")
             self.policy.eval()
         self.use_local_search = local_search
         self.use_cpsat = cpsat

@@ -19,8 +19,8 @@ from pathlib import Path
 
 from torchrl.record.loggers import CSVLogger, Logger, WandbLogger
 
-from hybridnet_rl.checkpoints import write_atomically
 from hybridnet_rl.curves import METRICS_FILE, METRICS_HEADER
+from hybridnet_rl.fileio import write_atomically
 
 LOGGER_BACKENDS: tuple[str, ...] = ("csv", "wandb")
 

@@ -30,7 +30,7 @@ from hybridnet_rl.trainers.baselines import BASELINES
 from hybridnet_rl.trainers.loggers import LOGGER_BACKENDS
 from hybridnet_rl.trainers.options import TrainerInputs, TrainerOptions
 from hybridnet_rl.trainers.validation import Validator
-from hybridnet_rl.value_rules import POLICY_RULES, ConfigError
+from hybridnet_rl.value_rules import POLICY_RULES, ConfigError, flag
 from hybridnet_rl.value_rules import at_least as _at_least
 from hybridnet_rl.value_rules import failure as _fail
 from hybridnet_rl.value_rules import is_int as _is_int
@@ -101,7 +101,7 @@ def _parameters(fn: Callable) -> dict[str, inspect.Parameter]:
 def _type_error(value, default) -> str | None:
     """The type rule a constructor default implies (``None`` and containers: no rule)."""
     if isinstance(default, bool):
-        return None if isinstance(value, bool) else "must be true or false"
+        return flag(value)
     if isinstance(default, int):
         return None if _is_int(value) else "must be an integer"
     if isinstance(default, float):

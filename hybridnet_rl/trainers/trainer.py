@@ -224,9 +224,9 @@ class HybridNetTrainer(Trainer):
         )
         self.lr_hook = LRSchedulerHook(self.scheduler)
         self.lr_hook.register(self)
-        if baseline_options is None and isinstance(o.baseline, str):
+        if baseline_options is None:
             baseline_options = o.baseline_options()
-        baseline = algorithm.baseline(o.baseline, baseline_options or {})
+        baseline = algorithm.baseline(o.baseline, baseline_options)
         self.baseline = baseline
         heldout = None
         if getattr(baseline, "needs_heldout", False):
