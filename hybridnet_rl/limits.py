@@ -17,7 +17,6 @@ import math
 import os
 import re
 from collections.abc import Mapping
-from pathlib import Path
 
 from hybridnet_rl.errors import UserError
 
@@ -237,18 +236,6 @@ def name_error(name: object) -> str | None:
     if not _NAME.fullmatch(text) or text in (".", ".."):
         return "must be a plain name (letters, digits, . _ + = -), not a path"
     return None
-
-
-def inside(folder: Path, name: str, flag: str) -> Path:
-    """``folder / name``, refused unless it stays inside ``folder``.
-
-    Raises:
-        UserError: ``name`` is empty, a path or leaves ``folder``.
-    """
-    cause = name_error(name)
-    if cause:
-        raise UserError(f"{flag} {name!r}: {cause}")
-    return folder / name
 
 
 def check_references(cfg) -> None:
