@@ -213,8 +213,9 @@ def check_training(config: Mapping) -> None:
     )
 
 
-def check_seed_range(seed: int, flag: str = "--seed") -> None:
+def check_seed(seed: int, flag: str = "--seed") -> None:
     """Refuse a seed outside ``0..MAX_SEED``."""
+    # numpy's generators refuse negative seeds deep inside the run, torch's overflow above 2**64
     if seed < 0:
         raise UserError(f"{flag} {seed}: a seed must be a non-negative integer")
     if seed > MAX_SEED:

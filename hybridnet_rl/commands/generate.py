@@ -12,10 +12,9 @@ from pathlib import Path
 
 from hybridnet_rl.commands.output import check_out_folder
 from hybridnet_rl.commands.problems import add_draw_arguments, draw_problems, generator_from_args
-from hybridnet_rl.commands.runs import check_seed
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.fileio import replace_folder
-from hybridnet_rl.limits import check_evaluation, most
+from hybridnet_rl.limits import check_evaluation, check_seed, most
 from hybridnet_rl.names import GENERATED
 
 #: Sets of this many problems or more show bars while they are drawn and written.

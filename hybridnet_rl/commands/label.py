@@ -18,10 +18,10 @@ from typing import TYPE_CHECKING
 
 from hybridnet_rl.commands.output import check_out_folder
 from hybridnet_rl.commands.problems import add_draw_arguments, generator_from_args
-from hybridnet_rl.commands.runs import check_seed, check_time_limit, check_workers
+from hybridnet_rl.commands.runs import check_time_limit, check_workers
 from hybridnet_rl.distributed_ray import add_ray_argument, connect
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.limits import check_label_size, most
+from hybridnet_rl.limits import check_label_size, check_seed, most
 from hybridnet_rl.names import PRESETS
 
 if TYPE_CHECKING:

@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, NamedTuple
 
-from hybridnet_rl.commands.runs import check_seed, rounds_of
+from hybridnet_rl.commands.runs import rounds_of
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.limits import check_evaluation, most
+from hybridnet_rl.limits import check_evaluation, check_seed, most
 from hybridnet_rl.names import GENERATED, LEARNING_SETTINGS, MIXTURES, PRESETS
 
 if TYPE_CHECKING:  # the heavy modules are imported where they run, so --help stays fast

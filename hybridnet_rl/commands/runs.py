@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from hybridnet_rl.constants import DEFAULT_ROUNDS, EXACT, REFERENCE, SCENARIO_SCALE, SEMANTICS
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.limits import check_seed_range
+from hybridnet_rl.limits import check_seed
 from hybridnet_rl.names import METHODS
 
 if TYPE_CHECKING:  # the heavy modules are imported where they run, so --help stays fast
@@ -103,11 +103,6 @@ def add_run_arguments(
         help="where policies and the evaluator run: cpu (default), cuda, ...",
     )
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
-
-
-def check_seed(seed: int, flag: str = "--seed") -> None:
-    # numpy's generators refuse negative seeds deep inside the run, torch's overflow above 2**64
-    check_seed_range(seed, flag)
 
 
 def check_time_limit(time_limit: float) -> None:
