@@ -32,6 +32,7 @@ from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.fileio import save_figure
+from hybridnet_rl.limits import EVAL_CHUNK
 from hybridnet_rl.methods import build_method
 from hybridnet_rl.outcomes import SolverStatus
 from hybridnet_rl.policies import POLICIES
@@ -226,7 +227,9 @@ def anytime_points(
     """
     settings = (RunSettings() if settings is None else settings).replace(rounds=1)
 
-    def run(method, batch, name: str, chunk_size: int = 50, warm_up: bool = True) -> RunResult:
+    def run(
+        method, batch, name: str, chunk_size: int = EVAL_CHUNK, warm_up: bool = True
+    ) -> RunResult:
         if warm_up:  # first calls (TorchScript, allocator) are not the method's steady cost
             run_method(method, batch[:1], settings, chunk_size=chunk_size, progress=False)
         return run_method(

@@ -17,7 +17,8 @@ wall-clock time limit cuts short, which two local runs do not share either).
 
 A task whose worker dies is retried by Ray (:data:`MAX_RETRIES` times). Ray is imported only
 when a function here needs it, so the default install never does; nothing of the package is
-imported here beyond its errors, so the modules that use this one import it lazily, one way.
+imported here beyond its errors and :data:`~hybridnet_rl.limits.EVAL_CHUNK` (both import no
+torch), so the modules that use this one import it lazily, one way.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from collections.abc import Callable, Hashable, Iterator
 from typing import Any
 
 from hybridnet_rl.errors import UserError
+from hybridnet_rl.limits import EVAL_CHUNK
 
 #: Times Ray reruns a chunk's task whose worker died (the machine went away, out of memory).
 MAX_RETRIES = 3
@@ -48,7 +50,8 @@ def add_ray_argument(parser, chunk_size: bool = False) -> None:
             "--chunk-size",
             type=int,
             default=None,
-            help="problems per environment, and per Ray task with --ray (default 50); with "
+            help="problems per environment, and per Ray task with --ray "
+            f"(default {EVAL_CHUNK}); with "
             "stochastic humans, estimator noise or genetic the results depend on it",
         )
 

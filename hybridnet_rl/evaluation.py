@@ -18,6 +18,7 @@ from tqdm.auto import tqdm
 
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import MultiRoundSchedulingEnv, RunSettings
+from hybridnet_rl.limits import EVAL_CHUNK
 from hybridnet_rl.outcomes import (
     GAVE_UP,
     OUTCOMES,
@@ -156,7 +157,7 @@ def run_method(
     settings: RunSettings | None = None,
     *,
     name: str | None = None,
-    chunk_size: int = 50,
+    chunk_size: int = EVAL_CHUNK,
     progress: bool = False,
     device: torch.device | str = "cpu",
     ray: str | None = None,

@@ -27,7 +27,7 @@ _LIMIT: list[int | None] = [None]
 _UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
 #: Bytes per float32 element.
 F32 = 4
-#: Problems the evaluator holds at once (``run_method``'s chunk).
+#: Problems the evaluator holds at once (``run_method``'s default chunk, ``--chunk-size``).
 EVAL_CHUNK = 50
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+=-]*")
 
