@@ -167,13 +167,20 @@ class ProblemSet(NamedTuple):
 
 
 def generated_problems(
-    args: argparse.Namespace, scale: str, count: int, seed: int, limit: int | None = None
+    args: argparse.Namespace,
+    scale: str,
+    count: int,
+    seed: int,
+    limit: int | None = None,
+    generator: Generator | None = None,
 ) -> ProblemSet:
     """``count`` problems of preset or mixture ``scale`` with the team flags of ``args``, named
-    ``<generator label>_<seed>_NNNN`` (the first ``limit`` of them)."""
+    ``<generator label>_<seed>_NNNN`` (the first ``limit`` of them). ``generator``: the one
+    :func:`generator_from_args` built for them already (``None``: build it here)."""
     from hybridnet_rl.problem.spec import problem_batch
 
-    generator = generator_from_args(args, scale, seed)
+    if generator is None:
+        generator = generator_from_args(args, scale, seed)
     specs, what = draw_problems(generator, count)
     specs = specs[:limit]
     for idx, spec in enumerate(specs, start=1):
@@ -196,7 +203,7 @@ def load_problems(args: argparse.Namespace) -> ProblemSet:
         generator = generator_from_args(args, scale, seed)
         agents = most(generator.num_robots) + most(generator.num_humans)
         _check_size(args, count, most(generator.num_tasks), agents)
-        return generated_problems(args, scale, count, seed, args.limit)
+        return generated_problems(args, scale, count, seed, args.limit, generator)
     given = [f"--{flag}" for flag in _TEAM_FLAGS if getattr(args, flag) is not None]
     if given:
         raise UserError(f"{', '.join(given)}: only for --generate, not --data")
