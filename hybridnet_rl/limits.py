@@ -17,8 +17,12 @@ import math
 import os
 import re
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 from hybridnet_rl.errors import UserError
+
+if TYPE_CHECKING:  # limits imports no torch, so --help stays fast
+    from hybridnet_rl.problem.base import Generator
 
 #: Largest seed: torch's generators take 64-bit seeds; one bit less keeps numpy and torch equal.
 MAX_SEED = 2**63 - 1
@@ -103,7 +107,7 @@ def evaluation_terms(
 ) -> dict[str, float]:
     """Memory terms of running a method on ``problems`` problems of up to ``tasks`` tasks."""
     nodes = 2 * tasks + 2  # STN: a start and a finish node per task, plus the origin pair
-    per_problem = tasks * tasks * 5 + tasks * agents * F32 * 10
+    per_problem = _problem_bytes(tasks, agents)
     chunk = min(problems, EVAL_CHUNK)
     decode = chunk * samples * max(1, scenarios) * nodes * nodes * F32 * 3
     # each run's schedule, times and durations, plus the tensors' overhead per chunk and round
@@ -116,6 +120,11 @@ def evaluation_terms(
         "--tasks (problem size)": chunk * per_problem,
         sampled: decode,
     }
+
+
+def _problem_bytes(tasks: int, agents: int) -> int:
+    """Bytes one problem of ``tasks`` tasks and ``agents`` agents holds (its tensors)."""
+    return tasks * tasks * 5 + tasks * agents * F32 * 10
 
 
 def check_evaluation(
@@ -176,6 +185,11 @@ def _team(gen: Mapping) -> tuple[int, int]:
     tasks = max(most(p.get("num_tasks"), 11) for p in parts)
     agents = max(most(p.get("num_robots"), 2) + most(p.get("num_humans"), 2) for p in parts)
     return tasks, agents
+
+
+def team_size(generator: Generator) -> tuple[int, int]:
+    """Most tasks and most agents (robots + humans) of a problem ``generator`` draws."""
+    return most(generator.num_tasks), most(generator.num_robots) + most(generator.num_humans)
 
 
 def policy_bytes(config: Mapping) -> float:
@@ -265,7 +279,7 @@ def check_references(cfg) -> None:
 def check_label_size(num: int, chunk_size: int, tasks: int, agents: int) -> None:
     """:func:`check_memory` for labelling ``num`` problems in chunks of ``chunk_size``."""
     chunk = min(num, chunk_size)
-    per_problem = tasks * tasks * 5 + tasks * agents * F32 * 10
+    per_problem = _problem_bytes(tasks, agents)
     terms = {"--num": num * 64.0, "--chunk-size": chunk * per_problem * 3.0}
     knobs = {"problems": num, "chunk size": chunk_size, "tasks": tasks, "agents": agents}
     check_memory("this label run", terms, knobs)

@@ -14,7 +14,7 @@ from hybridnet_rl.commands.output import check_out_folder
 from hybridnet_rl.commands.problems import add_draw_arguments, draw_problems, generator_from_args
 from hybridnet_rl.errors import UserError
 from hybridnet_rl.fileio import replace_folder
-from hybridnet_rl.limits import check_evaluation, check_seed, most
+from hybridnet_rl.limits import check_evaluation, check_seed, team_size
 from hybridnet_rl.names import GENERATED
 
 #: Sets of this many problems or more show bars while they are drawn and written.
@@ -49,8 +49,7 @@ def run(args: argparse.Namespace) -> int:
     if odd is not None:
         raise UserError(f"--out {args.out}: {odd.name} is not a problem file; move it away first")
     generator = generator_from_args(args, args.scale, args.seed, learning=args.learning)
-    agents = most(generator.num_robots) + most(generator.num_humans)
-    check_evaluation(args.count, most(generator.num_tasks), agents)
+    check_evaluation(args.count, *team_size(generator))
     long = args.count >= LONG_SET
     specs, what = draw_problems(generator, args.count, progress=long)
     replaced = set(old)

@@ -21,7 +21,7 @@ from hybridnet_rl.commands.problems import add_draw_arguments, generator_from_ar
 from hybridnet_rl.commands.runs import check_time_limit, check_workers
 from hybridnet_rl.distributed_ray import add_ray_argument, connect
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.limits import check_label_size, check_seed, most
+from hybridnet_rl.limits import check_label_size, check_seed, team_size
 from hybridnet_rl.names import PRESETS
 
 if TYPE_CHECKING:
@@ -69,12 +69,7 @@ def label_config(args: argparse.Namespace) -> LabelConfig:
     if args.chunk_size < 1:
         raise UserError(f"--chunk-size {args.chunk_size}: must be at least 1")
     generator = generator_from_args(args, args.preset, args.seed, learning=args.learning)
-    check_label_size(
-        args.num,
-        args.chunk_size,
-        most(generator.num_tasks),
-        generator.num_robots + generator.num_humans,
-    )
+    check_label_size(args.num, args.chunk_size, *team_size(generator))
     return LabelConfig.of(generator, args.seed, args.num, float(args.time_limit), args.chunk_size)
 
 

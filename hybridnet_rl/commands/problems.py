@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from hybridnet_rl.commands.runs import rounds_of
 from hybridnet_rl.errors import UserError
-from hybridnet_rl.limits import check_evaluation, check_seed, most
+from hybridnet_rl.limits import check_evaluation, check_seed, team_size
 from hybridnet_rl.names import GENERATED, LEARNING_SETTINGS, MIXTURES, PRESETS
 
 if TYPE_CHECKING:  # the heavy modules are imported where they run, so --help stays fast
@@ -201,8 +201,7 @@ def load_problems(args: argparse.Namespace) -> ProblemSet:
     if args.data is None:
         scale, count, seed = parse_generate(args.generate)
         generator = generator_from_args(args, scale, seed)
-        agents = most(generator.num_robots) + most(generator.num_humans)
-        _check_size(args, count, most(generator.num_tasks), agents)
+        _check_size(args, count, *team_size(generator))
         return generated_problems(args, scale, count, seed, args.limit, generator)
     given = [f"--{flag}" for flag in _TEAM_FLAGS if getattr(args, flag) is not None]
     if given:
