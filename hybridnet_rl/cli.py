@@ -106,10 +106,10 @@ _INPUT_ERRORS: tuple[tuple[str, str], ...] = (
 
 
 def _input_errors() -> tuple[type[BaseException], ...]:
-    """UserError, FileNotFoundError and the :data:`_INPUT_ERRORS` of the modules the command
-    loaded (a module it never imported raised none of its errors)."""
+    """UserError and the :data:`_INPUT_ERRORS` of the modules the command loaded (a module it
+    never imported raised none of its errors)."""
     loaded = [getattr(sys.modules[m], name) for m, name in _INPUT_ERRORS if m in sys.modules]
-    return (UserError, FileNotFoundError, *loaded)
+    return (UserError, *loaded)
 
 
 def main(argv: list[str] | None = None) -> int:
