@@ -14,6 +14,8 @@ import csv
 import math
 from pathlib import Path
 
+from hybridnet_rl.fileio import save_figure
+
 #: The run's table of every logged scalar (``step,metric,value``), in the run folder.
 METRICS_FILE = "metrics.csv"
 METRICS_HEADER: tuple[str, ...] = ("step", "metric", "value")
@@ -130,8 +132,7 @@ def plot_runs(run_dirs: list[str | Path], path: str | Path, labels: list[str] | 
             why = "no CP-SAT optimum in validation" if "gap" in title else "not logged"
             ax.text(0.5, 0.5, why, ha="center", va="center", transform=ax.transAxes, color="0.4")
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return fig
 
 

@@ -1,7 +1,8 @@
 """What commands write: output paths checked before any work, and the results JSON.
 
-:func:`check_out_file` and :func:`check_out_folder` refuse an ``--out`` that cannot be written
-in one line; :func:`write_json` writes results as strict, readable JSON (one line per record).
+:func:`check_out_file` (:func:`check_image_path` for an image) and :func:`check_out_folder`
+refuse an ``--out`` that cannot be written in one line; :func:`write_json` writes results as
+strict, readable JSON (one line per record).
 """
 
 from __future__ import annotations
@@ -31,6 +32,19 @@ def check_out_file(path: Path, flag: str = "--out") -> None:
     if path.exists() and not os.access(path, os.W_OK):
         raise UserError(f"{flag} {path}: cannot write it (permission denied)")
     _check_parents(path, flag)
+
+
+def check_image_path(path: Path) -> None:
+    """Refuse an ``--out`` matplotlib cannot write (it would append ``.png`` or fail at the end)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    check_out_file(path)
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix[1:].lower() not in formats:
+        raise UserError(
+            f"--out {path}: give an image file name ending in one of "
+            f"{', '.join('.' + f for f in sorted(formats))}"
+        )
 
 
 def check_out_folder(path: Path, flag: str = "--out") -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from hybridnet_rl.commands.output import check_image_path
 from hybridnet_rl.errors import UserError
 
 #: The command line imports torch for commands that use it; plot reads CSV files alone.
@@ -30,7 +31,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hybridnet_rl.commands.show import check_image_path
     from hybridnet_rl.curves import CurvesError, plot_runs
 
     if args.out is None and len(args.runs) > 1:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hybridnet_rl.commands.output import check_out_file
+from hybridnet_rl.commands.output import check_image_path
 from hybridnet_rl.commands.runs import (
     add_method_argument,
     add_run_arguments,
@@ -29,19 +29,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, required=True, help="image file; its extension picks the format (.png)"
     )
-
-
-def check_image_path(path: Path) -> None:
-    """Refuse an ``--out`` matplotlib cannot write (it would append ``.png`` or fail at the end)."""
-    from matplotlib.backend_bases import FigureCanvasBase
-
-    check_out_file(path)
-    formats = FigureCanvasBase.get_supported_filetypes()
-    if path.suffix[1:].lower() not in formats:
-        raise UserError(
-            f"--out {path}: give an image file name ending in one of "
-            f"{', '.join('.' + f for f in sorted(formats))}"
-        )
 
 
 def run(args: argparse.Namespace) -> int:
