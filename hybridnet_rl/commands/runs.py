@@ -243,10 +243,11 @@ def run_from_args(
 
     progress = progress and not args.no_progress
     ray, chunk_size = getattr(args, "ray", None), getattr(args, "chunk_size", None)
+    device = run_device(args)
     if ray is not None:
         from hybridnet_rl.distributed_ray import spread_or_note
 
-        ray = spread_or_note(method, name, ray, run_device(args))
+        ray = spread_or_note(method, name, ray, device)
     options = {} if chunk_size is None else {"chunk_size": chunk_size}
     return run_method(
         method,
@@ -254,7 +255,7 @@ def run_from_args(
         settings,
         name=name,
         progress=progress,
-        device=run_device(args),
+        device=device,
         ray=ray,
         **options,
     )
