@@ -168,8 +168,6 @@ def run_anytime(args: argparse.Namespace) -> int:
         if spec.checkpoint is None:
             raise UserError(f"--methods {spec.name}: give its checkpoint, {spec.name}:NAME_OR_PATH")
         resolve_checkpoint(spec.checkpoint)
-    if args.time_limit is not None and args.time_limit <= 0:
-        raise UserError("--time-limit must be positive")
     problems, names, source = load_problems(args)
     points = anytime_points(
         problems,
