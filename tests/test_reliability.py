@@ -226,6 +226,16 @@ OVERSIZED = [
     ["solve", "--method", "edf", "--generate", "small:2", "--tasks", "100000"],
     ["solve", "--method", "hybridnet", "--generate", "small:2", "--samples", "1000000000"],
     ["solve", "--method", "hybridnet", "--generate", "small:2", "--scenarios", "1000000000"],
+    # benchmark strips the spaces of --methods: so does the size check
+    [
+        "benchmark",
+        "--methods",
+        "edf, hybridnet",
+        "--generate",
+        "small:2",
+        "--samples",
+        "1000000000",
+    ],
     ["solve", "--method", "edf", "--generate", "small:2", "--rounds", "1000000000"],
     ["generate", "--count", "1000000000"],
     ["label", "--num", "1000000000"],

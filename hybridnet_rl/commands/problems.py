@@ -220,7 +220,7 @@ def _check_size(args: argparse.Namespace, count: int, tasks: int, agents: int) -
         *(getattr(args, "methods", None) or "").split(","),
     ]
     # K samples and scenarios weigh only on the methods that run a policy
-    sampled = any(takes_checkpoint(name.split(":")[0]) for name in names)
+    sampled = any(takes_checkpoint(name.strip().split(":")[0]) for name in names)
     samples = getattr(args, "samples", 1) if sampled else 1
     scenarios = (getattr(args, "scenarios", None) or 0) if sampled else 0
     check_evaluation(count, tasks, agents, samples, scenarios, rounds)
