@@ -126,7 +126,8 @@ def solve_rounds(
     model = cp_model.CpModel()
     x, ex, starts, finishes, e_all, feas, mks, cuts = [], [], [], [], [], [], [], []
     counts = np.zeros((n, m), dtype=object)  # linear expressions: executions so far
-    sized: dict[tuple[int, int, int, int], object] = {}  # (round, task, agent, size) -> literal
+    # (round, task) -> its (agent, size, literal) options, where a pair has several sizes
+    sized: dict[tuple[int, int], list[tuple[int, int, object]]] = {}
     myopic, lower = _round_pass(size, deadline, waits, horizon, hint_limit)
     for r in range(rounds):
         s = [model.new_int_var(0, ub, f"s{r}_{i}") for i in range(n)]
@@ -164,7 +165,7 @@ def solve_rounds(
                     model.add(sum(lit for _, lit in options) == xr[i][a])
                 for v, lit in options:
                     if len(options) > 1:
-                        sized[r, i, a, v] = lit
+                        sized.setdefault((r, i), []).append((a, v, lit))
                     name = f"iv{r}_{i}_{a}_{v}"
                     intervals[a].append(
                         model.new_optional_fixed_size_interval_var(s[i], v, lit, name)
@@ -346,9 +347,8 @@ def _add_rounds_hint(model, myopic, size, variables) -> None:
             for b in range(m):
                 model.add_hint(x[r][i][b], b == a)
             v = int(size[count[i, a], i, a])
-            for (rr, ii, aa, vv), lit in sized.items():
-                if rr == r and ii == i:
-                    model.add_hint(lit, aa == a and vv == v)
+            for aa, vv, lit in sized.get((r, i), ()):
+                model.add_hint(lit, aa == a and vv == v)
             count[i, a] += 1
         model.add_hint(mks[r], max(ends))
         for a in range(m):
