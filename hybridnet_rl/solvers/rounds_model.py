@@ -208,11 +208,10 @@ def solve_rounds(
     floor = np.minimum(lower, hz)
     for r in range(rounds):  # no round's value is below its learning lower bound
         model.add(mks[r] + hz * (1 - feas[r]) >= int(floor[r]))
+    hinted = myopic is not None and all(sched is not None for _, sched in myopic)
+    myopic_total = sum(value for value, _ in myopic) if myopic is not None else math.nan
     if myopic is not None:
-        total = sum(value for value, _ in myopic)
-        if all(sched is not None for _, sched in myopic) and (
-            hz + floor.sum() - floor.max() >= total
-        ):
+        if hinted and hz + floor.sum() - floor.max() >= myopic_total:
             # a plan with an infeasible round costs at least this, the myopic plan no more:
             # the optimum meets every deadline in every round
             for ok in feas:
@@ -236,15 +235,14 @@ def solve_rounds(
     if status == SolverStatus.INFEASIBLE or not math.isfinite(bound):
         bound = float("nan")
     found = status in (SolverStatus.OPTIMAL, SolverStatus.FEASIBLE)
-    hinted = myopic is not None and all(sched is not None for _, sched in myopic)
-    if hinted and (not found or solver.objective_value > sum(v for v, _ in myopic)):
+    if hinted and (not found or solver.objective_value > myopic_total):
         # CP-SAT may drop a hint (it does not repair it, see solve_cpsat's repair_hint) and end
         # worse than the myopic plan: that plan is then the better one found
         plans = [
             [(int(i), int(agent[i])) for i in np.lexsort((np.arange(n), start))]
             for _, (agent, start) in myopic
         ]
-        value = float(sum(v for v, _ in myopic))
+        value = float(myopic_total)
         status = SolverStatus.OPTIMAL if bound >= value else SolverStatus.FEASIBLE
         wall = time.perf_counter() - tic
         return RoundsPlan(status, plans, np.ones(rounds, bool), value, bound, wall, fallback=True)
