@@ -43,7 +43,7 @@ from hybridnet_rl.checkpoints import default_checkpoint, load_policy
 from hybridnet_rl.envs.multi_round import executed_pairs
 from hybridnet_rl.metrics import execution_value
 from hybridnet_rl.policies.graph import OBS_KEYS
-from hybridnet_rl.problem.humans import human_cells, learning_curve
+from hybridnet_rl.problem.humans import human_cells, moved_estimates
 from hybridnet_rl.problem.schedule import evaluate_schedule
 from hybridnet_rl.solvers.base import Solver
 
@@ -93,10 +93,7 @@ def rounds_left(td: TensorDict, horizon: int) -> torch.Tensor:
 def predicted_estimates(sim: TensorDict, reps: torch.Tensor) -> torch.Tensor:
     """Estimates after the repetitions ``reps``: today's estimate moved along each human cell's
     learning curve from ``sim["repetitions"]`` to ``reps`` (at least 1); other cells unchanged."""
-    curve = lambda n: learning_curve(sim["lc_c"], sim["lc_k"], sim["lc_beta"], n)  # noqa: E731
-    est = sim["estimated_durations"]
-    moved = (est + curve(reps) - curve(sim["repetitions"])).clamp(min=1.0)
-    return torch.where(human_cells(sim), moved, est)
+    return moved_estimates(sim, sim["estimated_durations"], reps)
 
 
 class LearningAwareSolver(Solver):

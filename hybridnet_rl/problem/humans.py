@@ -90,6 +90,21 @@ def expected_durations(td: TensorDictBase, repetitions: torch.Tensor | None = No
     return torch.where(human_cells(td), curve, td["durations"])
 
 
+def moved_estimates(
+    td: TensorDictBase, estimates: torch.Tensor, repetitions: torch.Tensor
+) -> torch.Tensor:
+    """``estimates`` moved along each human cell's learning curve from ``td["repetitions"]`` to
+    ``repetitions`` (by ``curve(repetitions) - curve(td["repetitions"])``, at least 1); every
+    other cell unchanged.
+
+    A planner that only observes estimates predicts later rounds this way: it uses the curves'
+    shape, never a true duration.
+    """
+    curve = learning_curve(td["lc_c"], td["lc_k"], td["lc_beta"], repetitions)
+    now = learning_curve(td["lc_c"], td["lc_k"], td["lc_beta"], td["repetitions"])
+    return torch.where(human_cells(td), (estimates + curve - now).clamp_min(1.0), estimates)
+
+
 def _normal(
     mean: torch.Tensor, std: torch.Tensor, generator: torch.Generator | None
 ) -> torch.Tensor:

@@ -15,7 +15,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl.constants import EXACT
 from hybridnet_rl.outcomes import SolverStatus
-from hybridnet_rl.problem.humans import expected_durations, human_cells
+from hybridnet_rl.problem.humans import moved_estimates
 from hybridnet_rl.problem.spec import ProblemError
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, register_solver
@@ -34,14 +34,7 @@ def planning_tables(td: TensorDict, dur: torch.Tensor, rounds: int) -> torch.Ten
     what the estimator models), floored at 1. Without estimator noise ``dur`` equals the expected
     durations and the tables are the environment's own durations.
     """
-    humans = human_cells(td)
-    now = expected_durations(td)
-    out = []
-    for c in range(rounds):
-        later = expected_durations(td, repetitions=td["repetitions"] + c)
-        step = torch.where(humans, (dur + later - now).clamp_min(1.0), dur)
-        out.append(step)
-    return torch.stack(out)
+    return torch.stack([moved_estimates(td, dur, td["repetitions"] + c) for c in range(rounds)])
 
 
 class _RoundsPlanner(Solver):
