@@ -42,6 +42,7 @@ from tensordict import TensorDict
 from hybridnet_rl.checkpoints import default_checkpoint, load_policy
 from hybridnet_rl.envs.multi_round import executed_pairs
 from hybridnet_rl.metrics import execution_value
+from hybridnet_rl.policies.decoding import deadline_limit
 from hybridnet_rl.policies.graph import OBS_KEYS
 from hybridnet_rl.problem.humans import human_cells, moved_estimates
 from hybridnet_rl.problem.schedule import evaluate_schedule
@@ -70,8 +71,7 @@ def practice_order(td: TensorDict, action: torch.Tensor) -> torch.Tensor:
     """
     res = evaluate_schedule(td, action, durations=td["estimated_durations"])
     finish = res["finish_time"]  # [B, N] per task, nan on or behind a cycle
-    limit = torch.minimum(td["deadline"], td["horizon"].unsqueeze(-1))
-    late = ~(finish <= limit)  # nan counts as a violation
+    late = ~(finish <= deadline_limit(td))  # nan counts as a violation
     task, agent = action[..., 0], action[..., 1]
     real = task >= 0
     row_late = late.gather(1, task.clamp(min=0)) & real
