@@ -158,7 +158,8 @@ class LearningAwareSolver(Solver):
         left = rounds_left(sim, self.horizon)
         sim["rounds_left"] = left
         candidates = self._candidates(sim, b)
-        chosen, first, executed = self._run_round(sim, candidates)
+        played, first, executed = self._run_round(sim, candidates)
+        chosen = played
         total = first.clone()
         later = left - 1
         depth = int(later.max())
@@ -177,10 +178,7 @@ class LearningAwareSolver(Solver):
         total += value * (later - depth).clamp(min=0)
         score = (total + _TIE_WEIGHT * first).view(b, k)
         pick = torch.arange(b, device=score.device) * k + score.argmin(-1)
-        sim = td.select(*OBS_KEYS).repeat_interleave(k, 0)[pick]
-        action = candidates[pick]
-        if self.reorder:
-            action = practice_order(sim, action)
+        action = played[pick]  # this round's list as simulated (its practice order when reorder)
         wall = (time.perf_counter() - tic) / b
         return TensorDict({"action": action, "solve_time": torch.full((b,), wall)}, batch_size=[b])
 
