@@ -69,6 +69,14 @@ class _RoundsPlanner(Solver):
         #: one record per joint plan made (problem index within its batch, round, outcome)
         self.plan_log: list[dict] = []
 
+    def _round_and_length(self, td: TensorDict) -> tuple[int, int]:
+        """The batch's round and the rounds a plan made now covers (``horizon``, fewer near the
+        end of the run, at least 1)."""
+        r = int(td["round"][0])
+        if not (td["round"] == r).all():
+            raise ValueError(f"{type(self).name} plays a batch whose problems are all in one round")
+        return r, max(1, min(self.horizon, self.settings.rounds - r))
+
     def _plan(self, td: TensorDict, dur: torch.Tensor, length: int) -> tuple[torch.Tensor, list]:
         """``[length, B, N, 2]`` planned schedules of every problem and their plans."""
         b, n = td["task_mask"].shape
@@ -187,16 +195,13 @@ class CPSATRoundsSolver(_RoundsPlanner):
 
     def solve(self, td: TensorDict) -> TensorDict:
         dur = planning_inputs(td, self.duration_key)
-        r = int(td["round"][0])
-        if not (td["round"] == r).all():
-            raise ValueError("cpsat-rounds plays a batch whose problems are all in one round")
+        r, length = self._round_and_length(td)
         if r == 0 or self._actions is None or r - self._first >= self._actions.shape[0]:
-            length = max(1, min(self.horizon, self.settings.rounds - r))
             self._actions, self._plans = self._plan(td, dur, length)
             self._first = r
         k = r - self._first
-        length = self._actions.shape[0]
-        share = [p.wall_time / length for p in self._plans]
+        planned = self._actions.shape[0]
+        share = [p.wall_time / planned for p in self._plans]
         return self._keys(td, dur, self._actions[k], self._plans, k, share)
 
 

@@ -37,9 +37,6 @@ class CPSATRollingSolver(_RoundsPlanner):
 
     def solve(self, td: TensorDict) -> TensorDict:
         dur = planning_inputs(td, self.duration_key)
-        r = int(td["round"][0])
-        if not (td["round"] == r).all():
-            raise ValueError("cpsat-rolling plays a batch whose problems are all in one round")
-        length = max(1, min(self.horizon, self.settings.rounds - r))
+        _, length = self._round_and_length(td)
         actions, plans = self._plan(td, dur, length)
         return self._keys(td, dur, actions[0], plans, 0, [p.wall_time for p in plans])
