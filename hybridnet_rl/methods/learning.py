@@ -55,11 +55,6 @@ _CURVE_KEYS = ("lc_c", "lc_k", "lc_beta")
 _TIE_WEIGHT = 1e-6
 
 
-def reps_m(sim: TensorDict) -> int:
-    """Agents per row (the last dimension of the repetitions)."""
-    return sim["repetitions"].shape[-1]
-
-
 def practice_order(td: TensorDict, action: torch.Tensor) -> torch.Tensor:
     """``action`` relisted so that every row before its agent's first violating task comes
     first (stable; each agent keeps its order, so no start or finish time changes).
@@ -166,8 +161,9 @@ class LearningAwareSolver(Solver):
         if self.depth is not None:
             depth = min(self.depth, depth)
         value = first
+        agents = sim["repetitions"].shape[-1]
         for step in range(depth):
-            reps = sim["repetitions"] + executed_pairs(chosen, executed, reps_m(sim))
+            reps = sim["repetitions"] + executed_pairs(chosen, executed, agents)
             sim["estimated_durations"] = predicted_estimates(sim, reps)
             sim["repetitions"] = reps
             if self.lookahead == "replan":
