@@ -42,8 +42,9 @@ from tensordict import TensorDict
 from hybridnet_rl.checkpoints import default_checkpoint, load_policy
 from hybridnet_rl.envs.multi_round import executed_pairs
 from hybridnet_rl.metrics import execution_value
+from hybridnet_rl.policies.decoding import deadline_limit
 from hybridnet_rl.policies.graph import OBS_KEYS
-from hybridnet_rl.problem.humans import human_cells, learning_curve
+from hybridnet_rl.problem.humans import human_cells, moved_estimates
 from hybridnet_rl.problem.schedule import evaluate_schedule
 from hybridnet_rl.solvers.base import Solver
 
@@ -52,11 +53,6 @@ LOOKAHEADS: tuple[str, ...] = ("replan", "repeat")
 _CURVE_KEYS = ("lc_c", "lc_k", "lc_beta")
 #: Weight of this round's value in the tie-break (far below one time unit of the total).
 _TIE_WEIGHT = 1e-6
-
-
-def reps_m(sim: TensorDict) -> int:
-    """Agents per row (the last dimension of the repetitions)."""
-    return sim["repetitions"].shape[-1]
 
 
 def practice_order(td: TensorDict, action: torch.Tensor) -> torch.Tensor:
@@ -70,8 +66,7 @@ def practice_order(td: TensorDict, action: torch.Tensor) -> torch.Tensor:
     """
     res = evaluate_schedule(td, action, durations=td["estimated_durations"])
     finish = res["finish_time"]  # [B, N] per task, nan on or behind a cycle
-    limit = torch.minimum(td["deadline"], td["horizon"].unsqueeze(-1))
-    late = ~(finish <= limit)  # nan counts as a violation
+    late = ~(finish <= deadline_limit(td))  # nan counts as a violation
     task, agent = action[..., 0], action[..., 1]
     real = task >= 0
     row_late = late.gather(1, task.clamp(min=0)) & real
@@ -93,10 +88,7 @@ def rounds_left(td: TensorDict, horizon: int) -> torch.Tensor:
 def predicted_estimates(sim: TensorDict, reps: torch.Tensor) -> torch.Tensor:
     """Estimates after the repetitions ``reps``: today's estimate moved along each human cell's
     learning curve from ``sim["repetitions"]`` to ``reps`` (at least 1); other cells unchanged."""
-    curve = lambda n: learning_curve(sim["lc_c"], sim["lc_k"], sim["lc_beta"], n)  # noqa: E731
-    est = sim["estimated_durations"]
-    moved = (est + curve(reps) - curve(sim["repetitions"])).clamp(min=1.0)
-    return torch.where(human_cells(sim), moved, est)
+    return moved_estimates(sim, sim["estimated_durations"], reps)
 
 
 class LearningAwareSolver(Solver):
@@ -161,15 +153,17 @@ class LearningAwareSolver(Solver):
         left = rounds_left(sim, self.horizon)
         sim["rounds_left"] = left
         candidates = self._candidates(sim, b)
-        chosen, first, executed = self._run_round(sim, candidates)
+        played, first, executed = self._run_round(sim, candidates)
+        chosen = played
         total = first.clone()
         later = left - 1
         depth = int(later.max())
         if self.depth is not None:
             depth = min(self.depth, depth)
         value = first
+        agents = sim["repetitions"].shape[-1]
         for step in range(depth):
-            reps = sim["repetitions"] + executed_pairs(chosen, executed, reps_m(sim))
+            reps = sim["repetitions"] + executed_pairs(chosen, executed, agents)
             sim["estimated_durations"] = predicted_estimates(sim, reps)
             sim["repetitions"] = reps
             if self.lookahead == "replan":
@@ -180,10 +174,7 @@ class LearningAwareSolver(Solver):
         total += value * (later - depth).clamp(min=0)
         score = (total + _TIE_WEIGHT * first).view(b, k)
         pick = torch.arange(b, device=score.device) * k + score.argmin(-1)
-        sim = td.select(*OBS_KEYS).repeat_interleave(k, 0)[pick]
-        action = candidates[pick]
-        if self.reorder:
-            action = practice_order(sim, action)
+        action = played[pick]  # this round's list as simulated (its practice order when reorder)
         wall = (time.perf_counter() - tic) / b
         return TensorDict({"action": action, "solve_time": torch.full((b,), wall)}, batch_size=[b])
 

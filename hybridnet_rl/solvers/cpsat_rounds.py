@@ -15,7 +15,7 @@ from tensordict import TensorDict
 
 from hybridnet_rl.constants import EXACT
 from hybridnet_rl.outcomes import SolverStatus
-from hybridnet_rl.problem.humans import expected_durations, human_cells
+from hybridnet_rl.problem.humans import moved_estimates
 from hybridnet_rl.problem.spec import ProblemError
 from hybridnet_rl.solvers._common import planning_inputs
 from hybridnet_rl.solvers.base import Solver, register_solver
@@ -34,14 +34,7 @@ def planning_tables(td: TensorDict, dur: torch.Tensor, rounds: int) -> torch.Ten
     what the estimator models), floored at 1. Without estimator noise ``dur`` equals the expected
     durations and the tables are the environment's own durations.
     """
-    humans = human_cells(td)
-    now = expected_durations(td)
-    out = []
-    for c in range(rounds):
-        later = expected_durations(td, repetitions=td["repetitions"] + c)
-        step = torch.where(humans, (dur + later - now).clamp_min(1.0), dur)
-        out.append(step)
-    return torch.stack(out)
+    return torch.stack([moved_estimates(td, dur, td["repetitions"] + c) for c in range(rounds)])
 
 
 class _RoundsPlanner(Solver):
@@ -75,6 +68,14 @@ class _RoundsPlanner(Solver):
         self.hint_share = float(hint_share)
         #: one record per joint plan made (problem index within its batch, round, outcome)
         self.plan_log: list[dict] = []
+
+    def _round_and_length(self, td: TensorDict) -> tuple[int, int]:
+        """The batch's round and the rounds a plan made now covers (``horizon``, fewer near the
+        end of the run, at least 1)."""
+        r = int(td["round"][0])
+        if not (td["round"] == r).all():
+            raise ValueError(f"{type(self).name} plays a batch whose problems are all in one round")
+        return r, max(1, min(self.horizon, self.settings.rounds - r))
 
     def _plan(self, td: TensorDict, dur: torch.Tensor, length: int) -> tuple[torch.Tensor, list]:
         """``[length, B, N, 2]`` planned schedules of every problem and their plans."""
@@ -194,16 +195,13 @@ class CPSATRoundsSolver(_RoundsPlanner):
 
     def solve(self, td: TensorDict) -> TensorDict:
         dur = planning_inputs(td, self.duration_key)
-        r = int(td["round"][0])
-        if not (td["round"] == r).all():
-            raise ValueError("cpsat-rounds plays a batch whose problems are all in one round")
+        r, length = self._round_and_length(td)
         if r == 0 or self._actions is None or r - self._first >= self._actions.shape[0]:
-            length = max(1, min(self.horizon, self.settings.rounds - r))
             self._actions, self._plans = self._plan(td, dur, length)
             self._first = r
         k = r - self._first
-        length = self._actions.shape[0]
-        share = [p.wall_time / length for p in self._plans]
+        planned = self._actions.shape[0]
+        share = [p.wall_time / planned for p in self._plans]
         return self._keys(td, dur, self._actions[k], self._plans, k, share)
 
 

@@ -126,7 +126,8 @@ def solve_rounds(
     model = cp_model.CpModel()
     x, ex, starts, finishes, e_all, feas, mks, cuts = [], [], [], [], [], [], [], []
     counts = np.zeros((n, m), dtype=object)  # linear expressions: executions so far
-    sized: dict[tuple[int, int, int, int], object] = {}  # (round, task, agent, size) -> literal
+    # (round, task) -> its (agent, size, literal) options, where a pair has several sizes
+    sized: dict[tuple[int, int], list[tuple[int, int, object]]] = {}
     myopic, lower = _round_pass(size, deadline, waits, horizon, hint_limit)
     for r in range(rounds):
         s = [model.new_int_var(0, ub, f"s{r}_{i}") for i in range(n)]
@@ -164,7 +165,7 @@ def solve_rounds(
                     model.add(sum(lit for _, lit in options) == xr[i][a])
                 for v, lit in options:
                     if len(options) > 1:
-                        sized[r, i, a, v] = lit
+                        sized.setdefault((r, i), []).append((a, v, lit))
                     name = f"iv{r}_{i}_{a}_{v}"
                     intervals[a].append(
                         model.new_optional_fixed_size_interval_var(s[i], v, lit, name)
@@ -207,11 +208,10 @@ def solve_rounds(
     floor = np.minimum(lower, hz)
     for r in range(rounds):  # no round's value is below its learning lower bound
         model.add(mks[r] + hz * (1 - feas[r]) >= int(floor[r]))
+    hinted = myopic is not None and all(sched is not None for _, sched in myopic)
+    myopic_total = sum(value for value, _ in myopic) if myopic is not None else math.nan
     if myopic is not None:
-        total = sum(value for value, _ in myopic)
-        if all(sched is not None for _, sched in myopic) and (
-            hz + floor.sum() - floor.max() >= total
-        ):
+        if hinted and hz + floor.sum() - floor.max() >= myopic_total:
             # a plan with an infeasible round costs at least this, the myopic plan no more:
             # the optimum meets every deadline in every round
             for ok in feas:
@@ -235,15 +235,14 @@ def solve_rounds(
     if status == SolverStatus.INFEASIBLE or not math.isfinite(bound):
         bound = float("nan")
     found = status in (SolverStatus.OPTIMAL, SolverStatus.FEASIBLE)
-    hinted = myopic is not None and all(sched is not None for _, sched in myopic)
-    if hinted and (not found or solver.objective_value > sum(v for v, _ in myopic)):
+    if hinted and (not found or solver.objective_value > myopic_total):
         # CP-SAT may drop a hint (it does not repair it, see solve_cpsat's repair_hint) and end
         # worse than the myopic plan: that plan is then the better one found
         plans = [
             [(int(i), int(agent[i])) for i in np.lexsort((np.arange(n), start))]
             for _, (agent, start) in myopic
         ]
-        value = float(sum(v for v, _ in myopic))
+        value = float(myopic_total)
         status = SolverStatus.OPTIMAL if bound >= value else SolverStatus.FEASIBLE
         wall = time.perf_counter() - tic
         return RoundsPlan(status, plans, np.ones(rounds, bool), value, bound, wall, fallback=True)
@@ -346,9 +345,8 @@ def _add_rounds_hint(model, myopic, size, variables) -> None:
             for b in range(m):
                 model.add_hint(x[r][i][b], b == a)
             v = int(size[count[i, a], i, a])
-            for (rr, ii, aa, vv), lit in sized.items():
-                if rr == r and ii == i:
-                    model.add_hint(lit, aa == a and vv == v)
+            for aa, vv, lit in sized.get((r, i), ()):
+                model.add_hint(lit, aa == a and vv == v)
             count[i, a] += 1
         model.add_hint(mks[r], max(ends))
         for a in range(m):
