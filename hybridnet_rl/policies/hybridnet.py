@@ -236,9 +236,31 @@ class HybridNetPolicy(SchedulingPolicy):
         if self.assignment_features:
             carry["by_agent"] = agent_durations(state)
             carry["assignment"] = self.assignment.weight.t().contiguous()
-        if (self.dynamic_features or self.assignment_features) and step_kernels.available(h_t):
-            # what the compiled features read that does not change, typed stand-ins for
-            # what is off (the kernel does not touch them)
+        features = self.dynamic_features or self.assignment_features
+        carry["clip"] = np.float32(FEATURE_CLIP)
+        fusable = _fused(carry["pre"]) and carry["agent_head"] and carry["task_head"]
+        fused = fusable and not self.learning_features  # the fused layers know no learning ones
+        if (features and step_kernels.available(h_t)) or fused:
+            self._lasting_views(carry, state, features)
+        if fused:
+            self._start_fused(carry, state)
+        # every agent's (h, c) side by side, so that one index picks both and one copy sets both
+        self._set_agents(carry, enc["agent_embedding"].clone())
+        return carry
+
+    def _lasting_views(self, carry: dict, state: PartialSchedule, features: bool) -> None:
+        """The numpy views of what the compiled steps read over the whole decoding, made once:
+        ``kernel_times``, the schedule's release and free times (views of buffers that the
+        state updates in place; zeros when it keeps none, as nothing reads them then), and
+        ``kernel_fixed``, what the compiled features read that does not change, with typed
+        stand-ins for what is off (the kernels do not touch them)."""
+        view, pre = step_kernels.np_view, carry["pre"]
+        if state.durations is not None:
+            times = (state.release(), state.agent_free)
+        else:
+            times = (pre.new_zeros(pre.shape[:2]), pre.new_zeros(state.agent_mask.shape))
+        carry["kernel_times"] = tuple(view(t) for t in times)
+        if features:
             none = state.agent_mask.new_zeros(1, 1, 1, dtype=carry["per_duration"].dtype)
             fixed = (
                 state.durations if self.dynamic_features else none,
@@ -247,34 +269,25 @@ class HybridNetPolicy(SchedulingPolicy):
                 state.agent_mask,
                 carry["per_duration"],
             )
-            carry["kernel_fixed"] = tuple(step_kernels.np_view(t.contiguous()) for t in fixed)
             carry["none"] = none
-        carry["clip"] = np.float32(FEATURE_CLIP)
-        fusable = _fused(carry["pre"]) and carry["agent_head"] and carry["task_head"]
-        if fusable and not self.learning_features:  # the fused layers know no learning features
-            self._start_fused(carry, state)
-        # every agent's (h, c) side by side, so that one index picks both and one copy sets both
-        self._set_agents(carry, enc["agent_embedding"].clone())
-        return carry
+        else:
+            none = pre.new_zeros(1, 1)
+            fixed = (none.view(1, 1, 1), none, none.view(1, 1, 1), state.agent_mask, none)
+        carry["kernel_fixed"] = tuple(view(t.contiguous()) for t in fixed)
 
     def _start_fused(self, carry: dict, state: PartialSchedule) -> None:
-        """What the fused hidden layers read and write: the schedule's times (views that the
-        state updates in place; zeros when it keeps none, as nothing reads them then), buffers
+        """What the fused hidden layers read and write besides :meth:`_lasting_views`: buffers
         of their own (nothing keeps them: no graph is recorded), typed stand-ins for the
-        features that are off."""
+        weights of the features that are off."""
         view, pre = step_kernels.np_view, carry["pre"]
         rows, tasks, width = pre.shape
         none = pre.new_zeros(1, 1)
-        if state.durations is not None:
-            times = (state.release(), state.agent_free)
-        else:
-            times = (pre.new_zeros(rows, tasks), pre.new_zeros(state.agent_mask.shape))
         dynamic = self.dynamic_features
-        per_duration = carry["per_duration"] if "per_duration" in carry else none
         agent_weight = carry["dynamic_agent"].t().contiguous() if dynamic else none
-        carry["kernel_state"] = tuple(
-            view(t) for t in (*times, state.agent_mask, per_duration, agent_weight)
-        )
+        # (release, free, real agents, per duration, agent weight)
+        carry["kernel_state"] = (
+            *carry["kernel_times"], *carry["kernel_fixed"][3:], view(agent_weight)
+        )  # fmt: skip
         carry["kernel_weights"] = tuple(
             view(w)
             for w in (
@@ -282,9 +295,6 @@ class HybridNetPolicy(SchedulingPolicy):
                 carry["assignment"] if self.assignment_features else none,
             )
         )
-        if "kernel_fixed" not in carry:
-            fixed = (none.view(1, 1, 1), none, none.view(1, 1, 1), state.agent_mask, none)
-            carry["kernel_fixed"] = tuple(view(t) for t in fixed)
         carry["kernel_pre"] = view(pre)
         agents = state.agent_mask.shape[1]
         scratch = {"agent": pre.new_empty(rows, agents, width), "task": torch.empty_like(pre)}
@@ -309,10 +319,9 @@ class HybridNetPolicy(SchedulingPolicy):
         if self.dynamic_features:
             if "kernel_fixed" in carry:
                 features = pre.new_empty(*state.agent_free.shape, 1)
-                view = step_kernels.np_view
                 step_kernels.agent_features_kernel(
-                    view(state.agent_free), view(state.agent_mask), view(carry["per_duration"]),
-                    carry["clip"], view(features),
+                    carry["kernel_times"][1], *carry["kernel_fixed"][3:], carry["clip"],
+                    step_kernels.np_view(features),
                 )  # fmt: skip
             else:
                 features = self._agent_features(carry, state)
@@ -404,7 +413,7 @@ class HybridNetPolicy(SchedulingPolicy):
         )
         view = step_kernels.np_view
         step_kernels.task_features_kernel(
-            view(agent), view(release), view(state.agent_free), *carry["kernel_fixed"],
+            view(agent), *carry["kernel_times"], *carry["kernel_fixed"],
             carry["clip"], dynamic, assignment, view(task_out), view(assign_out),
         )  # fmt: skip
         return (task_out if dynamic else None, assign_out if assignment else None)
