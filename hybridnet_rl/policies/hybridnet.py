@@ -225,7 +225,8 @@ class HybridNetPolicy(SchedulingPolicy):
             carry["per_duration"] = 1.0 / time_scale(obs).unsqueeze(-1)  # [R, 1]
         if self.learning_features:
             cells, carry["later"] = cell_features(obs, carry["per_duration"], FEATURE_CLIP)
-            carry["learn_cells"] = cells.flatten(0, 1)  # [R * M, N, 3]
+            carry["learn_grid"] = cells  # [R, M, N, 3]
+            carry["learn_cells"] = cells.flatten(0, 1)  # [R * M, N, 3], a view (contiguous)
             carry["learn_agent"] = self.learning["agent"].weight
             carry["learn_task"] = self.learning["task"].weight.t().contiguous()
         if self.dynamic_features:
@@ -327,10 +328,7 @@ class HybridNetPolicy(SchedulingPolicy):
                 features = self._agent_features(carry, state)
             pre = pre + F.linear(features, carry["dynamic_agent"])
         if self.learning_features:
-            cells = carry["learn_cells"].view(
-                *state.agent_mask.shape, *carry["learn_cells"].shape[1:]
-            )
-            features = agent_features(cells, carry["later"], state.open)
+            features = agent_features(carry["learn_grid"], carry["later"], state.open)
             pre = pre + F.linear(features, carry["learn_agent"])
         return score_with(carry["agent_head"], pre)
 
