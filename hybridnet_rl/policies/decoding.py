@@ -32,8 +32,6 @@ from hybridnet_rl.problem.humans import estimate_durations
 from hybridnet_rl.problem.partial import PartialSchedule
 from hybridnet_rl.problem.schedule import evaluate_schedule
 
-MODES: tuple[str, ...] = ("sample", "greedy", "teacher")
-
 
 @dataclass(frozen=True)
 class DecodeStrategy:
@@ -200,6 +198,9 @@ _CHOICES: dict[str, Callable] = {
     "greedy": lambda logp, noise, forced: (logp.argmax(-1), None),
     "teacher": lambda logp, noise, forced: (forced, None),
 }
+
+#: The per-step decision rules a decode runs with.
+MODES: tuple[str, ...] = tuple(_CHOICES)
 
 
 def _stack(tensors: tuple[torch.Tensor, ...]) -> torch.Tensor:
