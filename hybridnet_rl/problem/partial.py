@@ -41,7 +41,8 @@ class PartialSchedule:
         durations: ``[R, N, M]`` planning durations; ``None`` = do not track times.
 
     Attributes (``assigned`` to ``agent_free`` are views of the state that :meth:`place`
-    updates in place; ``action``, ``start`` and ``finish`` are built when read):
+    updates in place; ``action``, ``start`` and ``finish`` are built when first read after a
+    placement, and shared by later reads until the next):
         assigned: ``[R, N]`` agent of each scheduled task, ``-1`` otherwise.
         open: ``[R, N]`` bool, real tasks not scheduled yet.
         pending: ``[R, N]`` unscheduled wait predecessors of each task.
@@ -91,6 +92,7 @@ class PartialSchedule:
         self._waiting = torch.cat([waiting, waiting.new_zeros(1, n)]).to(torch.uint8)
         self._picks: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
         self._action: torch.Tensor | None = None
+        self._planned: tuple[torch.Tensor, torch.Tensor] | None = None
         if durations is not None:
             dtype = durations.dtype
             self._agent_free = buffer(r * m, 0.0, dtype)
@@ -106,7 +108,6 @@ class PartialSchedule:
             self._wait_after = torch.cat([after, after.new_full((1, n), -INF)])
             # (flat task, start, end) of each placement, for start and finish
             self._times: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
-            self._planned: tuple[torch.Tensor, torch.Tensor] | None = None
         # the compiled update writes the same buffers (and start and finish as it goes)
         self._kernel = step_kernels.available(task_mask)
         if self._kernel:
@@ -146,10 +147,11 @@ class PartialSchedule:
         return self._action
 
     def _start_finish(self) -> tuple[torch.Tensor, torch.Tensor]:
-        if self._kernel:
+        if self._planned is None and self._kernel:
+            # copies: the kernel writes its buffers in place at the next placement
             r, n = self.task_mask.shape
-            return tuple(t[:-1].view(r, n).clone() for t in self._times_flat)
-        if self._planned is None:
+            self._planned = tuple(t[:-1].view(r, n).clone() for t in self._times_flat)
+        elif self._planned is None:
             r, n = self.task_mask.shape
             start = self._release.new_full((r * n + 1,), float("nan"))
             finish = start.clone()
@@ -225,7 +227,7 @@ class PartialSchedule:
         """Append ``(task[r], agent[r])`` to every ``active`` row. Other rows are left alone;
         their ids are not used, but must be ids or ``-1``. The tensors are kept, not copied."""
         self._picks.append((task, agent, active))
-        self._action = None
+        self._action = self._planned = None
         self.step += 1
         if self._kernel:
             view = step_kernels.np_view
@@ -244,7 +246,6 @@ class PartialSchedule:
             after = end.unsqueeze(-1) + self._wait_after.index_select(0, at)
             torch.maximum(self._release_rows, after, out=self._release_rows)
             self._times.append((at, start, end))
-            self._planned = None
         self._assigned.index_copy_(0, at, agent)
         self._last_task.index_copy_(0, ag, task)
         self._open.index_fill_(0, at, False)
