@@ -32,8 +32,9 @@ from tensordict import TensorDict
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
+from hybridnet_rl.fileio import save_figure, write_text
 from hybridnet_rl.methods.build import _accepted, build_method
-from hybridnet_rl.paper.learning import learning_bound
+from hybridnet_rl.paper.learning import _round_values, learning_bound
 from hybridnet_rl.paper.runs import Runner
 from hybridnet_rl.paper.tables import simple_table
 from hybridnet_rl.problem.generator import get_generator
@@ -134,8 +135,7 @@ def _options(name: str, s: AnchorSettings, rounds: int) -> dict:
 
 def round_values(result: RunResult, rounds: int) -> torch.Tensor:
     """``[P, rounds]`` adjusted makespans (the horizon where infeasible)."""
-    value = metrics.execution_value(result.makespan, result.feasible, result.horizon)
-    return value[:, :rounds]
+    return _round_values(result)[:, :rounds]
 
 
 def human_share(result: RunResult, problems: TensorDict, rounds: int) -> torch.Tensor:
@@ -213,9 +213,9 @@ def run_anchors_benchmark(
                 )
     elapsed = time.perf_counter() - tic
     text = anchors_markdown(s, tables, budgets, elapsed)
-    (out / RESULTS_FILE).write_text(text)
+    write_text(out / RESULTS_FILE, text)
     summary = {f"{p} R={r}": t for (p, r), t in tables.items()}
-    (out / "learning_anchors.json").write_text(json.dumps(summary, indent=1, default=float))
+    write_text(out / "learning_anchors.json", json.dumps(summary, indent=1, default=float))
     log(f"wrote {out / RESULTS_FILE} ({elapsed / 60:.1f} min)")
     return summary
 
@@ -282,7 +282,7 @@ def _plot(table: dict, preset: str, rounds: int, path: Path) -> None:
     left.legend(fontsize=7)
     fig.suptitle(f"{preset}, R = {rounds}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
