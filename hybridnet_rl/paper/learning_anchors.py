@@ -35,10 +35,10 @@ from hybridnet_rl.evaluation import RunResult, run_method
 from hybridnet_rl.fileio import save_figure, write_text
 from hybridnet_rl.methods.build import _accepted, build_method
 from hybridnet_rl.paper.learning import _round_values, learning_bound
-from hybridnet_rl.paper.runs import Runner
+from hybridnet_rl.paper.runs import Runner, cache_key, fingerprint, problems_fingerprint
 from hybridnet_rl.paper.tables import simple_table
 from hybridnet_rl.problem.generator import get_generator
-from hybridnet_rl.problem.spec import problem_batch
+from hybridnet_rl.problem.spec import LC_KEYS, problem_batch
 from hybridnet_rl.solvers.base import SOLVERS
 
 RESULTS_FILE = "learning_anchors.md"
@@ -105,12 +105,18 @@ def plans_rounds(name: str) -> bool:
 
 
 def _run(name, problems, settings, options, cache: Path | None) -> Cell:
-    """Run one method (its plans kept), reusing a cached run of the same key."""
-    key = f"{name}|R{settings.rounds}|" + "|".join(f"{k}={v}" for k, v in sorted(options.items()))
+    """Run one method (its plans kept), reusing a cached run of the same key: the method, its
+    options, the problems (their learning curves too) and every run setting."""
     path = None
     if cache is not None:
-        slug = "".join(c if c.isalnum() or c in "-_=." else "_" for c in key)
-        path = cache / f"{slug}.pt"
+        payload = {
+            "method": name,
+            "options": options,
+            "problems": problems_fingerprint(problems),
+            "curves": fingerprint(*(problems[k] for k in LC_KEYS)),
+            "settings": asdict(settings),
+        }
+        path = cache / f"{cache_key(payload)}.pt"
         if path.is_file():
             state = torch.load(path, weights_only=False)
             return Cell(RunResult(**state["result"]), state["plans"])
