@@ -231,7 +231,11 @@ def run_learning_benchmark(
     durations = {n: executed_human_duration(r, problems) for n, r in results.items()}
     for rounds in s.rounds:
         shown = {**results, **planned[rounds]}
-        shown_durations = {n: executed_human_duration(r, problems) for n, r in shown.items()}
+        # the runs over the longest episode serve every length: only the planners' are new
+        planned_durations = {
+            n: executed_human_duration(r, problems) for n, r in planned[rounds].items()
+        }
+        shown_durations = {**durations, **planned_durations}
         _plot(shown, bound, shown_durations, rounds, out / f"learning_rounds_R{rounds}.png")
     elapsed = time.perf_counter() - start
     report = LearningResults(
