@@ -32,12 +32,13 @@ from tensordict import TensorDict
 from hybridnet_rl import metrics
 from hybridnet_rl.envs import RunSettings
 from hybridnet_rl.evaluation import RunResult, run_method
+from hybridnet_rl.fileio import save_figure, write_text
 from hybridnet_rl.methods.build import _accepted, build_method
-from hybridnet_rl.paper.learning import learning_bound
-from hybridnet_rl.paper.runs import Runner
+from hybridnet_rl.paper.learning import _round_values, learning_bound
+from hybridnet_rl.paper.runs import Runner, cache_key, fingerprint, problems_fingerprint
 from hybridnet_rl.paper.tables import simple_table
 from hybridnet_rl.problem.generator import get_generator
-from hybridnet_rl.problem.spec import problem_batch
+from hybridnet_rl.problem.spec import LC_KEYS, problem_batch
 from hybridnet_rl.solvers.base import SOLVERS
 
 RESULTS_FILE = "learning_anchors.md"
@@ -104,12 +105,18 @@ def plans_rounds(name: str) -> bool:
 
 
 def _run(name, problems, settings, options, cache: Path | None) -> Cell:
-    """Run one method (its plans kept), reusing a cached run of the same key."""
-    key = f"{name}|R{settings.rounds}|" + "|".join(f"{k}={v}" for k, v in sorted(options.items()))
+    """Run one method (its plans kept), reusing a cached run of the same key: the method, its
+    options, the problems (their learning curves too) and every run setting."""
     path = None
     if cache is not None:
-        slug = "".join(c if c.isalnum() or c in "-_=." else "_" for c in key)
-        path = cache / f"{slug}.pt"
+        payload = {
+            "method": name,
+            "options": options,
+            "problems": problems_fingerprint(problems),
+            "curves": fingerprint(*(problems[k] for k in LC_KEYS)),
+            "settings": asdict(settings),
+        }
+        path = cache / f"{cache_key(payload)}.pt"
         if path.is_file():
             state = torch.load(path, weights_only=False)
             return Cell(RunResult(**state["result"]), state["plans"])
@@ -134,8 +141,7 @@ def _options(name: str, s: AnchorSettings, rounds: int) -> dict:
 
 def round_values(result: RunResult, rounds: int) -> torch.Tensor:
     """``[P, rounds]`` adjusted makespans (the horizon where infeasible)."""
-    value = metrics.execution_value(result.makespan, result.feasible, result.horizon)
-    return value[:, :rounds]
+    return _round_values(result)[:, :rounds]
 
 
 def human_share(result: RunResult, problems: TensorDict, rounds: int) -> torch.Tensor:
@@ -213,9 +219,9 @@ def run_anchors_benchmark(
                 )
     elapsed = time.perf_counter() - tic
     text = anchors_markdown(s, tables, budgets, elapsed)
-    (out / RESULTS_FILE).write_text(text)
+    write_text(out / RESULTS_FILE, text)
     summary = {f"{p} R={r}": t for (p, r), t in tables.items()}
-    (out / "learning_anchors.json").write_text(json.dumps(summary, indent=1, default=float))
+    write_text(out / "learning_anchors.json", json.dumps(summary, indent=1, default=float))
     log(f"wrote {out / RESULTS_FILE} ({elapsed / 60:.1f} min)")
     return summary
 
@@ -282,7 +288,7 @@ def _plot(table: dict, preset: str, rounds: int, path: Path) -> None:
     left.legend(fontsize=7)
     fig.suptitle(f"{preset}, R = {rounds}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
